@@ -1,0 +1,67 @@
+"""``rsd info``: what this machine gives rsd (Mitsuba variant, LLVM, torch device, Ray)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import platform
+from typing import Any
+
+from rsd import __version__
+from rsd.commands._common import add_command
+
+
+def register(subparsers: Any) -> None:
+    p = add_command(
+        subparsers,
+        "info",
+        help="show versions, the Mitsuba variant rsd will use, torch device, Ray",
+        description="Print rsd's view of this machine: versions, Mitsuba variant and why, LLVM, "
+        "torch device and threads, Ray availability.",
+        example="rsd info",
+    )
+    p.set_defaults(func=run)
+
+
+def _version(module: str) -> str:
+    try:
+        return str(getattr(importlib.import_module(module), "__version__", "installed"))
+    except Exception:
+        return "not installed"
+
+
+def collect() -> dict[str, str]:
+    """The facts ``rsd info`` prints, as a dict (also recorded by benchmark runs)."""
+    facts = {
+        "rsd": __version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "numpy": _version("numpy"),
+        "mitsuba": _version("mitsuba"),
+        "drjit": _version("drjit"),
+        "torch": _version("torch"),
+        "ray": _version("ray"),
+        "transformers": _version("transformers"),
+    }
+    try:
+        from rsd.render.variant import describe_variant
+
+        facts.update(describe_variant())
+    except ImportError:
+        facts["mitsuba variant"] = "unknown (rsd.render not available)"
+    try:
+        import torch
+
+        facts["torch device"] = "cuda" if torch.cuda.is_available() else "cpu"
+        facts["torch threads"] = str(torch.get_num_threads())
+    except ImportError:
+        pass
+    return facts
+
+
+def run(args: argparse.Namespace) -> int:
+    facts = collect()
+    width = max(len(k) for k in facts)
+    for key, value in facts.items():
+        print(f"{key:<{width}}  {value}")
+    return 0
