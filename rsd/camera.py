@@ -98,7 +98,7 @@ class Camera:
         return self.height, self.width
 
     @property
-    def K(self) -> NDArray[np.float64]:  # noqa: N802 - the field's name for it
+    def K(self) -> NDArray[np.float64]:
         """The 3×3 intrinsic matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
