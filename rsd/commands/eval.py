@@ -1,0 +1,160 @@
+"""``rsd eval``: score depth predictions against ground truth with the KITTI protocol."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rsd import __version__
+from rsd._progress import progress
+from rsd._validate import RsdInputError, check_range
+from rsd.commands._common import add_command
+from rsd.commands._frames import pair_inputs
+from rsd.io import read_depth, write_json_atomic
+from rsd.metrics import CROPS, METRIC_KEYS, EmptyFrameWarning, aggregate, compute
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: Any) -> None:
+    p = add_command(
+        subparsers,
+        "eval",
+        help="score depth predictions against ground truth (KITTI metrics, 95%% CIs)",
+        description=(
+            "Compute the KITTI depth metrics (d1 d2 d3 abs_rel sq_rel rmse rmse_log log10 silog) of "
+            "a prediction against ground truth, or of two folders of frames matched by file stem, "
+            "then print the mean over frames with bootstrap confidence intervals. Protocol: valid "
+            "= min-depth < gt < max-depth inside the crop; predictions clipped to [min-depth, "
+            "max-depth]. Depth files: .exr (float32 'Z'), .png (KITTI uint16, depth·256), .npy."
+        ),
+        example="rsd eval --pred runs/pseudo --gt kitti/gt --crop garg --json runs/eval.json",
+    )
+    # Where the predictions come from. One source today (--pred files); a later `--model RUN`
+    # (predict with a trained student) joins this group, so exactly one of them is given.
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument(
+        "--pred", type=Path, metavar="P", help="predicted depth: a file, or a folder of frames"
+    )
+    p.add_argument(
+        "--gt", type=Path, required=True, metavar="G",
+        help="ground-truth depth: a file, or a folder with the same frame names as --pred",
+    )
+    p.add_argument("--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)")
+    p.add_argument("--min-depth", type=float, default=1e-3, metavar="M", help="valid gt > M metres (default: 1e-3)")
+    p.add_argument("--max-depth", type=float, default=80.0, metavar="M", help="valid gt < M metres (default: 80)")
+    p.add_argument("--json", type=Path, metavar="OUT", help="write config, per-frame rows and the aggregate here")
+    p.add_argument("--confidence", type=float, default=0.95, help="confidence level of the intervals (default: 0.95)")
+    p.add_argument("--n-boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default: 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default: 0)")
+    p.add_argument(
+        "--allow-unmatched", action="store_true",
+        help="with folders: evaluate the common frames and report the others, instead of failing",
+    )
+    p.set_defaults(func=run)
+
+
+def _frames_from_files(args: argparse.Namespace) -> Iterator[tuple[str, Path, NDArray[np.float32], Path, NDArray[np.float32]]]:
+    pairs = pair_inputs(
+        args.pred, args.gt, left_flag="--pred", right_flag="--gt", allow_unmatched=args.allow_unmatched
+    )
+    items: Sequence[tuple[str, Path, Path]] = pairs.pairs
+    iterator = progress(items, desc="eval", total=len(items)) if pairs.folder else iter(items)
+    for name, pred_path, gt_path in iterator:
+        gt = read_depth(gt_path)
+        pred = read_depth(pred_path)
+        if pred.shape != gt.shape:
+            raise RsdInputError(
+                f"frame {name!r}: prediction {pred_path} has shape {pred.shape} but ground truth "
+                f"{gt_path} has shape {gt.shape}"
+            )
+        yield name, pred_path, pred, gt_path, gt
+
+
+def _format_table(agg: dict[str, Any], confidence: float) -> str:
+    ci_label = f"{100 * confidence:g}% CI"
+    lines = [f"{'metric':<9} {'mean':>10}   {ci_label}"]
+    for key in METRIC_KEYS:
+        mean = agg[key]
+        lo, hi = agg[f"{key}_ci"]
+        if agg["n_frames"] >= 2:
+            ci = f"[{lo:.4f}, {hi:.4f}]"
+        else:
+            ci = "n/a (needs ≥ 2 frames)"
+        lines.append(f"{key:<9} {mean:>10.4f}   {ci}")
+    lines.append(
+        f"frames: {agg['n_frames']} scored, {agg['n_empty']} without valid pixels; "
+        f"valid pixels: {agg['n_valid']}"
+    )
+    return "\n".join(lines)
+
+
+def _command_line(config: dict[str, Any]) -> list[str]:
+    """The resolved command, every option spelled out, so the run can be repeated exactly."""
+    argv = ["rsd", "eval"]
+    for key, value in config.items():
+        flag = "--" + key.replace("_", "-")
+        if isinstance(value, bool):
+            argv += [flag] if value else []
+        else:
+            argv += [flag, str(value)]
+    return argv
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (0.0 < args.min_depth < args.max_depth):
+        raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
+    # checked before reading any frame, not after the whole folder
+    check_range(args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+    check_range(args.n_boot, name="--n-boot", low=1)
+    # The one place that picks the prediction source; a `--model RUN` mode adds its own
+    # generator of the same (name, pred source, pred, gt file, gt) tuples here.
+    frames = _frames_from_files(args)
+    rows: list[dict[str, Any]] = []
+    empty: list[str] = []
+    for name, pred_path, pred, gt_path, gt in frames:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EmptyFrameWarning)  # counted and reported below
+            metrics = compute(pred, gt, crop=args.crop, min_depth=args.min_depth, max_depth=args.max_depth)
+        if metrics["n_valid"] == 0:
+            empty.append(name)
+        rows.append({"frame": name, "pred": str(pred_path), "gt": str(gt_path), **metrics})
+
+    agg = aggregate(rows, confidence=args.confidence, n_boot=args.n_boot, seed=args.seed)
+    if empty:
+        shown = ", ".join(empty[:10]) + (" …" if len(empty) > 10 else "")
+        print(f"warning: {len(empty)} frames have no valid ground-truth pixel and are skipped: {shown}", file=sys.stderr)
+    print(_format_table(agg, args.confidence))
+
+    if args.json is not None:
+        config = {
+            "pred": str(args.pred),
+            "gt": str(args.gt),
+            "crop": args.crop,
+            "min_depth": args.min_depth,
+            "max_depth": args.max_depth,
+            "confidence": args.confidence,
+            "n_boot": args.n_boot,
+            "seed": args.seed,
+            "allow_unmatched": args.allow_unmatched,
+        }
+        record = {
+            "command": _command_line(config),
+            "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
+            "versions": {"rsd": __version__, "numpy": np.__version__},
+            "frames": rows,
+            "aggregate": agg,
+        }
+        write_json_atomic(args.json, record)
+        print(f"wrote {args.json}")
+    if agg["n_frames"] == 0:
+        print("rsd eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr)
+        return 1
+    return 0
