@@ -17,8 +17,9 @@ from rsd._progress import progress
 from rsd._validate import RsdInputError, check_range
 from rsd.commands._common import add_command
 from rsd.commands._frames import pair_inputs
+from rsd.commands._tables import format_metrics_table
 from rsd.io import read_depth, write_json_atomic
-from rsd.metrics import CROPS, METRIC_KEYS, EmptyFrameWarning, aggregate, compute
+from rsd.metrics import CROPS, EmptyFrameWarning, aggregate, compute
 
 __all__ = ["register", "run"]
 
@@ -78,24 +79,6 @@ def _frames_from_files(args: argparse.Namespace) -> Iterator[tuple[str, Path, ND
         yield name, pred_path, pred, gt_path, gt
 
 
-def _format_table(agg: dict[str, Any], confidence: float) -> str:
-    ci_label = f"{100 * confidence:g}% CI"
-    lines = [f"{'metric':<9} {'mean':>10}   {ci_label}"]
-    for key in METRIC_KEYS:
-        mean = agg[key]
-        lo, hi = agg[f"{key}_ci"]
-        if agg["n_frames"] >= 2:
-            ci = f"[{lo:.4f}, {hi:.4f}]"
-        else:
-            ci = "n/a (needs ≥ 2 frames)"
-        lines.append(f"{key:<9} {mean:>10.4f}   {ci}")
-    lines.append(
-        f"frames: {agg['n_frames']} scored, {agg['n_empty']} without valid pixels; "
-        f"valid pixels: {agg['n_valid']}"
-    )
-    return "\n".join(lines)
-
-
 def _command_line(config: dict[str, Any]) -> list[str]:
     """The resolved command, every option spelled out, so the run can be repeated exactly."""
     argv = ["rsd", "eval"]
@@ -131,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     if empty:
         shown = ", ".join(empty[:10]) + (" …" if len(empty) > 10 else "")
         print(f"warning: {len(empty)} frames have no valid ground-truth pixel and are skipped: {shown}", file=sys.stderr)
-    print(_format_table(agg, args.confidence))
+    print(format_metrics_table(agg, args.confidence))
 
     if args.json is not None:
         config = {

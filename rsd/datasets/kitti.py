@@ -79,6 +79,12 @@ class KittiFrame:
         """A stable id: ``kitti/<drive>/<index:010d>/<side>``."""
         return f"kitti/{self.drive}/{self.index:010d}/{self.side}"
 
+    @property
+    def file_stem(self) -> str:
+        """File stem of this frame's prediction in a flat folder: ``<drive>_<index:010d>_<side>``
+        (``rsd kitti eval --pred``), e.g. ``2011_09_26_drive_0002_sync_0000000069_l``."""
+        return f"{self.drive}_{self.index:010d}_{self.side}"
+
     def image_path(self, root: Path) -> Path:
         return root / self.date / self.drive / f"image_0{self.camera_id}" / "data" / f"{self.index:010d}.png"
 

@@ -1,0 +1,187 @@
+"""``rsd kitti``: what of KITTI is present (``check``) and scoring predictions against it (``eval``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rsd import __version__
+from rsd._progress import progress
+from rsd._validate import RsdInputError, check_range
+from rsd.commands._common import add_command
+from rsd.commands._frames import describe_missing
+from rsd.commands._tables import format_metrics_table
+from rsd.io import list_frames, read_depth, write_json_atomic
+from rsd.metrics import CROPS, EmptyFrameWarning, aggregate, compute
+
+__all__ = ["open_dataset", "register", "run_check", "run_eval"]
+
+_HOW = "give --kitti PATH or set RSD_KITTI_ROOT to the folder holding <date>/ and data_depth_annotated/"
+
+
+def _dataset_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--kitti", type=Path, metavar="PATH", help="KITTI root (default: $RSD_KITTI_ROOT)")
+    p.add_argument(
+        "--split", default="eigen_benchmark", metavar="SPLIT",
+        help="eigen_benchmark (652 frames), eigen_test (697), eigen_train, eigen_val, or a split file "
+        "('<date>/<drive> <index> <l|r>' per line) (default: eigen_benchmark)",
+    )  # fmt: skip
+    p.add_argument(
+        "--gt", choices=["annotated", "velodyne"], default="annotated",
+        help="ground truth: annotated depth maps, or raw Velodyne projected as monodepth2 (default: annotated)",
+    )  # fmt: skip
+
+
+def register(subparsers: Any) -> None:
+    p = add_command(
+        subparsers,
+        "kitti",
+        help="KITTI: check what is present, score predictions (Eigen split)",
+        description="Work with a local copy of KITTI raw + the depth benchmark's annotated maps.",
+        example="rsd kitti check --kitti /data/kitti --split eigen_benchmark",
+    )
+    sub = p.add_subparsers(dest="kitti_command", metavar="ACTION", required=True)
+    c = add_command(
+        sub,
+        "check",
+        help="report which frames of a split are present and what is missing",
+        description=(
+            "List the split's frames, look for each one's image, calibration files and ground "
+            "truth, and print how many frames are usable and how many lack which piece."
+        ),
+        example="RSD_KITTI_ROOT=/data/kitti rsd kitti check --split eigen_test --gt velodyne",
+    )
+    _dataset_options(c)
+    c.set_defaults(func=run_check)
+    e = add_command(
+        sub,
+        "eval",
+        help="score depth predictions against KITTI ground truth (mean + CI table)",
+        description=(
+            "Score one prediction per frame of the split against the ground truth with the KITTI "
+            "protocol (rsd eval's metrics, crop and caps). Predictions live flat in --pred, named "
+            "<drive>_<frame:010d>_<side>.<png|exr|npy>, e.g. "
+            "2011_09_26_drive_0002_sync_0000000069_l.png (PNG = KITTI uint16, depth·256)."
+        ),
+        example="rsd kitti eval --pred runs/preds --kitti /data/kitti --split eigen_benchmark --json runs/kitti.json",
+    )
+    _dataset_options(e)
+    e.add_argument("--pred", type=Path, required=True, metavar="FOLDER", help="folder of predicted depth files")
+    e.add_argument("--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)")
+    e.add_argument("--min-depth", type=float, default=1e-3, metavar="M", help="valid gt > M metres (default: 1e-3)")
+    e.add_argument("--max-depth", type=float, default=80.0, metavar="M", help="valid gt < M metres (default: 80)")
+    e.add_argument("--json", type=Path, metavar="OUT", help="write config, per-frame rows and the aggregate here")
+    e.add_argument("--confidence", type=float, default=0.95, help="confidence level of the intervals (default: 0.95)")
+    e.add_argument("--n-boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default: 1000)")
+    e.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default: 0)")
+    e.add_argument(
+        "--allow-missing", action="store_true",
+        help="score the frames that have a prediction and report the others, instead of failing",
+    )  # fmt: skip
+    e.set_defaults(func=run_eval)
+
+
+def open_dataset(args: argparse.Namespace) -> Any:
+    """The :class:`~rsd.datasets.kitti.KittiDataset` of ``--kitti``/``--split``/``--gt``; its
+    missing-piece warning is turned into the summary line the caller prints."""
+    from rsd.datasets.kitti import KittiDataset, find_kitti_root
+
+    root = find_kitti_root(args.kitti)
+    if root is None:
+        raise RsdInputError(f"no KITTI root: {_HOW}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # the summary below says the same, once
+        return KittiDataset(root, split=args.split, gt=args.gt)
+
+
+def run_check(args: argparse.Namespace) -> int:
+    ds = open_dataset(args)
+    print(f"KITTI root: {ds.root}")
+    print(ds.summary())
+    if ds.missing:
+        for what, n in sorted(ds.missing.items()):
+            print(f"  missing {what}: {n} frames")
+    if not len(ds):
+        print(f"rsd kitti check: no usable frame of {args.split} under {ds.root} (missing pieces above)", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _command_line(config: dict[str, Any]) -> list[str]:
+    """The resolved command, every option spelled out, so the run can be repeated exactly."""
+    argv = ["rsd", "kitti", "eval"]
+    for key, value in config.items():
+        flag = "--" + key.replace("_", "-")
+        if isinstance(value, bool):
+            argv += [flag] if value else []
+        else:
+            argv += [flag, str(value)]
+    return argv
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    if not (0.0 < args.min_depth < args.max_depth):
+        raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
+    check_range(args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+    check_range(args.n_boot, name="--n-boot", low=1)
+    if not args.pred.is_dir():
+        raise RsdInputError(f"--pred {args.pred}: expected a folder of predictions named <drive>_<frame:010d>_<side>.<ext>")
+    ds = open_dataset(args)
+    print(ds.summary(), file=sys.stderr)
+    preds = list_frames(args.pred)
+    frames = list(ds)
+    absent = [f.file_stem for f in frames if f.file_stem not in preds]
+    if absent:
+        problem = describe_missing(absent, have=f"--split {args.split}", lack=f"--pred {args.pred}")
+        if not args.allow_missing or len(absent) == len(frames):
+            hint = "" if args.allow_missing else " (use --allow-missing to score the others)"
+            raise RsdInputError(problem + hint)
+        print(f"warning: {problem}; skipped", file=sys.stderr)
+    extra = len(set(preds) - {f.file_stem for f in frames})
+    if extra:
+        print(f"note: {extra} files in --pred {args.pred} are not frames of the split; ignored", file=sys.stderr)
+    todo = [f for f in frames if f.file_stem in preds]
+    rows: list[dict[str, Any]] = []
+    empty: list[str] = []
+    for frame in progress(todo, desc="kitti eval", total=len(todo)):
+        gt = ds.read_gt(frame)
+        path = preds[frame.file_stem]
+        pred = read_depth(path)
+        if pred.shape != gt.shape:
+            raise RsdInputError(f"{path}: prediction has shape {pred.shape} but the ground truth of {frame.name} has {gt.shape}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EmptyFrameWarning)  # counted and reported below
+            metrics = compute(pred, gt, crop=args.crop, min_depth=args.min_depth, max_depth=args.max_depth)
+        if metrics["n_valid"] == 0:
+            empty.append(frame.file_stem)
+        rows.append({"frame": frame.name, "pred": str(path), **metrics})
+    agg = aggregate(rows, confidence=args.confidence, n_boot=args.n_boot, seed=args.seed)
+    if empty:
+        print(f"warning: {describe_missing(empty, have='the split', lack='the ground truth (no valid pixel)')}", file=sys.stderr)
+    print(format_metrics_table(agg, args.confidence))
+    if args.json is not None:
+        config = {
+            "kitti": str(ds.root), "split": str(args.split), "gt": args.gt, "pred": str(args.pred),
+            "crop": args.crop, "min_depth": args.min_depth, "max_depth": args.max_depth,
+            "confidence": args.confidence, "n_boot": args.n_boot, "seed": args.seed,
+            "allow_missing": args.allow_missing,
+        }  # fmt: skip
+        record = {
+            "command": _command_line(config),
+            "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
+            "versions": {"rsd": __version__, "numpy": np.__version__},
+            "dataset": {"summary": ds.summary(), "listed": ds.n_listed, "usable": len(ds), "missing": dict(ds.missing)},
+            "frames": rows,
+            "aggregate": agg,
+        }
+        write_json_atomic(args.json, record)
+        print(f"wrote {args.json}")
+    if agg["n_frames"] == 0:
+        print("rsd kitti eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr)
+        return 1
+    return 0

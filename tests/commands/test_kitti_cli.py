@@ -1,0 +1,96 @@
+"""``rsd export kitti`` and ``rsd kitti check|eval`` through ``rsd.cli.main`` on an exported drive."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rsd.cli import main
+from rsd.datasets import RenderedDrive
+from rsd.datasets.kitti import read_split
+from rsd.io import read_json, write_depth
+from rsd.metrics import METRIC_KEYS, aggregate, compute
+from tests.factories import make_drive_folder
+
+
+@pytest.fixture()
+def kitti(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Path, Path, Path]:
+    monkeypatch.delenv("RSD_KITTI_ROOT", raising=False)
+    drive = tmp_path / "drive"
+    make_drive_folder(drive, frames=3, annotated=True)
+    out = tmp_path / "kitti"
+    assert main(["export", "kitti", str(drive), str(out)]) == 0
+    return drive, out, out / "rsd_export_files.txt"
+
+
+def _write_predictions(drive: Path, split: Path, folder: Path, *, skip: int | None = None) -> list[dict]:
+    native = RenderedDrive(drive)
+    rows = []
+    for k, frame in enumerate(read_split(split)):
+        pred = native.read_depth(frame.index) * np.float32(1.1) + np.float32(0.5)
+        gt = np.load(drive / "lidar" / "annotated" / f"{frame.index:06d}.npy")
+        gt = (np.rint(gt.astype(np.float64) * 256) / 256).astype(np.float32)
+        if k == skip:
+            continue
+        write_depth(folder / f"{frame.file_stem}.exr", pred)
+        rows.append(compute(pred, gt))
+    return rows
+
+
+def test_export_prints_what_it_wrote(kitti, capsys) -> None:  # type: ignore[no-untyped-def]
+    drive, out, split = kitti
+    assert split.read_text().splitlines() == [f"2000_01_01/2000_01_01_drive_0001_sync {i} l" for i in range(3)]
+    assert main(["export", "kitti", str(drive), str(out)]) == 2  # an earlier export: refused
+    assert "earlier KITTI export" in capsys.readouterr().err
+    assert main(["export", "kitti", str(drive), str(out), "--overwrite", "--gt", "exact"]) == 0
+    captured = capsys.readouterr()
+    assert "3 frames, gt exact" in captured.out and "velodyne_points not written" in captured.err
+
+
+def test_check_reports_present_and_missing(kitti, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    _, out, split = kitti
+    assert main(["kitti", "check", "--kitti", str(out), "--split", str(split)]) == 0
+    assert "all 3 frames present (gt: annotated)" in capsys.readouterr().out
+    monkeypatch.setenv("RSD_KITTI_ROOT", str(out))
+    assert main(["kitti", "check", "--split", str(split), "--gt", "velodyne"]) == 1
+    captured = capsys.readouterr()
+    assert "0 of 3 frames usable" in captured.out and "missing velodyne scan: 3 frames" in captured.out
+    # the shipped Eigen benchmark split against this root: every drive absent
+    assert main(["kitti", "check"]) == 1
+    assert "652 without calibration files" in capsys.readouterr().out
+    monkeypatch.delenv("RSD_KITTI_ROOT")
+    assert main(["kitti", "check"]) == 2
+    assert "RSD_KITTI_ROOT" in capsys.readouterr().err
+
+
+def test_eval_scores_predictions_named_by_frame(kitti, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    drive, out, split = kitti
+    preds = tmp_path / "preds"
+    rows = _write_predictions(drive, split, preds)
+    record_path = tmp_path / "kitti.json"
+    code = main(["kitti", "eval", "--pred", str(preds), "--kitti", str(out), "--split", str(split), "--json", str(record_path)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    expected = aggregate(rows)
+    lines = {line.split()[0]: line.split() for line in printed.splitlines() if line.strip()}
+    for key in METRIC_KEYS:
+        assert float(lines[key][1]) == pytest.approx(expected[key], abs=5e-5)
+    record = read_json(record_path)
+    assert record["aggregate"]["abs_rel"] == expected["abs_rel"]
+    assert [r["frame"] for r in record["frames"]] == [f.name for f in read_split(split)]
+    assert record["command"][:3] == ["rsd", "kitti", "eval"] and record["dataset"]["usable"] == 3
+
+
+def test_eval_missing_predictions(kitti, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    drive, out, split = kitti
+    preds = tmp_path / "preds"
+    rows = _write_predictions(drive, split, preds, skip=1)
+    args = ["kitti", "eval", "--pred", str(preds), "--kitti", str(out), "--split", str(split)]
+    assert main(args) == 2
+    assert "2000_01_01_drive_0001_sync_0000000001_l" in capsys.readouterr().err
+    record_path = tmp_path / "r.json"
+    assert main([*args, "--allow-missing", "--json", str(record_path)]) == 0
+    assert read_json(record_path)["aggregate"]["rmse"] == aggregate(rows)["rmse"]
+    assert main(["kitti", "eval", "--pred", str(tmp_path / "none"), "--kitti", str(out)]) == 2
