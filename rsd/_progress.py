@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 T = TypeVar("T")
 
-__all__ = ["progress"]
+__all__ = ["progress", "progress_bar"]
 
 
 def progress(iterable: Iterable[T], *, desc: str, total: int | None = None, **kwargs: Any) -> Iterator[T]:
@@ -19,6 +19,15 @@ def progress(iterable: Iterable[T], *, desc: str, total: int | None = None, **kw
 
     Bars are shown on a terminal, or always when ``RSD_PROGRESS=1``; ``RSD_PROGRESS=0`` hides them.
     """
+    yield from progress_bar(iterable, desc=desc, total=total, **kwargs)
+
+
+def progress_bar(iterable: Iterable[T], *, desc: str, total: int | None = None, **kwargs: Any) -> tqdm:
+    """Like :func:`progress`, but return the ``tqdm`` object itself (for ``set_postfix``).
+
+    ``disable=True`` in ``kwargs`` hides the bar whatever ``RSD_PROGRESS`` says.
+    """
+    forced_off = bool(kwargs.pop("disable", False))
     env = os.environ.get("RSD_PROGRESS")
-    disable = (env == "0") if env is not None else not sys.stderr.isatty()
-    yield from tqdm(iterable, desc=desc, total=total, disable=disable, dynamic_ncols=True, **kwargs)
+    disable = forced_off or ((env == "0") if env is not None else not sys.stderr.isatty())
+    return tqdm(iterable, desc=desc, total=total, disable=disable, dynamic_ncols=True, **kwargs)

@@ -32,6 +32,13 @@ def _version(module: str) -> str:
 
 def collect() -> dict[str, str]:
     """The facts ``rsd info`` prints, as a dict (also recorded by benchmark runs)."""
+    try:
+        # Before anything imports drjit: point it at the newest libLLVM (an old one aborts).
+        from rsd.render.variant import prepare_llvm
+
+        prepare_llvm()
+    except ImportError:
+        pass
     facts = {
         "rsd": __version__,
         "python": platform.python_version(),
