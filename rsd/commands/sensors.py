@@ -1,0 +1,86 @@
+"""``rsd sensors lidar``: emulate the HDL-64E on a rendered drive (raw or annotated depth maps)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from typing import Any
+
+from rsd.commands._common import add_command
+
+
+def register(subparsers: Any) -> None:
+    p = add_command(
+        subparsers,
+        "sensors",
+        help="emulate sensors on a rendered drive (LiDAR)",
+        description="Sensor emulation on a rendered drive. 'rsd sensors lidar' traces a Velodyne HDL-64E "
+        "from its KITTI mount, projects it into the camera as KITTI's tools do and writes sparse depth "
+        "(KITTI PNG), parallax-error masks and a JSON record (docs/noise.md).",
+        example="rsd sensors lidar runs/urban0 --mode raw --seed 0",
+    )
+    sub = p.add_subparsers(dest="sensor", metavar="SENSOR")
+    lidar = sub.add_parser(
+        "lidar",
+        help="HDL-64E sparse depth: raw (one sweep) or annotated (±5 sweeps, filtered)",
+        description="Write DATASET/lidar/MODE/NNNNNN.png (KITTI uint16), DATASET/lidar/MODE/parallax/NNNNNN.png "
+        "(255 = parallax error) and DATASET/lidar/MODE/lidar.json (parameters, pattern, density per frame).",
+        epilog="example:\n  rsd sensors lidar runs/urban0 --mode annotated --seed 0 --azimuth-step 0.1728",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    lidar.add_argument("dataset", metavar="DATASET", help="a rendered drive folder (rsd render)")
+    lidar.add_argument("--mode", choices=("raw", "annotated"), default="raw", help="raw sweep or annotated map (default raw)")
+    lidar.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    lidar.add_argument("--frames", default=None, help="frame range START:STOP (default all)")
+    lidar.add_argument("--window", type=int, default=5, help="annotated: neighbours on each side (default 5)")
+    lidar.add_argument("--azimuth-step", type=float, default=0.08,
+                       help="degrees between firings (default 0.08; KITTI's 10 Hz is about 0.1728)")
+    lidar.add_argument("--rounding", choices=("kitti", "exact"), default="kitti",
+                       help="pixel rule: KITTI's round(x)-1 (default) or rsd's floor(x)")
+    p.set_defaults(func=lambda a: _need_sensor(p))
+    lidar.set_defaults(func=run_lidar)
+
+
+def _need_sensor(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def parse_frames(text: str | None, n: int) -> list[int]:
+    """``"START:STOP"`` (either side optional) or ``"I"`` → frame indices within ``0 … n-1``."""
+    from rsd._validate import RsdInputError
+
+    if text is None:
+        return list(range(n))
+    try:
+        if ":" in text:
+            a, b = text.split(":", 1)
+            return list(range(n))[slice(int(a) if a else None, int(b) if b else None)]
+        i = int(text)
+    except ValueError as exc:
+        raise RsdInputError(f"--frames: expected START:STOP or an index, got {text!r}") from exc
+    if not 0 <= i < n:
+        raise RsdInputError(f"--frames: frame {i} outside 0…{n - 1}")
+    return [i]
+
+
+def run_lidar(args: argparse.Namespace) -> int:
+    from rsd._progress import progress
+    from rsd.datasets.rendered import RenderedDrive
+    from rsd.sensors import LidarParams, scan_drive
+
+    drive = RenderedDrive(args.dataset)
+    frames = parse_frames(args.frames, len(drive.frame_names))
+    params = LidarParams(azimuth_step_deg=args.azimuth_step)
+    record = scan_drive(
+        drive, drive.path, mode=args.mode, seed=args.seed, params=params, window=args.window, rounding=args.rounding,
+        frames=frames, command=shlex.join(["rsd", *sys.argv[1:]]),
+        wrap=lambda idx: progress(idx, desc=f"lidar {args.mode}", total=len(idx), unit="frame"),
+    )
+    print(
+        f"rsd sensors lidar: {len(frames)} frames, mode {args.mode}, mean Garg-crop density "
+        f"{record['density_garg_mean']:.4f}, parallax {100 * record['parallax_fraction_mean']:.2f} % of points "
+        f"-> {drive.path / 'lidar' / args.mode}"
+    )
+    return 0

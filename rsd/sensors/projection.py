@@ -1,0 +1,147 @@
+"""Projecting LiDAR points into the camera as KITTI's tools do, and what that gets wrong.
+
+Rounding
+--------
+monodepth2's ``generate_depth_map`` (after the KITTI devkit) projects a Velodyne point to image
+coordinates ``(x, y)`` and stores it at pixel ``(round(x) − 1, round(y) − 1)``; where several
+points share a pixel the nearest wins. In rsd's pixel convention (pixel ``u`` covers
+``[u, u+1)``, see :mod:`rsd.camera`) the exact pixel of ``x`` is ``floor(x)``, and
+``round(x) − 1 = floor(x − 0.5)`` (up to ties): KITTI's rule lands a point on its exact pixel when
+the fractional part of ``x`` is ≥ 0.5 and on the pixel to its left (above, for ``y``) otherwise, a
+shift of half a pixel up and left on average. ``rounding="kitti"`` reproduces that rule,
+``rounding="exact"`` uses ``floor``.
+
+Parallax
+--------
+The LiDAR sits behind, right of and above the camera, so near a foreground edge it sees
+background the camera cannot; projected, those points land on foreground pixels with a depth far
+beyond the surface visible there (KITTI's well-known artefact). rsd flags a pixel as a parallax
+error when its LiDAR depth ``d`` and the exact camera depth ``e`` there satisfy
+``e > 0 and d > e·(1 + rel_tol) + abs_tol`` (defaults 5 % and 0.1 m, well above the 2 cm range
+noise and the depth spread inside one pixel footprint). Points whose beam passed through glass
+also lie behind the camera's surface (the pane) but are not parallax: :func:`rsd.sensors.scan_frame`
+reports them separately (``through_glass``) and leaves them out of the parallax mask.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rsd._validate import RsdInputError, check_array, check_choice
+from rsd.camera import Camera
+from rsd.metrics import crop_mask
+
+__all__ = [
+    "crop_density",
+    "parallax_mask",
+    "pixel_of",
+    "project_points",
+]
+
+Rounding = Literal["kitti", "exact"]
+
+def crop_density(depth: NDArray[np.floating], crop: str = "garg") -> float:
+    """Fraction of pixels inside ``crop`` with a valid (> 0) depth.
+
+    Parameters
+    ----------
+    depth : ndarray of shape (H, W), metres, 0 = none.
+    crop : str
+        A crop of :data:`rsd.metrics.CROPS` (``"garg"``, ``"eigen"``, ``"none"``).
+    """
+    mask = crop_mask((depth.shape[0], depth.shape[1]), crop)
+    return float(int(np.count_nonzero((depth > 0) & mask)) / max(1, int(np.count_nonzero(mask))))
+
+
+def pixel_of(x: NDArray[np.float64], rounding: Rounding = "kitti") -> NDArray[np.int64]:
+    """Integer pixel index of continuous image coordinates ``x`` (column or row).
+
+    ``"kitti"``: ``round(x) − 1`` (monodepth2 / KITTI devkit); ``"exact"``: ``floor(x)`` (rsd).
+    NaN inputs give a large negative index (out of the image).
+    """
+    check_choice(rounding, ("kitti", "exact"), name="rounding")
+    x = np.where(np.isfinite(x), x, -1e9)
+    out = np.round(x) - 1.0 if rounding == "kitti" else np.floor(x)
+    return out.astype(np.int64)
+
+
+def project_points(
+    points_cam: NDArray[np.floating],
+    camera: Camera,
+    *,
+    rounding: Rounding = "kitti",
+    min_depth: float = 0.0,
+) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    """Project camera-frame points into a sparse depth map; the nearest point wins per pixel.
+
+    Parameters
+    ----------
+    points_cam : ndarray of shape (N, 3)
+        Points in the camera frame (x right, y down, z forward), metres.
+    camera : Camera
+    rounding : {"kitti", "exact"}
+        Pixel rule (module docstring).
+    min_depth : float
+        Points with ``z <= min_depth`` (behind or at the camera) are dropped, metres.
+
+    Returns
+    -------
+    depth : ndarray of shape (H, W), float32, metres, 0 = no point.
+    winner : ndarray of shape (H, W), int64
+        Index into ``points_cam`` of the point stored at each pixel, −1 where none.
+    """
+    pts = check_array(points_cam, name="points_cam", ndim=2, shape=(None, 3), dtype_kind="fiu")
+    h, w = camera.shape
+    depth = np.zeros((h, w), dtype=np.float32)
+    winner = np.full((h, w), -1, dtype=np.int64)
+    if len(pts) == 0:
+        return depth, winner
+    x, y, z = camera.project(pts.astype(np.float64))
+    front = z > min_depth
+    u = pixel_of(x, rounding)
+    v = pixel_of(y, rounding)
+    keep = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    idx = np.flatnonzero(keep)
+    if len(idx) == 0:
+        return depth, winner
+    flat = v[idx] * w + u[idx]
+    # Sort by pixel, then by depth: the first entry of each pixel's run is its nearest point.
+    order = np.lexsort((z[idx], flat))
+    flat_sorted = flat[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = flat_sorted[1:] != flat_sorted[:-1]
+    chosen = idx[order[first]]
+    pix = flat_sorted[first]
+    depth.ravel()[pix] = z[chosen].astype(np.float32)
+    winner.ravel()[pix] = chosen
+    return depth, winner
+
+
+def parallax_mask(
+    lidar_depth: NDArray[np.floating],
+    exact_depth: NDArray[np.floating],
+    *,
+    rel_tol: float = 0.05,
+    abs_tol: float = 0.1,
+) -> NDArray[np.bool_]:
+    """Pixels whose LiDAR depth lies behind the surface the camera sees there.
+
+    ``mask = (d > 0) & (e > 0) & (d > e·(1 + rel_tol) + abs_tol)``.
+
+    Parameters
+    ----------
+    lidar_depth : ndarray of shape (H, W), metres, 0 = no point.
+    exact_depth : ndarray of shape (H, W), metres, 0 = sky / miss (such pixels are never flagged).
+    rel_tol : float
+        Relative tolerance (fraction of the exact depth).
+    abs_tol : float
+        Absolute tolerance, metres.
+    """
+    d = np.asarray(lidar_depth, dtype=np.float64)
+    e = np.asarray(exact_depth, dtype=np.float64)
+    if d.shape != e.shape:
+        raise RsdInputError(f"lidar_depth {d.shape} and exact_depth {e.shape}: expected the same shape")
+    return (d > 0) & (e > 0) & (d > e * (1.0 + rel_tol) + abs_tol)
