@@ -29,7 +29,8 @@ CREATE TABLE IF NOT EXISTS tasks (       -- one row per completed (or failed) st
     wall_s     REAL,
     worker     TEXT,
     run_id     TEXT NOT NULL,
-    finished_at TEXT NOT NULL
+    finished_at TEXT NOT NULL,
+    cpu_s      REAL                      -- (added) CPU seconds of the task's process
 );
 
 CREATE TABLE IF NOT EXISTS frames (
@@ -60,6 +61,7 @@ CREATE TABLE IF NOT EXISTS calibrations (  -- one fitted (s, t) per frame x meth
     n_invalidated   INTEGER,             -- non-positive after inversion, set to 0
     calib_ms        REAL,
     error           TEXT,
+    task_key        TEXT,                -- the tasks row that wrote it (added; for pruning)
     PRIMARY KEY (frame_id, method, space, outlier_model, outlier_rate)
 );
 
@@ -74,6 +76,7 @@ CREATE TABLE IF NOT EXISTS metrics (
     region        TEXT NOT NULL,         -- all | class:<name> | band:<lo>-<hi>
     metric        TEXT NOT NULL,         -- d1 d2 d3 abs_rel sq_rel rmse rmse_log log10 silog n_valid
     value         REAL,                  -- NULL when undefined (no valid pixels)
+    task_key      TEXT,                  -- the tasks row that wrote it (added; for pruning)
     PRIMARY KEY (frame_id, subject, method, space, outlier_model, outlier_rate, gt, region, metric)
 );
 
@@ -87,14 +90,17 @@ CREATE TABLE IF NOT EXISTS students (
     n_train      INTEGER,
     n_params     INTEGER,
     run_dir      TEXT,
-    error        TEXT
+    error        TEXT,
+    task_key     TEXT                    -- the tasks row that wrote it (added; for pruning)
 );
 
 CREATE TABLE IF NOT EXISTS stage_timings (
     run_id  TEXT NOT NULL,
     stage   TEXT NOT NULL,
     n_tasks INTEGER NOT NULL,
-    wall_s  REAL NOT NULL,
+    wall_s  REAL NOT NULL,                -- first task start to last task end, this run
+    task_s  REAL,                         -- (added) sum of the stage's task wall times
+    cpu_s   REAL,                         -- (added) sum of the stage's task CPU seconds
     PRIMARY KEY (run_id, stage)
 );
 
@@ -104,5 +110,13 @@ CREATE TABLE IF NOT EXISTS artifacts (   -- files the report may show (qualitati
     outlier_model TEXT NOT NULL DEFAULT 'none',
     outlier_rate  REAL NOT NULL DEFAULT 0,
     path     TEXT NOT NULL,              -- relative to the results directory or absolute
+    task_key TEXT,                       -- the tasks row that wrote it (added; for pruning)
     PRIMARY KEY (frame_id, kind, outlier_model, outlier_rate)
 );
+
+-- Added by the runner (additive): lookups by task, for resume and pruning.
+CREATE INDEX IF NOT EXISTS tasks_stage ON tasks (stage, status);
+CREATE INDEX IF NOT EXISTS calibrations_task ON calibrations (task_key);
+CREATE INDEX IF NOT EXISTS metrics_task ON metrics (task_key);
+CREATE INDEX IF NOT EXISTS students_task ON students (task_key);
+CREATE INDEX IF NOT EXISTS artifacts_task ON artifacts (task_key);

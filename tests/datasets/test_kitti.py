@@ -54,7 +54,7 @@ def test_parse_split_line_and_errors():
     assert f == KittiFrame("2011_09_26", "2011_09_26_drive_0002_sync", 69, "l")
     assert f.name == "kitti/2011_09_26_drive_0002_sync/0000000069/l"
     for bad in ["2011_09_26 69 l", "a/b x l", "a/b 3 q"]:
-        with pytest.raises(RsdInputError, match="expected|integer"):
+        with pytest.raises(RsdInputError, match=r"expected|integer"):
             parse_split_line(bad, source="s.txt", lineno=3)
     with pytest.raises(RsdInputError, match="neither a known split"):
         read_split("no_such_split")
