@@ -1,0 +1,206 @@
+"""Student performance: quick-preset wall time and peak memory, training throughput, GPU check.
+
+Sections (all by default on CPU; ``--device cuda`` runs the GPU section only):
+
+* ``throughput``: training steps (forward, SILog, backward, AdamW) of the default student at
+  128×416 and 196×644, batch 8: warm-up steps, then ``--repeats`` timed blocks; median and
+  spread (min, max) of images/s.
+* ``quick``: the whole ``quick`` preset (100 synthetic road frames of 128×416, 8 epochs)
+  run in a child process, so its wall time and peak RSS are its own; repeated ``--quick-repeats``
+  times.
+* ``gpu`` (``--device cuda``): images/s of the ``paper`` preset's training step (196×644, batch
+  32) on the GPU, fp32, after warm-up.
+
+The frames are synthetic (``tests.factories.student_frames``) so the benchmark needs no rendered
+drive. Results go to stdout as a table and to ``--json`` (default
+``bench/results/perf_student.json``) with the commit, versions, threads and device.
+
+Usage::
+
+    .venv/bin/python bench/perf_student.py --threads 2
+    .venv/bin/python bench/perf_student.py --device cuda --json bench/results/perf_student_gpu.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import torch  # noqa: E402
+
+from rsd import __version__  # noqa: E402
+from rsd.student import StudentConfig, build_student, count_parameters, get_loss, get_preset  # noqa: E402
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, check=True)
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain"], capture_output=True, text=True).stdout
+        return out.stdout.strip() + ("+dirty" if dirty.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def _metadata(device: str, threads: int) -> dict[str, Any]:
+    meta: dict[str, Any] = {
+        "commit": _commit(),
+        "rsd": __version__,
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "threads": threads,
+        "device": device,
+        "load_average_at_start": os.getloadavg(),
+        "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    if device.startswith("cuda"):
+        meta["gpu"] = torch.cuda.get_device_name(0)
+    return meta
+
+
+def _summary(values: list[float]) -> dict[str, Any]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values), "values": values}
+
+
+def train_throughput(size: tuple[int, int], *, batch: int, device: str, warmup: int, steps: int,
+                     repeats: int) -> dict[str, Any]:
+    """Images/s of training steps of the default student at ``size``."""
+    config = StudentConfig(input_height=size[0], input_width=size[1])
+    model = build_student(config).to(device).train()
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    loss_fn = get_loss("silog")
+    gen = torch.Generator().manual_seed(0)
+    rgb = torch.rand(batch, 3, *size, generator=gen).to(device)
+    label = (torch.rand(batch, *size, generator=gen) * 70 + 1).to(device)
+    valid = label > 0
+
+    def step() -> None:
+        loss = loss_fn(model(rgb), label, valid)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    for _ in range(warmup):
+        step()
+    rates = []
+    for _ in range(repeats):
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        rates.append(batch * steps / (time.perf_counter() - t0))
+    return {"size": list(size), "batch": batch, "parameters": count_parameters(model), "images_per_s": _summary(rates)}
+
+
+def quick_child(threads: int) -> None:
+    """Run the quick preset once (in this process) and print one JSON line."""
+    from rsd.student import StudentSample, train
+    from tests.factories import student_frames
+
+    t0 = time.perf_counter()
+    frames = student_frames(100, shape=(128, 416), seed=0)  # the quick suite renders 416×128
+    samples = [StudentSample(rgb, depth, f"{i:06d}") for i, (rgb, depth) in enumerate(frames)]
+    t_data = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t1 = time.perf_counter()
+        cpu0 = time.process_time()
+        result = train(samples, Path(tmp) / "run", config=get_preset("quick"), threads=threads,
+                       device="cpu", show_progress=False)
+        t_train = time.perf_counter() - t1
+        cpu_train = time.process_time() - cpu0
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({
+        "frames_seconds": t_data, "train_seconds": t_train, "peak_rss_mib": usage.ru_maxrss / 1024,
+        "train_cpu_seconds": cpu_train, "load_average": os.getloadavg(),
+        "epochs": len(result.history), "final_loss": result.history[-1]["loss"],
+        "epoch_images_per_s": [r["images_per_s"] for r in result.history],
+    }))
+
+
+def quick_runs(threads: int, repeats: int) -> dict[str, Any]:
+    """Wall time and peak RSS of the quick preset, each run in a fresh child process."""
+    runs = []
+    for _ in range(repeats):
+        out = subprocess.run(
+            [sys.executable, __file__, "--quick-child", "--threads", str(threads)],
+            capture_output=True, text=True, check=True, env={**os.environ, "RSD_PROGRESS": "0"},
+        )
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return {
+        "train_seconds": _summary([r["train_seconds"] for r in runs]),
+        "train_cpu_seconds": _summary([r["train_cpu_seconds"] for r in runs]),
+        "peak_rss_mib": _summary([r["peak_rss_mib"] for r in runs]),
+        "runs": runs,
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
+    parser.add_argument("--device", default="cpu", help="cpu (throughput + quick) or cuda (paper-preset GPU check)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed blocks per throughput size")
+    parser.add_argument("--steps", type=int, default=3, help="training steps per timed block")
+    parser.add_argument("--quick-repeats", type=int, default=2, help="quick-preset runs")
+    parser.add_argument("--skip-quick", action="store_true", help="throughput only")
+    parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "perf_student.json")
+    parser.add_argument("--quick-child", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    if args.quick_child:
+        quick_child(args.threads)
+        return 0
+
+    result: dict[str, Any] = {"meta": _metadata(args.device, args.threads)}
+    if args.device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            print("--device cuda: no CUDA device visible to torch", file=sys.stderr)
+            return 2
+        paper = get_preset("paper")
+        result["gpu_paper_preset"] = train_throughput(
+            paper.model.input_size, batch=paper.batch_size, device=args.device, warmup=5,
+            steps=10, repeats=args.repeats)
+        rate = result["gpu_paper_preset"]["images_per_s"]
+        print(f"paper preset (196x644, batch 32) on {result['meta']['gpu']}: "
+              f"{rate['median']:.1f} img/s (min {rate['min']:.1f}, max {rate['max']:.1f})")
+    else:
+        result["throughput"] = [
+            train_throughput(size, batch=8, device="cpu", warmup=2, steps=args.steps, repeats=args.repeats)
+            for size in ((128, 416), (196, 644))
+        ]
+        for row in result["throughput"]:
+            r = row["images_per_s"]
+            print(f"train {row['size'][0]}x{row['size'][1]} batch {row['batch']}: {r['median']:.1f} img/s "
+                  f"(min {r['min']:.1f}, max {r['max']:.1f}), {row['parameters']:,} parameters")
+        if not args.skip_quick:
+            result["quick_preset"] = quick_runs(args.threads, args.quick_repeats)
+            q = result["quick_preset"]
+            print(f"quick preset (100 frames 128x416, 8 epochs): train {q['train_seconds']['median']:.1f} s "
+                  f"(min {q['train_seconds']['min']:.1f}, max {q['train_seconds']['max']:.1f}), "
+                  f"CPU time {q['train_cpu_seconds']['median']:.1f} s; "
+                  f"peak RSS {q['peak_rss_mib']['max']:.0f} MiB")
+    result["meta"]["load_average_at_end"] = os.getloadavg()
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""``rsd train``: a run from a drive folder, resume, and errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rsd.cli import main
+from rsd.student import load_student
+from tests.student.conftest import write_drive
+
+
+@pytest.fixture
+def drive(tmp_path, train_frames: list):  # type: ignore[no-untyped-def]
+    return write_drive(tmp_path / "drive", train_frames[:6])
+
+
+def test_train_resume_and_load(tmp_path, drive, capsys) -> None:
+    run = tmp_path / "run"
+    args = ["train", "--dataset", str(drive), "--labels", "exact", "--preset", "quick", "--out", str(run),
+            "--epochs", "2", "--size", "32x96", "--batch-size", "4", "--threads", "1"]
+    assert main(args) == 0
+    assert "trained 2 epochs on 6 frames" in capsys.readouterr().out
+    config = json.loads((run / "config.json").read_text())
+    assert config["train"]["epochs"] == 2 and config["train"]["model"]["input_height"] == 32
+    assert config["data"]["labels"] == "exact" and config["data"]["preset"] == "quick"
+    assert load_student(run).config.input_size == (32, 96)
+    # Resuming a finished run is a no-op that succeeds; overrides with --resume are refused.
+    assert main(["train", "--dataset", str(drive), "--labels", "exact", "--out", str(run), "--resume", "--threads", "1"]) == 0
+    assert main(["train", "--dataset", str(drive), "--labels", "exact", "--out", str(run), "--resume", "--epochs", "3"]) == 2
+    assert "drop --epochs" in capsys.readouterr().err
+    # A second run into the same folder without --resume is refused.
+    assert main(args) == 2
+    assert "already holds a student run" in capsys.readouterr().err
+
+
+def test_lidar_labels_and_bad_label_sources(tmp_path, drive, capsys) -> None:
+    run = tmp_path / "lidar_run"
+    assert main(["train", "--dataset", str(drive), "--labels", "lidar", "--out", str(run), "--epochs", "1",
+                 "--size", "32x96", "--threads", "1"]) == 0
+    assert main(["train", "--dataset", str(drive), "--labels", "masked_ransac", "--out", str(tmp_path / "x")]) == 2
+    assert "rsd calibrate" in capsys.readouterr().err
+    (drive / "depth" / "000003.exr").unlink()
+    assert main(["train", "--dataset", str(drive), "--labels", "exact", "--out", str(tmp_path / "y")]) == 2
+    assert "000003" in capsys.readouterr().err
+
+
+def test_size_must_be_hxw(capsys) -> None:
+    with pytest.raises(SystemExit):
+        main(["train", "--dataset", "d", "--labels", "exact", "--out", "o", "--size", "128"])
+    assert "expected HxW" in capsys.readouterr().err
