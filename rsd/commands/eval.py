@@ -36,17 +36,33 @@ def register(subparsers: Any) -> None:
             "= min-depth < gt < max-depth inside the crop; predictions clipped to [min-depth, "
             "max-depth]. Depth files: .exr (float32 'Z'), .png (KITTI uint16, depth·256), .npy."
         ),
-        example="rsd eval --pred runs/pseudo --gt kitti/gt --crop garg --json runs/eval.json",
+        example=(
+            "rsd eval --pred runs/pseudo --gt kitti/gt --crop garg --json runs/eval.json\n"
+            "  rsd eval --model runs/student --gt runs/urban1 --gt-source both   # a trained student"
+        ),
     )
-    # Where the predictions come from. One source today (--pred files); a later `--model RUN`
-    # (predict with a trained student) joins this group, so exactly one of them is given.
+    # Where the predictions come from: files (--pred) or a trained student (--model).
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument(
         "--pred", type=Path, metavar="P", help="predicted depth: a file, or a folder of frames"
     )
+    source.add_argument(
+        "--model", type=Path, metavar="RUN",
+        help="a trained student (an `rsd train --out` folder or its model.pt): predict the frames "
+        "of the rendered drive(s) given by --gt",
+    )
     p.add_argument(
-        "--gt", type=Path, required=True, metavar="G",
-        help="ground-truth depth: a file, or a folder with the same frame names as --pred",
+        "--gt", type=Path, required=True, nargs="+", metavar="G",
+        help="ground-truth depth: a file, or a folder with the same frame names as --pred; with "
+        "--model, one or more rendered drive folders (held-out frames)",
+    )
+    p.add_argument(
+        "--gt-source", choices=["exact", "lidar", "both"], default="exact",
+        help="with --model: score against exact depth, emulated LiDAR, or both side by side (default: exact)",
+    )
+    p.add_argument(
+        "--lidar-mode", choices=["raw", "annotated"], default="raw",
+        help="with --model: which emulated LiDAR (DRIVE/lidar/MODE) is the LiDAR ground truth (default: raw)",
     )
     p.add_argument("--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)")
     p.add_argument("--min-depth", type=float, default=1e-3, metavar="M", help="valid gt > M metres (default: 1e-3)")
@@ -62,9 +78,14 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-def _frames_from_files(args: argparse.Namespace) -> Iterator[tuple[str, Path, NDArray[np.float32], Path, NDArray[np.float32]]]:
+Frames = Iterator[tuple[str, Path, NDArray[np.float32], Path, NDArray[np.float32]]]
+
+
+def _frames_from_files(args: argparse.Namespace) -> Frames:
+    if len(args.gt) != 1:
+        raise RsdInputError(f"--gt: expected one file or folder with --pred, got {len(args.gt)}")
     pairs = pair_inputs(
-        args.pred, args.gt, left_flag="--pred", right_flag="--gt", allow_unmatched=args.allow_unmatched
+        args.pred, args.gt[0], left_flag="--pred", right_flag="--gt", allow_unmatched=args.allow_unmatched
     )
     items: Sequence[tuple[str, Path, Path]] = pairs.pairs
     iterator = progress(items, desc="eval", total=len(items)) if pairs.folder else iter(items)
@@ -97,9 +118,61 @@ def run(args: argparse.Namespace) -> int:
     # checked before reading any frame, not after the whole folder
     check_range(args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True)
     check_range(args.n_boot, name="--n-boot", low=1)
-    # The one place that picks the prediction source; a `--model RUN` mode adds its own
-    # generator of the same (name, pred source, pred, gt file, gt) tuples here.
-    frames = _frames_from_files(args)
+    # The one place that picks the prediction source: (name, pred source, pred, gt file, gt) tuples.
+    sources: list[tuple[str, Frames]]
+    if args.model is not None:
+        from rsd.student import iter_run_predictions
+
+        kinds = ["exact", "lidar"] if args.gt_source == "both" else [args.gt_source]
+        sources = [
+            (kind, iter_run_predictions(args.model, args.gt, gt=kind, lidar_mode=args.lidar_mode))
+            for kind in kinds
+        ]
+    else:
+        sources = [("gt", _frames_from_files(args))]
+    results: dict[str, dict[str, Any]] = {}
+    for label, frames in sources:
+        rows, agg = _score(frames, args)
+        if len(sources) > 1 or args.model is not None:
+            what = "exact depth" if label == "exact" else f"emulated LiDAR ({args.lidar_mode})"
+            print(f"\nagainst {what}:")
+        print(format_metrics_table(agg, args.confidence))
+        results[label] = {"frames": rows, "aggregate": agg}
+
+    if args.json is not None:
+        config = {
+            "pred": str(args.pred) if args.pred is not None else None,
+            "model": str(args.model) if args.model is not None else None,
+            "gt": " ".join(map(str, args.gt)),
+            "gt_source": args.gt_source,
+            "lidar_mode": args.lidar_mode,
+            "crop": args.crop,
+            "min_depth": args.min_depth,
+            "max_depth": args.max_depth,
+            "confidence": args.confidence,
+            "n_boot": args.n_boot,
+            "seed": args.seed,
+            "allow_unmatched": args.allow_unmatched,
+        }
+        record: dict[str, Any] = {
+            "command": _command_line({k: v for k, v in config.items() if v is not None}),
+            "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
+            "versions": {"rsd": __version__, "numpy": np.__version__},
+        }
+        if args.model is None:
+            record.update(results["gt"])
+        else:
+            record["results"] = results
+        write_json_atomic(args.json, record)
+        print(f"wrote {args.json}")
+    if all(r["aggregate"]["n_frames"] == 0 for r in results.values()):
+        print("rsd eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _score(frames: Frames, args: argparse.Namespace) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Per-frame metrics of ``frames`` and their aggregate; frames without valid gt are reported."""
     rows: list[dict[str, Any]] = []
     empty: list[str] = []
     for name, pred_path, pred, gt_path, gt in frames:
@@ -109,35 +182,8 @@ def run(args: argparse.Namespace) -> int:
         if metrics["n_valid"] == 0:
             empty.append(name)
         rows.append({"frame": name, "pred": str(pred_path), "gt": str(gt_path), **metrics})
-
     agg = aggregate(rows, confidence=args.confidence, n_boot=args.n_boot, seed=args.seed)
     if empty:
         shown = ", ".join(empty[:10]) + (" …" if len(empty) > 10 else "")
         print(f"warning: {len(empty)} frames have no valid ground-truth pixel and are skipped: {shown}", file=sys.stderr)
-    print(format_metrics_table(agg, args.confidence))
-
-    if args.json is not None:
-        config = {
-            "pred": str(args.pred),
-            "gt": str(args.gt),
-            "crop": args.crop,
-            "min_depth": args.min_depth,
-            "max_depth": args.max_depth,
-            "confidence": args.confidence,
-            "n_boot": args.n_boot,
-            "seed": args.seed,
-            "allow_unmatched": args.allow_unmatched,
-        }
-        record = {
-            "command": _command_line(config),
-            "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
-            "versions": {"rsd": __version__, "numpy": np.__version__},
-            "frames": rows,
-            "aggregate": agg,
-        }
-        write_json_atomic(args.json, record)
-        print(f"wrote {args.json}")
-    if agg["n_frames"] == 0:
-        print("rsd eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr)
-        return 1
-    return 0
+    return rows, agg

@@ -50,3 +50,22 @@ def test_size_must_be_hxw(capsys) -> None:
     with pytest.raises(SystemExit):
         main(["train", "--dataset", "d", "--labels", "exact", "--out", "o", "--size", "128"])
     assert "expected HxW" in capsys.readouterr().err
+
+
+def test_eval_model_scores_a_student_against_exact_and_lidar(tmp_path, drive, capsys) -> None:
+    run = tmp_path / "run"
+    assert main(["train", "--dataset", str(drive), "--labels", "exact", "--out", str(run), "--epochs", "1",
+                 "--size", "32x96", "--threads", "1"]) == 0
+    capsys.readouterr()
+    out_json = tmp_path / "eval.json"
+    assert main(["eval", "--model", str(run), "--gt", str(drive), "--gt-source", "both", "--json", str(out_json)]) == 0
+    printed = capsys.readouterr().out
+    assert "against exact depth:" in printed and "against emulated LiDAR (raw):" in printed
+    record = json.loads(out_json.read_text())
+    exact, lidar = record["results"]["exact"], record["results"]["lidar"]
+    assert exact["aggregate"]["n_frames"] == lidar["aggregate"]["n_frames"] == 6
+    # The LiDAR ground truth is a subset of the exact depth: fewer valid pixels per frame.
+    assert all(e["n_valid"] > li["n_valid"] > 0 for e, li in zip(exact["frames"], lidar["frames"]))
+    # --model and --pred exclude each other.
+    with pytest.raises(SystemExit):
+        main(["eval", "--model", str(run), "--pred", str(drive), "--gt", str(drive)])
