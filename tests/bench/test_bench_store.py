@@ -1,0 +1,151 @@
+"""The results store: schema, atomic idempotent task writes, pruning, the run lock, export."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import os
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from rsd._validate import RsdInputError
+from rsd.bench.store import SCHEMA_VERSION, ResultsStore, RunLock, RunLockedError
+
+
+def _task(key: str, status: str = "done", stage: str = "pseudo_labels") -> dict[str, object]:
+    return {"key": key, "stage": stage, "label": f"task {key}", "status": status, "error": None,
+            "wall_s": 0.1, "worker": "w", "run_id": "r1", "finished_at": "2026-01-01T00:00:00+00:00"}
+
+
+def _calib(frame: str, rate: float, scale: float) -> dict[str, object]:
+    return {"frame_id": frame, "method": "mse", "space": "depth", "outlier_model": "uniform",
+            "outlier_rate": rate, "status": "ok", "scale": scale, "shift": 0.0}
+
+
+def test_schema_matches_contract_and_is_versioned(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path) as store:
+        tables = set(store.tables())
+        assert {"meta", "runs", "tasks", "frames", "calibrations", "metrics", "students",
+                "stage_timings", "artifacts"} <= tables
+        assert store.meta()["schema_version"] == SCHEMA_VERSION
+        mode = store.query("PRAGMA journal_mode")[0][0]
+        assert mode == "wal"
+        # The columns the report builder reads (rsd/bench/schema.sql) are all there.
+        assert store.columns("metrics")[:10] == ["frame_id", "subject", "method", "space", "outlier_model",
+                                                 "outlier_rate", "gt", "region", "metric", "value"]
+    # Reopening is harmless (CREATE IF NOT EXISTS) and keeps the version.
+    with ResultsStore(tmp_path) as store:
+        assert store.meta()["schema_version"] == SCHEMA_VERSION
+
+
+def test_other_schema_version_is_refused(tmp_path: Path) -> None:
+    ResultsStore(tmp_path).close()
+    con = sqlite3.connect(tmp_path / "results.sqlite")
+    con.execute("UPDATE meta SET value = '99' WHERE key = 'schema_version'")
+    con.commit()
+    con.close()
+    with pytest.raises(RsdInputError, match="schema version 99"):
+        ResultsStore(tmp_path)
+
+
+def test_write_task_is_idempotent_and_replaces_earlier_rows(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path) as store:
+        rows = {"calibrations": [_calib("f0", 0.1, 2.0), _calib("f0", 0.2, 3.0)]}
+        store.write_task(_task("k1"), rows)
+        store.write_task(_task("k1"), rows)  # a resumed run writing the same task again
+        assert len(store.dump("calibrations")) == 2
+        assert len(store.dump("tasks")) == 1
+        # A second attempt with fewer rows leaves none of the first attempt's extra rows.
+        store.write_task(_task("k1"), {"calibrations": [_calib("f0", 0.1, 2.5)]})
+        assert [r[6] for r in store.dump("calibrations")] == [2.5]
+
+
+def test_write_task_is_atomic(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path) as store:
+        bad = {"calibrations": [_calib("f0", 0.1, 2.0), {"frame_id": "f1", "nonsense": 1}]}
+        with pytest.raises(RsdInputError, match="unknown columns"):
+            store.write_task(_task("k1"), bad)
+        assert store.dump("calibrations") == [] and store.dump("tasks") == []
+        with pytest.raises(RsdInputError, match="result table"):
+            store.write_task(_task("k2"), {"runs": [{}]})
+
+
+def test_prune_drops_tasks_and_rows_of_other_configs(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path) as store:
+        store.write_task(_task("keep"), {"calibrations": [_calib("f0", 0.1, 1.0)]})
+        store.write_task(_task("old"), {"calibrations": [_calib("f0", 0.3, 1.0)]})
+        assert store.prune(["keep"]) == 1
+        assert [r[4] for r in store.dump("calibrations")] == [0.1]
+        assert set(store.task_status()) == {"keep"}
+
+
+def test_run_lock_refuses_a_second_holder_with_its_pid(tmp_path: Path) -> None:
+    code = textwrap.dedent(f"""
+        import sys, time
+        from rsd.bench.store import RunLock
+        with RunLock({str(tmp_path)!r}):
+            print("locked", flush=True)
+            time.sleep(30)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "locked"
+        with pytest.raises(RunLockedError, match=rf"in use by another runner \(pid {proc.pid} "):
+            RunLock(tmp_path).acquire()
+    finally:
+        proc.kill()  # SIGKILL: the kernel releases the lock with the process
+        proc.wait()
+    with RunLock(tmp_path):  # free again, no stale lock
+        pass
+
+
+def test_run_lock_wait_blocks_until_the_holder_is_gone(tmp_path: Path) -> None:
+    code = textwrap.dedent(f"""
+        import time
+        from rsd.bench.store import RunLock
+        with RunLock({str(tmp_path)!r}):
+            print("locked", flush=True)
+            time.sleep(1.0)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "locked"
+        assert RunLock(tmp_path).held_by_other() is not None
+        start = time.monotonic()
+        with RunLock(tmp_path, wait=True):
+            assert time.monotonic() - start > 0.5  # waited for the holder's second of work
+            assert RunLock(tmp_path).holder().startswith(f"pid {os.getpid()} ")
+    finally:
+        proc.kill()
+        proc.wait()
+    assert RunLock(tmp_path).held_by_other() is None
+
+
+def test_export_csv_round_trips(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path / "r") as store:
+        store.write_task(_task("k1"), {"calibrations": [_calib("f0", 0.1, 2.0)]})
+        files = store.export(tmp_path / "out", format="csv", tables=["calibrations", "tasks"])
+    assert sorted(p.name for p in files) == ["calibrations.csv", "tasks.csv"]
+    with (tmp_path / "out" / "calibrations.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows[0]["frame_id"] == "f0" and float(rows[0]["scale"]) == 2.0
+    assert rows[0]["task_key"] == "k1"
+
+
+def test_export_parquet_needs_pyarrow(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path / "r") as store:
+        if importlib.util.find_spec("pyarrow") is None:
+            with pytest.raises(RsdInputError, match="pip install pyarrow"):
+                store.export(tmp_path / "out", format="parquet")
+            assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+        else:  # pragma: no cover - depends on the environment
+            files = store.export(tmp_path / "out", format="parquet")
+            assert all(p.suffix == ".parquet" for p in files)
+        with pytest.raises(RsdInputError, match="known: csv, parquet"):
+            store.export(tmp_path / "out", format="xlsx")

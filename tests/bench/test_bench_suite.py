@@ -1,0 +1,150 @@
+"""Suite files: parsing, validation errors naming file and key, the registry, the task graph."""
+
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from rsd._validate import RsdInputError
+from rsd.bench.plan import build_plan
+from rsd.bench.suite import OutlierSetting, list_suites, load_suite, suite_from_dict, suite_path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+TINY = Path(__file__).parent / "suites" / "tiny.toml"
+
+
+def tiny_data() -> dict[str, Any]:
+    return tomllib.loads(TINY.read_text())
+
+
+def test_committed_suites_load_and_plan() -> None:
+    names = list_suites()
+    assert {"quick", "standard", "outlier-sweep", "paper"} <= set(names)
+    for name in names:
+        suite = load_suite(name)
+        assert suite.name == name
+    plan = build_plan(load_suite("quick"))  # the large suites take seconds to plan; quick is enough
+    suite = plan.suite
+    n_frames, n_settings = len(suite.frames()), len(suite.outlier_settings())
+    n_combos = len(suite.calibration.methods) * len(suite.calibration.spaces)
+    assert plan.count() == {
+        "render": 3, "sensors": n_frames, "teachers": n_frames * (1 + n_settings),
+        "pseudo_labels": n_frames * n_settings * n_combos,
+        "evaluation": n_frames * (1 + n_settings + n_settings * n_combos), "student": 3,
+    }
+
+
+def test_outlier_sweep_covers_the_grid() -> None:
+    suite = load_suite("outlier-sweep")
+    from rsd.calib import METHODS
+    from rsd.teachers.outliers import OUTLIER_MODELS
+
+    assert suite.outlier_rates == (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    assert set(suite.outlier_models) == set(OUTLIER_MODELS)
+    assert set(suite.calibration.methods) == set(METHODS)
+    assert set(suite.calibration.spaces) == {"depth", "disparity"}
+    # Rate 0 is one clean setting shared by every model.
+    assert suite.outlier_settings()[0] == OutlierSetting("none", 0.0)
+    assert len(suite.outlier_settings()) == 1 + 7 * len(OUTLIER_MODELS)
+
+
+def test_round_trip_through_the_stored_config() -> None:
+    suite = load_suite(TINY)
+    again = suite_from_dict(suite.to_dict(), source="stored")
+    assert again.to_dict() == suite.to_dict()
+    assert again.content_hash == suite.content_hash
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda d: d["render"].update(colour=1), r"tiny\.toml: field 'render\.colour': unknown key; known keys here: height, spp, width"),
+        (lambda d: d.update(extra={}), r"field 'extra': unknown key"),
+        (lambda d: d["render"].update(width="wide"), r"field 'render\.width': expected int, got str"),
+        (lambda d: d["render"].update(width=4), r"'render\.width'.*outside the allowed range \[16, 8192\]"),
+        (lambda d: d["calibration"].update(methods=["ransack"]), r"calibration\.methods.*unknown value 'ransack'; known: baseline, mse, masked_mse, ransac, masked_ransac"),
+        (lambda d: d["calibration"].update(spaces=["log"]), r"calibration\.spaces.*known: depth, disparity"),
+        (lambda d: d["outliers"].update(models=["gaussian"]), r"outliers\.models.*unknown value 'gaussian'; known: uniform"),
+        (lambda d: d["outliers"].update(rates=[0.0, 1.5]), r"outliers\.rates\[1\].*outside the allowed range \[0, 0\.9\]"),
+        (lambda d: d["outliers"].update(models=[]), r"rates above 0 need at least one outlier model"),
+        (lambda d: d["evaluation"].update(crop="centre"), r"evaluation\.crop.*known: garg, eigen, none"),
+        (lambda d: d["evaluation"].update(metrics=["accuracy"]), r"evaluation\.metrics.*known: d1, d2"),
+        (lambda d: d["evaluation"].update(gt=["lidar_annotated"]), r"needs sensor mode 'annotated'"),
+        (lambda d: d["evaluation"].update(classes=["sky_scraper"]), r"evaluation\.classes.*known: sky, road"),
+        (lambda d: d["evaluation"].update(bands=[[20, 10]]), r"evaluation\.bands\[0\]': expected 0 <= low < high"),
+        (lambda d: d["drives"][0].update(split="val"), r"drives\[0\]\.split.*known: train, test"),
+        (lambda d: d["drives"][1].update(seeds=[0]), r"drive urban/s0 is already listed"),
+        (lambda d: d["drives"][0].update(recipe="moon"), r"drives\[0\]\.recipe.*unknown value 'moon'"),
+        (lambda d: d["drives"][0].pop("frames"), r"field 'drives\[0\]\.frames': required key is missing"),
+        (lambda d: d["student"].update(preset="huge"), r"student\.preset.*known: quick"),
+        (lambda d: d["student"].update(label_sources=["lidar"]), r"student\.label_sources.*known: baseline, mse, masked_ransac, exact"),
+        (lambda d: d["sensors"].update(modes=["sonar"]), r"sensors\.modes.*known: raw, annotated"),
+        (lambda d: d["sensors"].update(params={"range_nosie": 0.1}), r"sensors\.params' key: unknown value 'range_nosie'; known: azimuth_step_deg"),
+        (lambda d: d["sensors"].update(params={"base_drop": 2.0}), r"sensors\.params.*base_drop"),
+        (lambda d: d["teachers"].update(metric="oracle-teacher"), r"teachers\.metric.*unknown value 'oracle-teacher'; known: .*metric-emulator"),
+        (lambda d: d["teachers"].update(metric_params={"preset": "kitti"}), r"teachers\.metric_params.*known: default, kitti-vkitti2"),
+        (lambda d: d["teachers"].update(relative_params={"outlier_rate": 0.1}), r"'outlier_rate' is set by the \[outliers\] grid"),
+        (lambda d: d["student"].update(params={"epochz": 1}), r"student\.params.*epochz"),
+        (lambda d: d["suite"].update(name="a b"), r"suite\.name"),
+    ],
+)
+def test_bad_values_name_file_key_and_allowed(edit: Any, message: str) -> None:
+    data = copy.deepcopy(tiny_data())
+    edit(data)
+    with pytest.raises(RsdInputError, match=message):
+        suite_from_dict(data, source=str(TINY))
+
+
+def test_student_needs_both_splits() -> None:
+    data = tiny_data()
+    data["drives"][1]["split"] = "train"
+    with pytest.raises(RsdInputError, match="needs train and test drives"):
+        suite_from_dict(data, source="x.toml")
+
+
+def test_suite_registry_by_name_or_path(tmp_path: Path) -> None:
+    assert suite_path("quick").name == "quick.toml"
+    assert suite_path(TINY) == TINY
+    with pytest.raises(RsdInputError, match=r"unknown suite 'nope'; known: .*quick"):
+        suite_path("nope")
+    with pytest.raises(RsdInputError, match="no such suite file"):
+        suite_path(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[suite\nname=1")
+    with pytest.raises(RsdInputError, match=r"bad\.toml: not valid TOML"):
+        load_suite(bad)
+
+
+def test_changing_a_rate_changes_only_what_depends_on_it() -> None:
+    data = tiny_data()
+    before = build_plan(suite_from_dict(data))
+    data["outliers"]["rates"] = [0.0, 0.4]
+    after = build_plan(suite_from_dict(data))
+    old = {t.key: t for t in before.tasks}
+    new = {t.key: t for t in after.tasks}
+    kept = {t.stage for k, t in new.items() if k in old}
+    changed = [t for k, t in new.items() if k not in old]
+    assert {t.stage for t in changed} == {"teachers", "pseudo_labels", "evaluation"}
+    assert all("0.4" in t.label for t in changed)  # only the new rate's tasks
+    assert {"render", "sensors", "student"} <= kept
+    assert all(t.key in old for t in after.tasks if t.stage == "teachers" and "metric" in t.label)
+
+
+def test_seeds_come_from_task_identity_not_position() -> None:
+    data = tiny_data()
+    plan = build_plan(suite_from_dict(data))
+    data["drives"].reverse()
+    reordered = build_plan(suite_from_dict(data))
+    seeds = {t.label: t.params.get("seed") for t in plan.tasks}
+    assert seeds == {t.label: t.params.get("seed") for t in reordered.tasks}
+    relative = [t for t in plan.tasks if t.stage == "teachers" and "relative" in t.label
+                and "urban/s0/f000000" in t.label]
+    assert len({t.params["seed"] for t in relative}) == 1  # same draw at every outlier setting
