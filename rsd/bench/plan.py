@@ -38,7 +38,7 @@ __all__ = ["STAGE_VERSIONS", "Plan", "build_plan", "preview_frames"]
 STAGE_VERSIONS: dict[str, str] = {
     "render": "1",
     "sensors": "1",
-    "teachers": "1",
+    "teachers": "2",
     "pseudo_labels": "1",
     "evaluation": "1",
     "student": "1",
@@ -57,7 +57,7 @@ class Plan:
     renders: dict[tuple[str, int], Task] = field(default_factory=dict)
     sensors: dict[str, Task] = field(default_factory=dict)
     metric: dict[str, Task] = field(default_factory=dict)
-    relative: dict[tuple[str, OutlierSetting], Task] = field(default_factory=dict)
+    relative: dict[tuple[str, OutlierSetting, str], Task] = field(default_factory=dict)
     labels: dict[tuple[str, OutlierSetting, str, str], Task] = field(default_factory=dict)
     students: dict[str, Task] = field(default_factory=dict)
 
@@ -166,17 +166,21 @@ def build_plan(suite: Suite) -> Plan:
                   {"render": render.key})
         )
         rt = suite.relative_teacher
+        outputs = suite.relative_outputs()
         for s in settings:
-            params = {
-                **_frame_params(f), "teacher": rt.preset, "params": dict(rt.params),
-                "outlier_model": s.model, "outlier_rate": s.rate,
-                "seed": derive_seed(suite.seed, "teacher_relative", f.frame_id),
-                "preview": f.frame_id in previews and (suite.artifacts.all_outliers or s.model == "none"),
-            }
-            plan.relative[(f.frame_id, s)] = plan.add(
-                _task("teachers", f"{f.frame_id} relative {rt.preset} {s.label}", "run_relative_teacher",
-                      params, {"render": render.key})
-            )
+            for n_out, output in enumerate(outputs):
+                params = {
+                    **_frame_params(f), "teacher": rt.preset, "params": {**rt.params, "space": output},
+                    "outlier_model": s.model, "outlier_rate": s.rate,
+                    "seed": derive_seed(suite.seed, "teacher_relative", f.frame_id),
+                    # one preview per frame and setting: the first output space's
+                    "preview": n_out == 0 and f.frame_id in previews
+                    and (suite.artifacts.all_outliers or s.model == "none"),
+                }
+                plan.relative[(f.frame_id, s, output)] = plan.add(
+                    _task("teachers", f"{f.frame_id} relative {rt.preset} {output} {s.label}",
+                          "run_relative_teacher", params, {"render": render.key})
+                )
 
     for f in frames:
         for s in settings:
@@ -191,7 +195,7 @@ def build_plan(suite: Suite) -> Plan:
                         and (suite.artifacts.all_outliers or s.model == "none"),
                     }
                     inputs = {"metric": plan.metric[f.frame_id].key,
-                              "relative": plan.relative[(f.frame_id, s)].key}
+                              "relative": plan.relative[(f.frame_id, s, suite.relative_output_for(space))].key}
                     plan.labels[(f.frame_id, s, method, space)] = plan.add(
                         _task("pseudo_labels", f"{f.frame_id} {method} {space} {s.label}", "make_pseudo_label",
                               params, inputs)
@@ -211,13 +215,14 @@ def build_plan(suite: Suite) -> Plan:
         )
         for s in settings:
             # The relative teacher through the inverse of its true map: what a perfect fit gives.
-            params = {**rows_of, **eval_at(s), "subject": "teacher_relative", "method": "oracle",
-                      "space": "native", "outlier_model": s.model, "outlier_rate": s.rate}
-            plan.add(
-                _task("evaluation", f"{f.frame_id} teacher_relative oracle {s.label}",
-                      "evaluate_prediction", params,
-                      {**base, "prediction": plan.relative[(f.frame_id, s)].key})
-            )
+            for output in suite.relative_outputs():
+                params = {**rows_of, **eval_at(s), "subject": "teacher_relative", "method": "oracle",
+                          "space": output, "outlier_model": s.model, "outlier_rate": s.rate}
+                plan.add(
+                    _task("evaluation", f"{f.frame_id} teacher_relative oracle {output} {s.label}",
+                          "evaluate_prediction", params,
+                          {**base, "prediction": plan.relative[(f.frame_id, s, output)].key})
+                )
             for method in suite.calibration.methods:
                 for space in suite.calibration.spaces:
                     label = plan.labels[(f.frame_id, s, method, space)]

@@ -58,6 +58,7 @@ SENSOR_MODES = ("raw", "annotated")
 SPLITS = ("train", "test")
 #: Ground truths a prediction is scored against: exact rendered depth, or a LiDAR mode.
 GT_KINDS = ("exact", "lidar_raw", "lidar_annotated")
+RELATIVE_OUTPUTS = ("match", "disparity", "depth")
 #: Label sources a student can train on besides the calibration methods.
 EXTRA_LABEL_SOURCES = ("exact",)
 
@@ -235,7 +236,19 @@ class Suite:
     evaluation: EvaluationSpec
     artifacts: ArtifactSpec
     student: StudentSpec | None
+    #: What the relative teacher's output is affine in: "match" (the fit space of each
+    #: calibration, so each space's formula is tested under its own model), "disparity" (Depth
+    #: Anything / MiDaS) or "depth" (the paper's Eq. 1 model), for every space.
+    relative_output: str = "match"
     source: str = ""  # the file it came from (not part of the hash)
+
+    def relative_output_for(self, space: str) -> str:
+        """The relative teacher's output space that a fit in ``space`` calibrates."""
+        return space if self.relative_output == "match" else self.relative_output
+
+    def relative_outputs(self) -> tuple[str, ...]:
+        """The relative teacher's output spaces the suite needs, in calibration-space order."""
+        return tuple(dict.fromkeys(self.relative_output_for(sp) for sp in self.calibration.spaces))
 
     # -- derived views ----------------------------------------------------------------------
     def frames(self) -> list[FrameRef]:
@@ -271,6 +284,7 @@ class Suite:
                 "metric_params": dict(self.metric_teacher.params),
                 "relative": self.relative_teacher.preset,
                 "relative_params": dict(self.relative_teacher.params),
+                "relative_output": self.relative_output,
             },
             "calibration": {
                 "methods": list(self.calibration.methods),
@@ -480,6 +494,13 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
     relative = TeacherSpec(
         _teacher_name(teachers_t, "relative"), _params(teachers_t, "relative_params")
     )
+    relative_output = teachers_t.get("relative_output", "match", kind=str)
+    check_choice(relative_output, RELATIVE_OUTPUTS, name="field 'teachers.relative_output'", source=source)
+    if "space" in relative.params:
+        raise RsdInputError(
+            f"{where(source, 'teachers.relative_params.space')}set the relative teacher's output "
+            "space with teachers.relative_output (match | disparity | depth) instead"
+        )
     teachers_t.finish()
     for kind, spec in (("metric", metric), ("relative", relative)):
         _check_teacher(spec, f"teachers.{kind}_params", source)
@@ -558,6 +579,7 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
         evaluation=evaluation,
         artifacts=artifacts,
         student=student,
+        relative_output=relative_output,
         source=source,
     )
 

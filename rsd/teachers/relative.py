@@ -182,18 +182,24 @@ def emulate_relative(
         g = np.where(valid, 1.0 / np.where(valid, d, 1.0), 0.0)
     else:
         g = np.where(valid, d, params.sky_depth_m)
-    gamma = float(rng.uniform(-params.warp_gamma, params.warp_gamma)) if params.warp_gamma > 0 else 0.0
+    # Three independent streams, so that an outlier sweep over one frame changes only the
+    # outliers: the frame's affine map and warp, its noise fields, and the outliers.
+    frame_rng, noise_rng, outlier_rng = rng.spawn(3)
+    (a_lo, a_hi), (b_lo, b_hi) = params.ranges()
+    a = float(np.exp(frame_rng.uniform(np.log(a_lo), np.log(a_hi))))
+    b = float(frame_rng.uniform(b_lo, b_hi))
+    gamma = float(frame_rng.uniform(-params.warp_gamma, params.warp_gamma)) if params.warp_gamma > 0 else 0.0
     m = float(np.median(g[valid])) if valid.any() else 1.0
     if gamma and valid.any():
         g = np.where(g > 0, m * (np.maximum(g, 1e-12) / m) ** (1.0 + gamma), 0.0)
     field_px = params.field_scale_px * w / _REFERENCE_WIDTH
     if params.field_sigma > 0:
-        g = g * np.exp(params.field_sigma * smooth_field((h, w), field_px, rng))
+        g = g * np.exp(params.field_sigma * smooth_field((h, w), field_px, noise_rng))
     if params.offset_sigma > 0:
-        shifted = np.maximum(g + params.offset_sigma * m * smooth_field((h, w), field_px, rng), 0.2 * g)
+        shifted = np.maximum(g + params.offset_sigma * m * smooth_field((h, w), field_px, noise_rng), 0.2 * g)
         g = np.where(valid, shifted, g)
     if params.noise_sigma > 0:
-        g = g * np.exp(params.noise_sigma * rng.standard_normal((h, w)))
+        g = g * np.exp(params.noise_sigma * noise_rng.standard_normal((h, w)))
 
     population = valid.copy()
     sem_classes = [c.lower() for c in params.outlier_classes]
@@ -205,7 +211,7 @@ def emulate_relative(
         params.outlier_model,
         params.outlier_rate,
         population,
-        rng,
+        outlier_rng,
         semantics=semantics,
         classes=params.outlier_classes,
         depth=d,
@@ -216,25 +222,22 @@ def emulate_relative(
         idx = np.flatnonzero(outliers)
         n = len(idx)
         lo_f, hi_f = np.log(params.outlier_min_factor), np.log(params.outlier_max_factor)
-        factor = np.exp(rng.choice([-1.0, 1.0], n) * rng.uniform(lo_f, hi_f, n))
+        factor = np.exp(outlier_rng.choice([-1.0, 1.0], n) * outlier_rng.uniform(lo_f, hi_f, n))
         flat = g.ravel().copy()
         new = flat[idx] * factor
         lo, hi = _window_extremes(g, valid)
         lo_i, hi_i = lo.ravel()[idx], hi.ravel()[idx]
         flying_ok = np.isfinite(lo_i) & np.isfinite(hi_i) & (hi_i > lo_i * params.outlier_min_factor)
         if params.outlier_model == "edges":
-            mix = rng.uniform(0.2, 0.8, n)
+            mix = outlier_rng.uniform(0.2, 0.8, n)
             new = np.where(flying_ok, lo_i + mix * (hi_i - lo_i), new)
         on_sky = ~valid.ravel()[idx]
         if on_sky.any():
             valid_targets = g[valid]
-            new[on_sky] = rng.choice(valid_targets, int(on_sky.sum())) if len(valid_targets) else 1.0
+            new[on_sky] = outlier_rng.choice(valid_targets, int(on_sky.sum())) if len(valid_targets) else 1.0
         flat[idx] = new
         g = flat.reshape(h, w)
 
-    (a_lo, a_hi), (b_lo, b_hi) = params.ranges()
-    a = float(np.exp(rng.uniform(np.log(a_lo), np.log(a_hi))))
-    b = float(rng.uniform(b_lo, b_hi))
     rel = (a * g + b).astype(np.float32)
     affine = AffineMap(scale=1.0 / a, shift=-b / a, space=params.space)
     info = {

@@ -120,7 +120,7 @@ def test_executors_agree(tmp_path: Path, tiny_suite: Suite, tiny_render_cache: P
             shutil.copytree(tiny_render_cache / stage, results / "cache" / stage)
         summary = run_suite(tiny_suite, results, workers=workers, executor=kind, report=False)
         assert summary.status == "done", summary.format()
-        assert summary.stages["evaluation"].computed == 60
+        assert summary.stages["evaluation"].computed == 68
         dumps[name] = dump(results)
     assert dumps["pool"] == dumps["inline"]
     assert dumps["ray"] == dumps["inline"]
@@ -183,9 +183,10 @@ def test_changing_one_rate_recomputes_only_its_tasks(tmp_path: Path, tiny_suite:
     data["outliers"]["rates"] = [0.0, 0.5]
     summary = run_suite(suite_from_dict(data), results, workers=1, report=False)
     per_frame = 6
-    assert summary.pruned == 4 + 4 * per_frame * 2 + 4  # relative teachers, labels + evals, oracle evals
+    outputs = 2  # relative_output = "match": one relative teacher output per fit space
+    assert summary.pruned == 4 * outputs + 4 * per_frame * 2 + 4 * outputs  # relative, labels + evals, oracles
     assert summary.stages["render"].computed == summary.stages["sensors"].computed == 0
-    assert summary.stages["teachers"].computed == 4  # the new rate's relative teacher per frame
+    assert summary.stages["teachers"].computed == 4 * outputs  # the new rate's relative teachers per frame
     assert summary.stages["pseudo_labels"].computed == 4 * per_frame
     with ResultsStore(results) as store:
         rates = {r[0] for r in store.query("SELECT DISTINCT outlier_rate FROM calibrations")}

@@ -35,11 +35,30 @@ def test_committed_suites_load_and_plan() -> None:
     suite = plan.suite
     n_frames, n_settings = len(suite.frames()), len(suite.outlier_settings())
     n_combos = len(suite.calibration.methods) * len(suite.calibration.spaces)
+    n_outputs = len(suite.relative_outputs())  # relative_output = "match": one per fit space
+    assert suite.relative_output == "match" and n_outputs == 2
     assert plan.count() == {
-        "render": 3, "sensors": n_frames, "teachers": n_frames * (1 + n_settings),
+        "render": 3, "sensors": n_frames, "teachers": n_frames * (1 + n_settings * n_outputs),
         "pseudo_labels": n_frames * n_settings * n_combos,
-        "evaluation": n_frames * (1 + n_settings + n_settings * n_combos), "student": 3,
+        "evaluation": n_frames * (1 + n_settings * n_outputs + n_settings * n_combos), "student": 3,
     }
+
+
+def test_relative_output_pairs_each_fit_space_with_its_teacher_output() -> None:
+    suite = load_suite("quick")
+    plan = build_plan(suite)
+    labels = [t for t in plan.tasks if t.stage == "pseudo_labels"]
+    relative = {t.key: t.params["params"]["space"] for t in plan.tasks
+                if t.stage == "teachers" and "relative" in t.label}
+    for task in labels:
+        assert relative[task.inputs["relative"]] == task.params["space"]
+    data = suite.to_dict()
+    data["teachers"]["relative_output"] = "disparity"
+    fixed = suite_from_dict(data)
+    assert fixed.relative_outputs() == ("disparity",)
+    data["teachers"]["relative_output"] = "metric"
+    with pytest.raises(RsdInputError, match=r"teachers\.relative_output.*known: match, disparity, depth"):
+        suite_from_dict(data)
 
 
 def test_outlier_sweep_covers_the_grid() -> None:

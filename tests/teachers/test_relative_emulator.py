@@ -64,3 +64,17 @@ def test_seeded_per_frame_and_reproducible(small_street: tuple) -> None:  # type
     assert a.prediction.tobytes() != c.prediction.tobytes()  # another frame draws another map
     assert a.info["affine"] != c.info["affine"]
     assert [o.prediction.tobytes() for o in t.predict_batch([f0, f1], seed=3)] == [a.prediction.tobytes(), c.prediction.tobytes()]
+
+
+@pytest.mark.parametrize("model", ["uniform", "patches", "edges"])
+def test_an_outlier_sweep_changes_only_the_outliers(small_street: tuple, model: str) -> None:  # type: ignore[type-arg]
+    depths, labels = small_street[3], small_street[4]
+    base = RelativeTeacherParams(noise_sigma=0.02, field_sigma=0.05, outlier_model=model)
+    clean = emulate_relative(depths[0], base, np.random.default_rng(7), semantics=labels[0])
+    for rate in (0.1, 0.4):
+        params = RelativeTeacherParams(noise_sigma=0.02, field_sigma=0.05, outlier_model=model, outlier_rate=rate)
+        out = emulate_relative(depths[0], params, np.random.default_rng(7), semantics=labels[0])
+        assert out.affine == clean.affine
+        keep = ~out.outliers
+        assert np.array_equal(out.prediction[keep], clean.prediction[keep])
+        assert not np.array_equal(out.prediction[out.outliers], clean.prediction[out.outliers])
