@@ -43,10 +43,12 @@ __all__ = [
 #: Preemptive schedule: (subsample size, hypotheses kept after scoring on it), then exact scoring.
 DEFAULT_SCHEDULE: tuple[tuple[int, int], ...] = ((1024, 160), (8192, 40), (32768, 12))
 
-# Residual blocks of at most _ROWS hypotheses × _BLOCK/_ROWS points (512 KB of float32) stay in
-# the L2 cache through the abs/compare/sum passes; one (1000, 1024) block would not.
+# Residual blocks of at most _ROWS hypotheses × _BLOCK/_ROWS points (1 MB of float32, reused for
+# every block) stay in cache through the abs/compare/count passes; one (1000, 1024) block would
+# not. (Swept on the 2-vCPU Xeon: 64–256 rows × 64k–256k residuals are within ~5 %.)
 _ROWS = 128
-_BLOCK = 131072
+_BLOCK = 262144
+_LANE_CHUNK = 2040  # points whose inlier bytes one uint64 lane sum can hold (255 words)
 
 # Survival margin of a preemptive stage, in standard deviations (see select_hypothesis).
 _Z = 4.0
@@ -90,13 +92,14 @@ def draw_samples(
         return np.tile(np.arange(n_points, dtype=np.intp), (iterations, 1))
     if n_points >= 2 * sample_size * sample_size:
         idx = rng.integers(0, n_points, size=(iterations, sample_size), dtype=np.intp)
+        # Only the rows just (re)drawn are checked again: a row without duplicates stays as is.
+        rows = np.arange(iterations)
         for _ in range(64):
-            srt = np.sort(idx, axis=1)
-            bad = np.flatnonzero((srt[:, 1:] == srt[:, :-1]).any(axis=1))
-            if bad.size == 0:
+            rows = rows[_rows_with_duplicates(idx[rows], n_points)]
+            if rows.size == 0:
                 return idx
-            idx[bad] = rng.integers(0, n_points, size=(bad.size, sample_size), dtype=np.intp)
-        rows = np.flatnonzero((np.diff(np.sort(idx, axis=1), axis=1) == 0).any(axis=1))
+            idx[rows] = rng.integers(0, n_points, size=(rows.size, sample_size), dtype=np.intp)
+        rows = rows[_rows_with_duplicates(idx[rows], n_points)]
     else:
         idx = np.empty((iterations, sample_size), dtype=np.intp)
         rows = np.arange(iterations)
@@ -108,6 +111,13 @@ def draw_samples(
         keys = rng.random((sel.size, n_points), dtype=np.float32)
         idx[sel] = np.argpartition(keys, sample_size - 1, axis=1)[:, :sample_size]
     return idx
+
+
+def _rows_with_duplicates(idx: NDArray[np.intp], n_points: int) -> NDArray[np.intp]:
+    """Positions of the rows of ``idx`` (values in ``range(n_points)``) holding a repeated value."""
+    srt = np.sort(idx.astype(np.int32) if n_points <= np.iinfo(np.int32).max else idx, axis=1)
+    eq = srt[:, 1:] == srt[:, :-1]
+    return np.unique(np.flatnonzero(eq) // eq.shape[1]) if eq.shape[1] else np.empty(0, np.intp)
 
 
 def draw_hypotheses(
@@ -173,22 +183,58 @@ def score_hypotheses(
     k = scale.shape[0]
     n = design.shape[1]
     total = np.zeros(k, dtype=np.float64)
+    if k == 0 or n == 0:
+        return total
     rows = min(k, _ROWS)
-    cols = max(1024, _BLOCK // rows)
-    for r0 in range(0, k, rows):
-        block = coef[r0 : r0 + rows]
-        acc = total[r0 : r0 + rows]
-        for c0 in range(0, n, cols):
-            r = block @ design[:, c0 : c0 + cols]
+    # Column blocks of whole 2040-point chunks, so that _row_counts needs one reduction per block.
+    cols = min(n, max(_LANE_CHUNK, _BLOCK // rows // _LANE_CHUNK * _LANE_CHUNK))
+    # One residual buffer and one mask for all blocks: fresh arrays of this size would be mapped
+    # and page-faulted on every block. The mask's width is padded to whole 8-byte words (False).
+    buf = np.empty(rows * cols, dtype=np.float32)
+    padded = -(-cols // 8) * 8
+    mask = np.zeros((rows, padded), dtype=np.bool_)
+    for c0 in range(0, n, cols):
+        d = design[:, c0 : c0 + cols]
+        w = d.shape[1]
+        if w != cols:
+            padded = -(-w // 8) * 8
+            mask = np.zeros((rows, padded), dtype=np.bool_)
+        for r0 in range(0, k, rows):
+            block = coef[r0 : r0 + rows]
+            h = block.shape[0]
+            r = buf[: h * w].reshape(h, w)
+            np.matmul(block, d, out=r)
             if loss == "ransac":
                 np.abs(r, out=r)
-                acc += (r <= thr).sum(axis=1)
+                m = mask[:h]
+                np.less_equal(r, thr, out=m[:, :w])
+                total[r0 : r0 + h] += _row_counts(m)
             else:
                 np.square(r, out=r)
                 np.subtract(thr2, r, out=r)
                 np.maximum(r, 0.0, out=r)
-                acc += r.sum(axis=1, dtype=np.float64)
+                total[r0 : r0 + h] += r.sum(axis=1, dtype=np.float64)
     return total
+
+
+def _row_counts(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """True values per row of a C-contiguous (H, W) bool array, ``W`` a multiple of 8.
+
+    The rows are summed as uint64 words, 8 byte lanes at a time; chunks of at most 255 words
+    keep every lane below 256, so no carry crosses lanes, and the lane totals are then added.
+    ~3× faster than ``mask.sum(axis=1)``.
+    """
+    h, w = mask.shape
+    words = mask.view(np.uint64)
+    nw = w // 8
+    chunks = -(-nw // 255)
+    if nw % chunks == 0:  # equal chunks of <= 255 words: one reduction
+        lanes = words.reshape(h, chunks, nw // chunks).sum(axis=2, dtype=np.uint64)
+    else:
+        lanes = np.empty((h, chunks), dtype=np.uint64)
+        for i in range(chunks):
+            words[:, i * 255 : (i + 1) * 255].sum(axis=1, dtype=np.uint64, out=lanes[:, i])
+    return lanes.view(np.uint8).reshape(h, chunks * 8).sum(axis=1, dtype=np.int64)
 
 
 def count_inliers(
@@ -230,7 +276,8 @@ def select_hypothesis(
     for m, keep in schedule:
         if cand.size <= keep or m >= n:
             continue
-        sub = np.sort(rng.integers(0, n, size=m, dtype=np.intp))
+        # Unsorted: the gather stays in cache (x, y are small) and sorting cost more than it saved.
+        sub = rng.integers(0, n, size=m, dtype=np.intp)
         scores = score_hypotheses(
             hyp.scale[cand],
             hyp.shift[cand],

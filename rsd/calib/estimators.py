@@ -238,7 +238,8 @@ def _consensus(
         )
     # Final least-squares refit on the consensus set (the paper's last step). A consensus set
     # with constant x cannot be refitted; the hypothesis itself is then returned.
-    refit = lsq_fit(np.compress(inliers, x), np.compress(inliers, y))
+    members = np.flatnonzero(inliers)  # one mask scan for both gathers
+    refit = lsq_fit(x.take(members), y.take(members))
     rounds = 0
     if refit is not None:
         scale, shift = refit

@@ -58,43 +58,77 @@ class SupportStrategy:
 SUPPORTS: Registry[SupportStrategy] = Registry("support strategy")
 
 _SUBSAMPLE = 8192  # values drawn (strided) to bracket each order statistic
-_SIGMAS = 6.0  # bracket half-width in binomial standard deviations
+_SIGMAS = 4.5  # bracket half-width in binomial standard deviations (a miss only costs time)
+
+
+def _partition_ranks(values: NDArray[np.floating], ranks: list[int]) -> dict[int, float]:
+    """Exact ``k``-th smallest values (0-based) of a 1-D array by single-``kth`` partitions.
+
+    numpy's multi-``kth`` ``partition`` is several times slower than a single one, so the ranks
+    are taken in increasing order, each partitioning only what lies right of the previous rank;
+    a rank ``k + 1`` right after ``k`` is the minimum of what lies right of ``k``.
+    """
+    wanted = sorted(set(ranks))
+    out: dict[int, float] = {}
+    rest, offset = values, 0  # rest holds the values of ranks offset, offset + 1, ...
+    for k in wanted:
+        if k in out:
+            continue
+        part = np.partition(rest, k - offset)
+        out[k] = float(part[k - offset])
+        if k + 1 in wanted and k + 1 < offset + part.shape[0]:
+            out[k + 1] = float(part[k - offset + 1 :].min())
+        rest, offset = part[k - offset + 1 :], k + 1
+    return out
 
 
 def _order_statistics(values: NDArray[np.floating], groups: list[list[int]]) -> dict[int, float]:
     """Exact ``k``-th smallest values (0-based) of a 1-D array, for each ``k`` in each group.
 
-    Each group (a few neighbouring ranks) shares one bracket, so the full array is scanned about
-    three times per group instead of being partitioned.
+    Each group (a few neighbouring ranks) gets a bracket ``[lo, hi]`` from a strided subsample;
+    the values below the bracket are counted and the values inside it (~2.5 % of them) are
+    gathered and partitioned. Overlapping brackets are merged. A bracket is used only if its
+    counts prove that it holds its ranks; otherwise (a subsample misled by an adversarial order,
+    or a bracket at the array's end) the whole array is partitioned for those ranks.
     """
     n = values.shape[0]
-    flat = sorted({k for g in groups for k in g})
     if n <= 4 * _SUBSAMPLE:
-        part = np.partition(values, flat)
-        return {k: float(part[k]) for k in flat}
+        return _partition_ranks(values, [k for g in groups for k in g])
     step = n // _SUBSAMPLE
     sub = np.sort(values[::step])
     m = sub.shape[0]
     out: dict[int, float] = {}
-    for group in groups:
+    # brackets: [lo, hi, ranks]; overlapping ones are merged so that each value is in one bracket
+    brackets: list[list[Any]] = []
+    for group in sorted(groups):
         k0, k1 = min(group), max(group)
         q0, q1 = (k0 + 0.5) / n, (k1 + 0.5) / n
         lo_i = int(np.floor(q0 * m - _SIGMAS * np.sqrt(m * q0 * (1 - q0)) - 2))
         hi_i = int(np.ceil(q1 * m + _SIGMAS * np.sqrt(m * q1 * (1 - q1)) + 2))
-        if lo_i >= 0 and hi_i < m:
-            lo, hi = sub[lo_i], sub[hi_i]
-            inside_mask = values >= lo
-            below = n - int(np.count_nonzero(inside_mask))  # values are finite: no NaN
-            inside_mask &= values <= hi
-            inside = np.compress(inside_mask, values)
-            if below <= k0 and k1 < below + inside.shape[0]:
-                ranks = [k - below for k in group]
-                part = np.partition(inside, ranks)
-                out.update({k: float(part[k - below]) for k in group})
-                continue
-        # Bracket at the array's end, or misled by an adversarial order: partition everything.
-        part = np.partition(values, group)
-        out.update({k: float(part[k]) for k in group})
+        if lo_i < 0 or hi_i >= m:
+            out.update(_partition_ranks(values, group))
+        elif brackets and sub[lo_i] <= brackets[-1][1]:
+            brackets[-1][1] = max(brackets[-1][1], sub[hi_i])
+            brackets[-1][2] = brackets[-1][2] + list(group)
+        else:
+            brackets.append([sub[lo_i], sub[hi_i], list(group)])
+    if not brackets:
+        return out
+    # One gather per bracket: np.compress's cost grows with the fraction it keeps (branch
+    # misses), so two narrow brackets gathered apart are faster than their union gathered once.
+    below_mask = np.empty(n, dtype=np.bool_)
+    inside_mask = np.empty(n, dtype=np.bool_)
+    for lo, hi, ranks in brackets:
+        np.less(values, lo, out=below_mask)
+        below = int(np.count_nonzero(below_mask))  # values are finite: no NaN
+        np.less_equal(values, hi, out=inside_mask)
+        inside_mask ^= below_mask  # lo <= v <= hi
+        inside = np.compress(inside_mask, values)
+        if below <= min(ranks) and max(ranks) < below + inside.shape[0]:
+            found = _partition_ranks(inside, [k - below for k in ranks])
+            out.update({k: found[k - below] for k in ranks})
+        else:
+            out.update(_partition_ranks(values, ranks))
     return out
 
 

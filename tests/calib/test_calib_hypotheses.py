@@ -133,3 +133,37 @@ def test_consensus_is_within_half_a_percent_of_the_exhaustive_best_on_kitti_fram
     )
     assert fit.hypothesis is not None
     assert counts[fit.hypothesis] >= 0.995 * counts.max()
+
+
+@pytest.mark.parametrize("width", [8, 16, 2040, 2048, 4080, 4088, 21840, 21848])
+def test_row_counts_equal_a_plain_sum(width: int) -> None:
+    from rsd.calib._hypotheses import _row_counts
+
+    rng = np.random.default_rng(width)
+    for p in (0.0, 0.3, 1.0):  # all-True rows stress the byte lanes' carries
+        mask = rng.random((5, width)) < p
+        np.testing.assert_array_equal(_row_counts(mask), mask.sum(axis=1))
+
+
+@pytest.mark.parametrize("n_points", [1, 5, 8, 13, 1030, 2041, 70_001])
+@pytest.mark.parametrize("n_hyp", [1, 12, 130])
+def test_scores_equal_brute_force_at_any_block_shape(n_points: int, n_hyp: int) -> None:
+    rng = np.random.default_rng(n_points + n_hyp)
+    x = rng.random(n_points).astype(np.float32) * 10
+    y = (2 * x + rng.normal(0, 0.2, n_points)).astype(np.float32)
+    scale, shift = rng.normal(2, 0.02, n_hyp), rng.normal(0, 0.1, n_hyp)
+    design = _design(x, y)
+    r = np.abs(scale[:, None].astype(np.float32) * x + shift[:, None].astype(np.float32) - y)
+    got = score_hypotheses(scale, shift, design, threshold=0.1, loss="ransac")
+    np.testing.assert_array_equal(got, (r <= np.float32(0.1)).sum(axis=1))
+    reward = score_hypotheses(scale, shift, design, threshold=0.1, loss="msac")
+    want = np.maximum(np.float32(0.01) - r.astype(np.float64) ** 2, 0).sum(axis=1)
+    np.testing.assert_allclose(reward, want, rtol=1e-4, atol=1e-6)
+
+
+def test_redrawing_keeps_rows_without_duplicates() -> None:
+    # Rows are redrawn only while they hold a duplicate: with few points most rows do, and the
+    # result is still a uniform sample without replacement per row.
+    idx = draw_samples(5000, iterations=2000, sample_size=50, rng=np.random.default_rng(8))
+    assert all(np.unique(row).size == 50 for row in idx)
+    assert idx.min() >= 0 and idx.max() < 5000

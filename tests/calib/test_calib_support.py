@@ -138,3 +138,91 @@ def test_bad_arrays_raise() -> None:
         select_support(np.ones((3, 3)), np.ones((3, 3)))
     with pytest.raises(UnknownNameError):
         select_support(np.ones((3, 3)), strategy="median")
+
+
+# --------------------------------------------------------------------------- exact percentile paths
+
+
+def _numpy(values: np.ndarray, qs: tuple[float, ...]) -> np.ndarray:
+    return np.percentile(values.astype(np.float64), qs)
+
+
+_QS = (0.0, 0.001, 10.0, 12.5, 50.0, 87.5, 90.0, 99.999, 100.0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 4 * 8192, 4 * 8192 + 1, 60_000])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("kind", ["random", "all_equal", "two_values", "ties", "negative"])
+def test_percentiles_equal_numpy_on_adversarial_data(n: int, dtype: type, kind: str) -> None:
+    rng = np.random.default_rng(n)
+    if kind == "random":
+        values = rng.random(n) * 50
+    elif kind == "all_equal":
+        values = np.full(n, 7.25)
+    elif kind == "two_values":  # p10 and p90 fall on a tie run, the bracket is a single value
+        values = np.where(rng.random(n) < 0.5, 1.0, 2.0)
+    elif kind == "ties":
+        values = np.round(rng.random(n) * 4)
+    else:
+        values = rng.normal(size=n) * 1e3
+    values = values.astype(dtype)
+    np.testing.assert_array_equal(percentiles(values, _QS), _numpy(values, _QS))
+
+
+def test_partition_ranks_equals_sorting() -> None:
+    from rsd.calib.support import _partition_ranks
+
+    rng = np.random.default_rng(3)
+    values = np.round(rng.random(1000) * 30).astype(np.float32)  # many ties
+    want = np.sort(values)
+    for ranks in ([0], [999], [998, 999], [0, 1, 500, 501, 998, 999], [5, 5, 6], [3, 700, 4]):
+        got = _partition_ranks(values, ranks)
+        assert got == {k: float(want[k]) for k in ranks}
+
+
+def test_bracket_miss_falls_back_to_the_full_partition(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The strided subsample (every 12th value of 100 000) sees only zeros, so its bracket for
+    # p10 and p90 is [0, 0] (one merged bracket): far too few values inside; the counts must
+    # catch it.
+    import rsd.calib.support as support
+
+    n = 100_000
+    step = n // support._SUBSAMPLE
+    rng = np.random.default_rng(4)
+    values = (1.0 + rng.random(n) * 50).astype(np.float32)
+    values[::step] = 0.0
+    sizes: list[int] = []
+    real = support._partition_ranks
+
+    def spy(v: np.ndarray, ranks: list[int]) -> dict[int, float]:
+        sizes.append(v.shape[0])
+        return real(v, ranks)
+
+    monkeypatch.setattr(support, "_partition_ranks", spy)
+    qs = (10.0, 90.0)
+    np.testing.assert_array_equal(percentiles(values, qs), _numpy(values, qs))
+    assert sizes == [n]  # the bracket missed: the whole array was partitioned
+
+
+def test_brackets_are_used_on_ordinary_data(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rsd.calib.support as support
+
+    n = 200_000
+    values = np.random.default_rng(5).random(n).astype(np.float32)
+    sizes: list[int] = []
+    real = support._partition_ranks
+
+    def spy(v: np.ndarray, ranks: list[int]) -> dict[int, float]:
+        sizes.append(v.shape[0])
+        return real(v, ranks)
+
+    monkeypatch.setattr(support, "_partition_ranks", spy)
+    qs = (10.0, 90.0)
+    np.testing.assert_array_equal(percentiles(values, qs), _numpy(values, qs))
+    assert len(sizes) == 2 and max(sizes) < 0.05 * n  # only the bracketed few percent
+
+
+def test_overlapping_brackets_are_merged() -> None:
+    values = np.random.default_rng(6).random(300_000).astype(np.float32)
+    qs = (49.99, 50.0, 50.01, 50.5)  # neighbouring ranks whose brackets overlap
+    np.testing.assert_array_equal(percentiles(values, qs), _numpy(values, qs))
