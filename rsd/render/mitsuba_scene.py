@@ -404,7 +404,10 @@ class MitsubaScene:
         sensor = self.sensor(camera)
         sensor.set_pose(world_from_cam)
         seed32 = int(seed) & 0xFFFFFFFF
-        if self.scalar or os.environ.get("RSD_FREEZE", "1") == "0":
+        # Freezing is opt-in (RSD_FREEZE=1): moving vehicles change the scene every frame, so the
+        # recording is redone each frame and Dr.Jit warns about it, for no measured gain (full
+        # 1242x375 frame, 16 spp: 0.944 s median either way on 2 cores).
+        if self.scalar or os.environ.get("RSD_FREEZE", "0") != "1":
             image = _render(self.mi, self.mi_scene, sensor, self.integrator, sensor.world_from_cam, seed32, int(spp))
         else:
             # A frozen render replays the recorded kernel launch instead of re-tracing the Python

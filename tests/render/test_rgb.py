@@ -73,6 +73,7 @@ def test_frozen_render_equals_plain_render_with_moving_vehicles(monkeypatch: pyt
     r = Renderer(scene, camera=Camera.kitti(96, 32))
     if r.mitsuba.scalar:
         pytest.skip("scalar variants never freeze")
+    monkeypatch.setenv("RSD_FREEZE", "1")
     frozen = []
     for i in (0, 3, 5):
         r.mitsuba.set_frame(i)
