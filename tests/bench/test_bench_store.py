@@ -144,8 +144,13 @@ def test_export_parquet_needs_pyarrow(tmp_path: Path) -> None:
             with pytest.raises(RsdInputError, match="pip install pyarrow"):
                 store.export(tmp_path / "out", format="parquet")
             assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
-        else:  # pragma: no cover - depends on the environment
-            files = store.export(tmp_path / "out", format="parquet")
-            assert all(p.suffix == ".parquet" for p in files)
+        else:
+            store.write_task(_task("k1"), {"calibrations": [_calib("f0", 0.1, 2.0)]})
+            files = store.export(tmp_path / "out", format="parquet", tables=["calibrations"])
+            assert [p.name for p in files] == ["calibrations.parquet"]
+            import pyarrow.parquet as pq
+
+            row = pq.read_table(files[0]).to_pylist()[0]
+            assert row["frame_id"] == "f0" and row["scale"] == 2.0 and row["task_key"] == "k1"
         with pytest.raises(RsdInputError, match="known: csv, parquet"):
             store.export(tmp_path / "out", format="xlsx")
