@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from rsd import __version__
 from rsd._progress import progress
 from rsd._validate import RsdInputError, check_range
-from rsd.commands._common import add_command
+from rsd.commands._common import add_command, command_line
 from rsd.commands._frames import pair_inputs
 from rsd.commands._tables import format_metrics_table
 from rsd.io import read_depth, write_json_atomic
@@ -100,18 +100,6 @@ def _frames_from_files(args: argparse.Namespace) -> Frames:
         yield name, pred_path, pred, gt_path, gt
 
 
-def _command_line(config: dict[str, Any]) -> list[str]:
-    """The resolved command, every option spelled out, so the run can be repeated exactly."""
-    argv = ["rsd", "eval"]
-    for key, value in config.items():
-        flag = "--" + key.replace("_", "-")
-        if isinstance(value, bool):
-            argv += [flag] if value else []
-        else:
-            argv += [flag, str(value)]
-    return argv
-
-
 def run(args: argparse.Namespace) -> int:
     if not (0.0 < args.min_depth < args.max_depth):
         raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
@@ -155,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             "allow_unmatched": args.allow_unmatched,
         }
         record: dict[str, Any] = {
-            "command": _command_line({k: v for k, v in config.items() if v is not None}),
+            "command": command_line(["rsd", "eval"], {k: v for k, v in config.items() if v is not None}),
             "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
             "versions": {"rsd": __version__, "numpy": np.__version__},
         }

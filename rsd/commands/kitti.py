@@ -13,7 +13,7 @@ import numpy as np
 from rsd import __version__
 from rsd._progress import progress
 from rsd._validate import RsdInputError, check_range
-from rsd.commands._common import add_command
+from rsd.commands._common import add_command, command_line
 from rsd.commands._frames import describe_missing
 from rsd.commands._tables import format_metrics_table
 from rsd.io import list_frames, read_depth, write_json_atomic
@@ -112,18 +112,6 @@ def run_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def _command_line(config: dict[str, Any]) -> list[str]:
-    """The resolved command, every option spelled out, so the run can be repeated exactly."""
-    argv = ["rsd", "kitti", "eval"]
-    for key, value in config.items():
-        flag = "--" + key.replace("_", "-")
-        if isinstance(value, bool):
-            argv += [flag] if value else []
-        else:
-            argv += [flag, str(value)]
-    return argv
-
-
 def run_eval(args: argparse.Namespace) -> int:
     if not (0.0 < args.min_depth < args.max_depth):
         raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
@@ -172,7 +160,7 @@ def run_eval(args: argparse.Namespace) -> int:
             "allow_missing": args.allow_missing,
         }  # fmt: skip
         record = {
-            "command": _command_line(config),
+            "command": command_line(["rsd", "kitti", "eval"], config),
             "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
             "versions": {"rsd": __version__, "numpy": np.__version__},
             "dataset": {"summary": ds.summary(), "listed": ds.n_listed, "usable": len(ds), "missing": dict(ds.missing)},
