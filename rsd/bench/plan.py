@@ -18,6 +18,10 @@ stage's output changes), its parameters and its inputs' keys. So a task's key ch
 when something it depends on changes: a new outlier rate adds relative-teacher, pseudo-label and
 evaluation tasks for that rate and leaves renders, LiDAR and the metric teacher alone.
 
+With a KITTI root (``build_plan(suite, kitti_root=...)``), a suite's ``[kitti]`` table adds
+teachers (prediction files), pseudo-label and evaluation tasks per real KITTI frame
+(:mod:`rsd.bench.kitti`).
+
 Seeds come from :func:`rsd.bench.tasks.derive_seed` over the suite seed and the task's identity.
 The relative teacher and the calibration use the same seed at every outlier setting of a frame,
 so a sweep varies the outliers and nothing else.
@@ -27,10 +31,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from rsd.bench.suite import FrameRef, OutlierSetting, Suite
 from rsd.bench.tasks import Task, derive_seed, task_key
+
+if TYPE_CHECKING:
+    from rsd.bench.kitti import KittiPlan
 
 __all__ = ["STAGE_VERSIONS", "Plan", "build_plan", "preview_frames"]
 
@@ -60,6 +68,10 @@ class Plan:
     relative: dict[tuple[str, OutlierSetting, str], Task] = field(default_factory=dict)
     labels: dict[tuple[str, OutlierSetting, str, str], Task] = field(default_factory=dict)
     students: dict[str, Task] = field(default_factory=dict)
+    #: The real-KITTI part (:mod:`rsd.bench.kitti`), when planned with a KITTI root.
+    kitti: KittiPlan | None = None
+    #: Things the user should know about the plan (KITTI frames skipped, ...), one line each.
+    notes: list[str] = field(default_factory=list)
 
     def add(self, task: Task) -> Task:
         self.tasks.append(task)
@@ -78,6 +90,8 @@ class Plan:
                     "path": str(cache_entry("render", render.key)),
                 }
             )
+        if self.kitti is not None:
+            rows += self.kitti.frame_rows
         return rows
 
     def count(self) -> dict[str, int]:
@@ -110,8 +124,18 @@ def _frame_params(f: FrameRef) -> dict[str, Any]:
     return {"frame_id": f.frame_id, "index": f.index}
 
 
-def build_plan(suite: Suite) -> Plan:
-    """Every task of ``suite`` (see the module docstring)."""
+def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
+    """Every task of ``suite`` (see the module docstring).
+
+    With ``kitti_root``, the suite's ``[kitti]`` part is planned too (:mod:`rsd.bench.kitti`);
+    without one, a ``[kitti]`` table adds nothing but a note.
+
+    Raises
+    ------
+    RsdInputError
+        ``kitti_root`` is given but the suite has no ``[kitti]`` table, or its prediction folders
+        are missing.
+    """
     plan = Plan(suite)
     ev = suite.evaluation
     previews = preview_frames(suite)
@@ -235,7 +259,30 @@ def build_plan(suite: Suite) -> Plan:
 
     if suite.student is not None:
         _add_students(plan, eval_params)
+    _add_kitti(plan, kitti_root)
     return plan
+
+
+def _add_kitti(plan: Plan, kitti_root: str | Path | None) -> None:
+    suite = plan.suite
+    if kitti_root is None:
+        if suite.kitti is not None:
+            plan.notes.append(
+                f"suite {suite.name} has a [kitti] table but no KITTI root was given "
+                "(--kitti PATH or RSD_KITTI_ROOT): the real-KITTI part is not run"
+            )
+        return
+    if suite.kitti is None:
+        from rsd._validate import RsdInputError
+
+        raise RsdInputError(
+            f"{suite.source or suite.name}: a KITTI root was given but the suite has no [kitti] table "
+            "naming the folders of precomputed teacher predictions (see docs/bench.md)"
+        )
+    from rsd.bench.kitti import add_kitti
+
+    plan.kitti = add_kitti(plan, Path(kitti_root))
+    plan.notes += plan.kitti.notes
 
 
 def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:

@@ -88,6 +88,7 @@ class RunSummary:
     failures: list[tuple[str, str, str]] = field(default_factory=list)  # (stage, label, error)
     report_dir: Path | None = None
     pruned: int = 0
+    notes: list[str] = field(default_factory=list)  # the plan's notes (e.g. KITTI frames skipped)
 
     @property
     def n_failed(self) -> int:
@@ -107,6 +108,7 @@ class RunSummary:
                 f"  {name:<14}{s.total:>7}{s.earlier:>9}{s.cached:>8}{s.computed:>7}{s.failed:>8}"
                 f"{s.blocked:>9}{s.span_s:>9.1f}{s.task_s:>9.1f}{s.cpu_s:>9.1f}"
             )
+        lines += [f"  note: {n}" for n in self.notes]
         if self.pruned:
             lines.append(f"  pruned {self.pruned} task(s) of an earlier suite configuration")
         for stage, label, error in self.failures[:10]:
@@ -484,6 +486,7 @@ def run_suite(
     wait: bool = False,
     command: str | None = None,
     bars: Bars | None = None,
+    kitti_root: str | Path | None = None,
 ) -> RunSummary:
     """Run (or resume) a suite into ``results_dir`` and build its report.
 
@@ -509,6 +512,8 @@ def run_suite(
         Wait for another runner holding ``results_dir`` instead of failing.
     command : str, optional
         Command line recorded with the run.
+    kitti_root : path, optional
+        KITTI root: also run the suite's ``[kitti]`` part (:mod:`rsd.bench.kitti`).
 
     Raises
     ------
@@ -521,7 +526,7 @@ def run_suite(
 
     results_dir = Path(results_dir)
     started = time.perf_counter()
-    plan = build_plan(suite)
+    plan = build_plan(suite, kitti_root=kitti_root)
     out_dir = Path(report_out) if report_out is not None else results_dir / "report"
     with RunLock(results_dir, wait=wait), ResultsStore(results_dir) as store:
         cache = StageCache(Path(cache_dir) if cache_dir is not None else results_dir / "cache")
@@ -531,10 +536,13 @@ def run_suite(
         store.sync_frames(plan.frame_rows(lambda stage, key: _relative(cache.entry(stage, key), results_dir)))
         exe = create_executor(executor, workers=workers, address=address)
         run_id = new_run_id()
-        summary = RunSummary(run_id, results_dir, pruned=pruned)
+        summary = RunSummary(run_id, results_dir, pruned=pruned, notes=list(plan.notes))
+        env = collect_env(exe)
+        if plan.kitti is not None:
+            env["kitti_root"] = str(plan.kitti.root)
         store.start_run(
             run_id=run_id, suite=suite.name, suite_hash=suite.content_hash,
-            command=command or command_line(), config=suite.to_dict(), env=collect_env(exe),
+            command=command or command_line(), config=suite.to_dict(), env=env,
         )  # fmt: skip
         status = "interrupted"
         try:
@@ -585,7 +593,8 @@ def suite_status(results_dir: str | Path) -> tuple[dict[str, Any], dict[str, Sta
         if run is None:
             raise RsdInputError(f"{results_dir}: the results store has no run yet")
         suite = suite_from_dict(run["config"], source=f"{results_dir} (stored config)")
-        plan = build_plan(suite)
+        kitti = run["env"].get("kitti_root")
+        plan = build_plan(suite, kitti_root=kitti if kitti and Path(kitti).is_dir() else None)
         status = store.task_status()
         failed = store.failed_tasks()
     out: dict[str, StageStatus] = {}

@@ -41,6 +41,7 @@ __all__ = [
     "DriveSpec",
     "EvaluationSpec",
     "FrameRef",
+    "KittiSpec",
     "OutlierSetting",
     "StudentSpec",
     "Suite",
@@ -216,6 +217,27 @@ class StudentSpec:
 
 
 @dataclass(frozen=True)
+class KittiSpec:
+    """The suite's real-KITTI part (``[kitti]``), planned only when a KITTI root is given.
+
+    The folders are names relative to the KITTI root (or absolute paths) of the user's
+    precomputed teacher outputs, one file per frame named ``<KittiFrame.file_stem>.{exr,png,npy}``.
+    """
+
+    split: str = "eigen_benchmark"  # a shipped split name, or a split file (relative to the root)
+    gt: str = "annotated"  # annotated | velodyne
+    frames: int | None = None  # at most this many usable frames (split order); None = all
+    metric_predictions: str = ""
+    relative_predictions: str = ""
+    relative_space: str = "disparity"  # what the relative predictions are affine in
+
+    @property
+    def gt_name(self) -> str:
+        """The ``metrics.gt`` label: KITTI's annotated maps or its raw Velodyne scans."""
+        return "lidar_annotated" if self.gt == "annotated" else "lidar_raw"
+
+
+@dataclass(frozen=True)
 class Suite:
     """A validated benchmark suite (see the module docstring and ``docs/bench.md``)."""
 
@@ -240,6 +262,8 @@ class Suite:
     #: calibration, so each space's formula is tested under its own model), "disparity" (Depth
     #: Anything / MiDaS) or "depth" (the paper's Eq. 1 model), for every space.
     relative_output: str = "match"
+    #: Real KITTI frames to calibrate and evaluate when a KITTI root is given (``[kitti]``).
+    kitti: KittiSpec | None = None
     source: str = ""  # the file it came from (not part of the hash)
 
     def relative_output_for(self, space: str) -> str:
@@ -306,6 +330,13 @@ class Suite:
                 "outliers": "all" if self.artifacts.all_outliers else "none",
             },
         }
+        if self.kitti is not None:
+            k = self.kitti
+            d["kitti"] = {
+                "split": k.split, "gt": k.gt, "metric_predictions": k.metric_predictions,
+                "relative_predictions": k.relative_predictions, "relative_space": k.relative_space,
+                **({"frames": k.frames} if k.frames is not None else {}),
+            }  # fmt: skip
         if self.student is not None:
             s = self.student
             d["student"] = {
@@ -560,6 +591,7 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
     artifacts = ArtifactSpec(art_frames, art_outliers == "all")
 
     student = _parse_student(root, source, methods, spaces, models, rates, drives)
+    kitti = _parse_kitti(root, source)
     root.finish()
     return Suite(
         name=name,
@@ -580,8 +612,34 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
         artifacts=artifacts,
         student=student,
         relative_output=relative_output,
+        kitti=kitti,
         source=source,
     )
+
+
+def _parse_kitti(root: _Table, source: str) -> KittiSpec | None:
+    if "kitti" not in root.data:
+        root.used.add("kitti")
+        return None
+    from rsd.datasets.kitti import GT_SOURCES
+
+    t = root.table("kitti")
+    split = t.get("split", "eigen_benchmark", kind=str)
+    if not split:
+        raise RsdInputError(f"{where(source, 'kitti.split')}expected a split name or a split file")
+    gt = t.get("gt", "annotated", kind=str)
+    check_choice(gt, GT_SOURCES, name="field 'kitti.gt'", source=source)
+    frames = _int(t, "frames", 0, low=0)
+    folders = []
+    for key in ("metric_predictions", "relative_predictions"):
+        value = t.get(key, kind=str)
+        if not value:
+            raise RsdInputError(f"{where(source, t.key(key))}expected a folder (relative to the KITTI root)")
+        folders.append(value)
+    space = t.get("relative_space", "disparity", kind=str)
+    check_choice(space, ("disparity", "depth"), name="field 'kitti.relative_space'", source=source)
+    t.finish()
+    return KittiSpec(split, gt, frames or None, folders[0], folders[1], space)
 
 
 def _teacher_name(t: _Table, kind: str) -> str:

@@ -56,6 +56,9 @@ def register(subparsers: Any) -> None:
                      help="wait for another runner on the same results directory instead of failing")
     run.add_argument("--report-out", type=Path, metavar="DIR", help="report folder (default: reports/<suite>)")
     run.add_argument("--no-report", action="store_true", help="do not build the report")
+    run.add_argument("--kitti", type=Path, metavar="PATH",
+                     help="KITTI root: also calibrate and evaluate the suite's [kitti] part on real "
+                          "KITTI frames (default: $RSD_KITTI_ROOT; see docs/kitti.md)")
     run.set_defaults(func=_run)
 
     ls = add_command(
@@ -82,18 +85,23 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from rsd.bench.runner import TaskFailedError, run_suite
     from rsd.bench.suite import load_suite
+    from rsd.datasets.kitti import find_kitti_root
 
     suite = load_suite(args.suite)
+    kitti = find_kitti_root(args.kitti)
+    if kitti is not None and suite.kitti is None and args.kitti is None:
+        kitti = None  # RSD_KITTI_ROOT is set for other commands; this suite has no [kitti] part
     results = args.results or Path("runs") / suite.name
     cache = args.cache or (Path(os.environ["RSD_CACHE"]) if os.environ.get("RSD_CACHE") else None)
     report_out = args.report_out or Path("reports") / suite.name
     workers = args.workers or (os.cpu_count() or 1)
-    print(f"rsd bench: suite {suite.name} ({suite.source}) -> {results}", file=sys.stderr)
+    print(f"rsd bench: suite {suite.name} ({suite.source}) -> {results}"
+          + (f" (KITTI: {kitti})" if kitti is not None else ""), file=sys.stderr)
     try:
         summary = run_suite(
             suite, results, cache_dir=cache, workers=workers, executor=args.executor,
             address=args.address, fail_fast=args.fail_fast, report_out=report_out,
-            report=not args.no_report, wait=args.wait,
+            report=not args.no_report, wait=args.wait, kitti_root=kitti,
         )  # fmt: skip
     except TaskFailedError as exc:
         print(f"rsd bench run: {exc}", file=sys.stderr)
