@@ -70,8 +70,9 @@ CLEAN: Setting = ("none", 0.0)
 _MAX_LISTED = 20
 _KITTI_HELP = (
     "KITTI was not provided: this run has no frame with dataset 'kitti'. To add a real-KITTI "
-    "section, run the suite with `rsd bench run SUITE --kitti PATH` (or set `RSD_KITTI_ROOT=PATH`), "
-    "PATH holding the KITTI raw drives and `data_depth_annotated`; then rebuild this report."
+    "section, run a suite with a `[kitti]` table (e.g. `paper`, or add one: docs/bench.md) as "
+    "`rsd bench run SUITE --kitti PATH` (or set `RSD_KITTI_ROOT=PATH`), PATH holding the KITTI raw "
+    "drives, `data_depth_annotated` and the teacher predictions the table names."
 )
 
 
