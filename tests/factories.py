@@ -738,3 +738,61 @@ def write_street_drive(folder, *, n: int = 2, seed: int = 0, width: int = 207, h
         "frames": [{"index": i, "name": f"{i:06d}", "time": 0.1 * i, "world_from_cam": poses[i].tolist()} for i in range(n)],
     })
     return root
+
+
+#: (width, height) of the KITTI-layout fixture of :func:`write_kitti_root`.
+KITTI_FIXTURE_SIZE = (64, 24)
+
+
+def write_kitti_root(root, frames, *, skip_relative: frozenset[int] = frozenset()) -> None:  # type: ignore[no-untyped-def]
+    """A KITTI root holding ``frames`` (:class:`rsd.datasets.kitti.KittiFrame`): calibration,
+    images, annotated depth, and teacher predictions under ``predictions/metric`` (gt·1.1 with 2 %
+    noise) and ``predictions/relative`` (3/gt + 0.05), skipping the relative ones of ``skip_relative``."""
+    from rsd.io import write_depth, write_rgb
+
+    W, H = KITTI_FIXTURE_SIZE
+    FX, CX, CY = 721.5377 * W / 1242, 609.5593 * W / 1242, 172.854 * H / 375
+    for date in {f.date for f in frames}:
+        d = root / date
+        d.mkdir(parents=True, exist_ok=True)
+        p2 = [FX, 0, CX, 0.0, 0, FX, CY, 0.0, 0, 0, 1, 0]
+        (d / "calib_cam_to_cam.txt").write_text(
+            f"R_rect_00: 1 0 0 0 1 0 0 0 1\nP_rect_02: {' '.join(map(str, p2))}\nS_rect_02: {W} {H}\n"
+        )
+        (d / "calib_velo_to_cam.txt").write_text("R: 0 -1 0 0 0 -1 1 0 0\nT: 0.0 -0.08 -0.27\n")
+    for i, f in enumerate(frames):
+        rng = np.random.default_rng(i)
+        dense = road_depth((H, W), seed=i)
+        sparse = np.where(rng.random((H, W)) < 0.4, dense, 0.0).astype(np.float32)
+        f.image_path(root).parent.mkdir(parents=True, exist_ok=True)
+        write_rgb(f.image_path(root), rng.integers(0, 255, (H, W, 3), dtype=np.uint8))
+        gt_path = f.annotated_paths(root)[0]
+        gt_path.parent.mkdir(parents=True, exist_ok=True)
+        write_depth(gt_path, sparse)
+        metric = np.where(dense > 0, dense * 1.1 * (1 + 0.02 * rng.standard_normal((H, W))), 0.0)
+        (root / "predictions" / "metric").mkdir(parents=True, exist_ok=True)
+        np.save(root / "predictions" / "metric" / f"{f.file_stem}.npy", metric.astype(np.float32))
+        (root / "predictions" / "relative").mkdir(parents=True, exist_ok=True)
+        if i not in skip_relative:
+            inv = np.where(dense > 0, 1.0 / np.where(dense > 0, dense, 1.0), 0.0)
+            np.save(root / "predictions" / "relative" / f"{f.file_stem}.npy", (3.0 * inv + 0.05).astype(np.float32))
+
+
+def tiny_depth_anything(folder, *, depth_type: str = "relative"):  # type: ignore[no-untyped-def]
+    """A randomly initialised Depth Anything with a 2-layer, 32-wide Dinov2 backbone."""
+    import torch
+    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config
+
+    torch.manual_seed(0)
+    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64,
+                            image_size=56, patch_size=14, out_features=["stage1", "stage2"],
+                            reshape_hidden_states=False)
+    config = DepthAnythingConfig(backbone_config=backbone, reassemble_hidden_size=32, neck_hidden_sizes=[16, 32], reassemble_factors=[2, 1],
+                                 fusion_hidden_size=16, head_hidden_size=8, depth_estimation_type=depth_type,
+                                 max_depth=80)
+    DepthAnythingForDepthEstimation(config).eval().save_pretrained(folder)
+    (folder / "preprocessor_config.json").write_text(
+        '{"size": {"height": 56, "width": 56}, "ensure_multiple_of": 14,'
+        ' "image_mean": [0.485, 0.456, 0.406], "image_std": [0.229, 0.224, 0.225]}'
+    )
+    return folder

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -84,6 +85,82 @@ def register(subparsers: Any) -> None:
         help="score the frames that have a prediction and report the others, instead of failing",
     )  # fmt: skip
     e.set_defaults(func=run_eval)
+    pr = add_command(
+        sub,
+        "predict",
+        help="run an image teacher (transformers: Depth Anything from local weights) on KITTI frames",
+        description=(
+            "Predict every usable frame of the split with a registered teacher that looks at the "
+            "image (e.g. `transformers`, loading Depth Anything V1/V2 from a local folder or the "
+            "local cache only) and write one float32 .npy per frame, named "
+            "<drive>_<frame:010d>_<side>.npy, plus predict.json with the teacher's parameters. "
+            "These are the files a suite's [kitti] table (metric_predictions / "
+            "relative_predictions) and `rsd kitti eval` read. Frames already predicted are kept."
+        ),
+        example=(
+            "rsd kitti predict --kitti /data/kitti --teacher transformers "
+            "--param model=/models/depth-anything-v2-large --out /data/kitti/predictions/depth_anything"
+        ),
+    )
+    _dataset_options(pr)
+    pr.add_argument("--teacher", default="transformers", help="registered teacher name (default: transformers)")
+    pr.add_argument(
+        "--param", action="append", default=[], metavar="KEY=VALUE",
+        help="teacher parameter, repeatable (e.g. model=PATH, device=cuda, batch_size=8)",
+    )  # fmt: skip
+    pr.add_argument("--out", type=Path, required=True, metavar="FOLDER", help="where the .npy files go")
+    pr.add_argument("--frames", type=int, default=0, metavar="N", help="at most N frames, in split order (default: all)")
+    pr.add_argument("--batch", type=int, default=4, metavar="B", help="frames per teacher call (default: 4)")
+    pr.set_defaults(func=run_predict)
+
+
+def _parse_params(items: list[str]) -> dict[str, Any]:
+    """``["model=/m", "batch_size=8"]`` -> ``{"model": "/m", "batch_size": 8}`` (ints and floats parsed)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise RsdInputError(f"--param: expected KEY=VALUE, got {item!r}")
+        parsed: Any = value
+        for cast in (int, float):
+            try:
+                parsed = cast(value)
+                break
+            except ValueError:
+                continue
+        out[key] = parsed
+    return out
+
+
+def run_predict(args: argparse.Namespace) -> int:
+    from rsd.teachers import TeacherFrame, create
+
+    check_range(args.batch, name="--batch", low=1)
+    check_range(args.frames, name="--frames", low=0)
+    teacher = create(args.teacher, **_parse_params(args.param))
+    ds = open_dataset(args)
+    print(ds.summary(), file=sys.stderr)
+    frames = list(ds)[: args.frames or None]
+    args.out.mkdir(parents=True, exist_ok=True)
+    todo = [f for f in frames if not (args.out / f"{f.file_stem}.npy").is_file()]
+    if len(todo) < len(frames):
+        print(f"{len(frames) - len(todo)} frames already predicted in {args.out}; kept", file=sys.stderr)
+    batches = [todo[i:i + args.batch] for i in range(0, len(todo), args.batch)]
+    for batch in progress(batches, desc="kitti predict", total=len(batches)):
+        inputs = [TeacherFrame(f.file_stem, f.index, rgb=ds.read_rgb(f), camera=ds.camera(f)) for f in batch]
+        for frame, out in zip(batch, teacher.predict_batch(inputs)):
+            # atomic per frame: an interrupted run keeps every finished frame and no partial one
+            path = args.out / f"{frame.file_stem}.npy"
+            tmp = path.with_name(f".{path.name}.tmp.npy")
+            np.save(tmp, np.asarray(out.prediction, dtype=np.float32))
+            os.replace(tmp, path)
+    write_json_atomic(
+        args.out / "predict.json",
+        {"teacher": teacher.params(), "kind": teacher.kind, "split": str(args.split), "gt": args.gt,
+         "frames": len(frames), "kitti_root": str(ds.root)},
+    )
+    print(f"wrote {len(todo)} predictions ({teacher.kind}) to {args.out}")
+    return 0
 
 
 def open_dataset(args: argparse.Namespace) -> Any:

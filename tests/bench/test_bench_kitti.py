@@ -21,49 +21,21 @@ from rsd.bench.runner import run_suite, suite_status
 from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, load_suite, suite_from_dict
 from rsd.datasets.kitti import KittiFrame, read_split
-from rsd.io import read_depth, write_depth, write_rgb
+from rsd.io import read_depth
 from rsd.metrics import compute
-from tests.factories import road_depth
+from tests.factories import KITTI_FIXTURE_SIZE, write_kitti_root
 from tests.report.report_parsing import html_tables
 
+W, H = KITTI_FIXTURE_SIZE
+
 SUITE = Path(__file__).parent / "suites" / "tiny_kitti.toml"
-W, H = 64, 24
-FX, CX, CY = 721.5377 * W / 1242, 609.5593 * W / 1242, 172.854 * H / 375
-
-
-def write_kitti(root: Path, frames: list[KittiFrame], *, skip_relative: frozenset[int] = frozenset()) -> None:
-    """A KITTI root holding ``frames``: calibration, images, annotated depth, predictions."""
-    for date in {f.date for f in frames}:
-        d = root / date
-        d.mkdir(parents=True, exist_ok=True)
-        p2 = [FX, 0, CX, 0.0, 0, FX, CY, 0.0, 0, 0, 1, 0]
-        (d / "calib_cam_to_cam.txt").write_text(
-            f"R_rect_00: 1 0 0 0 1 0 0 0 1\nP_rect_02: {' '.join(map(str, p2))}\nS_rect_02: {W} {H}\n"
-        )
-        (d / "calib_velo_to_cam.txt").write_text("R: 0 -1 0 0 0 -1 1 0 0\nT: 0.0 -0.08 -0.27\n")
-    for i, f in enumerate(frames):
-        rng = np.random.default_rng(i)
-        dense = road_depth((H, W), seed=i)
-        sparse = np.where(rng.random((H, W)) < 0.4, dense, 0.0).astype(np.float32)
-        f.image_path(root).parent.mkdir(parents=True, exist_ok=True)
-        write_rgb(f.image_path(root), rng.integers(0, 255, (H, W, 3), dtype=np.uint8))
-        gt_path = f.annotated_paths(root)[0]
-        gt_path.parent.mkdir(parents=True, exist_ok=True)
-        write_depth(gt_path, sparse)
-        metric = np.where(dense > 0, dense * 1.1 * (1 + 0.02 * rng.standard_normal((H, W))), 0.0)
-        (root / "predictions" / "metric").mkdir(parents=True, exist_ok=True)
-        np.save(root / "predictions" / "metric" / f"{f.file_stem}.npy", metric.astype(np.float32))
-        (root / "predictions" / "relative").mkdir(parents=True, exist_ok=True)
-        if i not in skip_relative:
-            inv = np.where(dense > 0, 1.0 / np.where(dense > 0, dense, 1.0), 0.0)
-            np.save(root / "predictions" / "relative" / f"{f.file_stem}.npy", (3.0 * inv + 0.05).astype(np.float32))
 
 
 @pytest.fixture
 def kitti_root(tmp_path: Path) -> tuple[Path, list[KittiFrame]]:
     frames = read_split("eigen_benchmark")[:3]
     root = tmp_path / "kitti"
-    write_kitti(root, frames, skip_relative=frozenset({2}))
+    write_kitti_root(root, frames, skip_relative=frozenset({2}))
     return root, frames
 
 
@@ -99,7 +71,7 @@ def test_without_a_root_nothing_changes(tiny_suite: Suite) -> None:
 
 
 def test_missing_prediction_folder_is_an_error_before_running(tmp_path: Path) -> None:
-    write_kitti(tmp_path, read_split("eigen_benchmark")[:1])
+    write_kitti_root(tmp_path, read_split("eigen_benchmark")[:1])
     shutil.rmtree(tmp_path / "predictions" / "relative")
     with pytest.raises(RsdInputError, match="relative_predictions"):
         build_plan(load_suite(SUITE), kitti_root=tmp_path)
@@ -212,7 +184,7 @@ def test_velodyne_ground_truth_is_the_projected_scan(tmp_path: Path) -> None:
 
     frames = read_split("eigen_benchmark")[:1]
     root = tmp_path / "kitti"
-    write_kitti(root, frames)
+    write_kitti_root(root, frames)
     f = frames[0]
     # Points on a wall 15 m ahead of the camera, in the LiDAR frame (x forward, y left, z up).
     ys, zs = np.meshgrid(np.linspace(-1.0, 1.0, 40), np.linspace(-1.0, 0.2, 20))
@@ -239,7 +211,7 @@ def test_velodyne_ground_truth_is_the_projected_scan(tmp_path: Path) -> None:
 def test_wrong_size_prediction_fails_its_frame_only(tmp_path: Path) -> None:
     frames = read_split("eigen_benchmark")[:3]
     root = tmp_path / "kitti"
-    write_kitti(root, frames)
+    write_kitti_root(root, frames)
     np.save(root / "predictions" / "metric" / f"{frames[1].file_stem}.npy", np.ones((H, W + 1), np.float32))
     data = load_suite(SUITE).to_dict()
     data["kitti"]["frames"] = 2  # the third frame is not planned

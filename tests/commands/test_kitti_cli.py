@@ -94,3 +94,30 @@ def test_eval_missing_predictions(kitti, tmp_path, capsys) -> None:  # type: ign
     assert main([*args, "--allow-missing", "--json", str(record_path)]) == 0
     assert read_json(record_path)["aggregate"]["rmse"] == aggregate(rows)["rmse"]
     assert main(["kitti", "eval", "--pred", str(tmp_path / "none"), "--kitti", str(out)]) == 2
+
+
+def test_kitti_predict_writes_what_a_kitti_suite_reads(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("transformers")
+    import json
+
+    from tests.factories import KITTI_FIXTURE_SIZE, tiny_depth_anything, write_kitti_root
+
+    frames = read_split("eigen_benchmark")[:3]
+    root = tmp_path / "kitti"
+    write_kitti_root(root, frames)
+    model = tiny_depth_anything(tmp_path / "tiny")
+    out = root / "predictions" / "da"
+    argv = ["kitti", "predict", "--kitti", str(root), "--teacher", "transformers",
+            "--param", f"model={model}", "--param", "device=cpu", "--out", str(out), "--batch", "2"]
+    assert main(argv) == 0
+    w, h = KITTI_FIXTURE_SIZE
+    for f in frames:
+        pred = np.load(out / f"{f.file_stem}.npy")
+        assert pred.shape == (h, w) and pred.dtype == np.float32 and np.isfinite(pred).all()
+    record = json.loads((out / "predict.json").read_text())
+    assert record["kind"] == "relative" and record["frames"] == 3
+    # A rerun keeps what is there; a bad --param is an error that says what was expected.
+    before = (out / f"{frames[0].file_stem}.npy").stat().st_mtime_ns
+    assert main(argv) == 0
+    assert (out / f"{frames[0].file_stem}.npy").stat().st_mtime_ns == before
+    assert main([*argv[:-2], "--param", "oops"]) == 2

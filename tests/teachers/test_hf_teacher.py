@@ -8,28 +8,10 @@ import pytest
 from rsd._validate import RsdInputError
 from rsd.teachers import TeacherFrame, create
 from rsd.teachers.hf import _resized_size, preprocess
+from tests.factories import tiny_depth_anything as _tiny_depth_anything
 
 transformers = pytest.importorskip("transformers")
 torch = pytest.importorskip("torch")
-
-
-def _tiny_depth_anything(folder: Path, *, depth_type: str = "relative") -> Path:
-    """A randomly initialised Depth Anything with a 2-layer, 32-wide Dinov2 backbone."""
-    from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config
-
-    torch.manual_seed(0)
-    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64,
-                            image_size=56, patch_size=14, out_features=["stage1", "stage2"],
-                            reshape_hidden_states=False)
-    config = DepthAnythingConfig(backbone_config=backbone, reassemble_hidden_size=32, neck_hidden_sizes=[16, 32], reassemble_factors=[2, 1],
-                                 fusion_hidden_size=16, head_hidden_size=8, depth_estimation_type=depth_type,
-                                 max_depth=80)
-    DepthAnythingForDepthEstimation(config).eval().save_pretrained(folder)
-    (folder / "preprocessor_config.json").write_text(
-        '{"size": {"height": 56, "width": 56}, "ensure_multiple_of": 14,'
-        ' "image_mean": [0.485, 0.456, 0.406], "image_std": [0.229, 0.224, 0.225]}'
-    )
-    return folder
 
 
 def test_dpt_resize_rule() -> None:
