@@ -14,12 +14,13 @@ from numpy.typing import NDArray
 
 from rsd import __version__
 from rsd._progress import progress
-from rsd._validate import RsdInputError, check_range
+from rsd._validate import RsdInputError
 from rsd.commands._common import add_command, command_line
 from rsd.commands._frames import pair_inputs
+from rsd.commands._scoring import add_scoring_options, check_scoring_options
 from rsd.commands._tables import format_metrics_table
 from rsd.io import read_depth, write_json_atomic
-from rsd.metrics import CROPS, EmptyFrameWarning, aggregate, compute
+from rsd.metrics import EmptyFrameWarning, aggregate, compute
 
 __all__ = ["register", "run"]
 
@@ -64,13 +65,7 @@ def register(subparsers: Any) -> None:
         "--lidar-mode", choices=["raw", "annotated"], default="raw",
         help="with --model: which emulated LiDAR (DRIVE/lidar/MODE) is the LiDAR ground truth (default: raw)",
     )
-    p.add_argument("--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)")
-    p.add_argument("--min-depth", type=float, default=1e-3, metavar="M", help="valid gt > M metres (default: 1e-3)")
-    p.add_argument("--max-depth", type=float, default=80.0, metavar="M", help="valid gt < M metres (default: 80)")
-    p.add_argument("--json", type=Path, metavar="OUT", help="write config, per-frame rows and the aggregate here")
-    p.add_argument("--confidence", type=float, default=0.95, help="confidence level of the intervals (default: 0.95)")
-    p.add_argument("--n-boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default: 1000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default: 0)")
+    add_scoring_options(p)
     p.add_argument(
         "--allow-unmatched", action="store_true",
         help="with folders: evaluate the common frames and report the others, instead of failing",
@@ -101,11 +96,7 @@ def _frames_from_files(args: argparse.Namespace) -> Frames:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (0.0 < args.min_depth < args.max_depth):
-        raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
-    # checked before reading any frame, not after the whole folder
-    check_range(args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True)
-    check_range(args.n_boot, name="--n-boot", low=1)
+    check_scoring_options(args)  # before reading any frame, not after the whole folder
     # The one place that picks the prediction source: (name, pred source, pred, gt file, gt) tuples.
     sources: list[tuple[str, Frames]]
     if args.model is not None:

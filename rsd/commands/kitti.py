@@ -16,9 +16,10 @@ from rsd._progress import progress
 from rsd._validate import RsdInputError, check_range
 from rsd.commands._common import add_command, command_line
 from rsd.commands._frames import describe_missing
+from rsd.commands._scoring import add_scoring_options, check_scoring_options
 from rsd.commands._tables import format_metrics_table
 from rsd.io import list_frames, read_depth, write_json_atomic
-from rsd.metrics import CROPS, EmptyFrameWarning, aggregate, compute
+from rsd.metrics import EmptyFrameWarning, aggregate, compute
 
 __all__ = ["open_dataset", "register", "run_check", "run_eval"]
 
@@ -73,13 +74,7 @@ def register(subparsers: Any) -> None:
     )
     _dataset_options(e)
     e.add_argument("--pred", type=Path, required=True, metavar="FOLDER", help="folder of predicted depth files")
-    e.add_argument("--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)")
-    e.add_argument("--min-depth", type=float, default=1e-3, metavar="M", help="valid gt > M metres (default: 1e-3)")
-    e.add_argument("--max-depth", type=float, default=80.0, metavar="M", help="valid gt < M metres (default: 80)")
-    e.add_argument("--json", type=Path, metavar="OUT", help="write config, per-frame rows and the aggregate here")
-    e.add_argument("--confidence", type=float, default=0.95, help="confidence level of the intervals (default: 0.95)")
-    e.add_argument("--n-boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default: 1000)")
-    e.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default: 0)")
+    add_scoring_options(e)
     e.add_argument(
         "--allow-missing", action="store_true",
         help="score the frames that have a prediction and report the others, instead of failing",
@@ -190,10 +185,7 @@ def run_check(args: argparse.Namespace) -> int:
 
 
 def run_eval(args: argparse.Namespace) -> int:
-    if not (0.0 < args.min_depth < args.max_depth):
-        raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
-    check_range(args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True)
-    check_range(args.n_boot, name="--n-boot", low=1)
+    check_scoring_options(args)  # before reading any frame, not after the whole folder
     if not args.pred.is_dir():
         raise RsdInputError(f"--pred {args.pred}: expected a folder of predictions named <drive>_<frame:010d>_<side>.<ext>")
     ds = open_dataset(args)
