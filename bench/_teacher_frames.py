@@ -104,3 +104,17 @@ def load_frames(args) -> tuple[list[FitFrame], str]:  # type: ignore[no-untyped-
         frames = [FitFrame(f.source, f.depth[::s, ::s].copy(), f.semantics[::s, ::s].copy()) for f in frames]
         described += f", every {s}th pixel"
     return frames, described
+
+
+def add_fit_arguments(parser, *, draws: int, iterations: int, out: Path) -> None:  # type: ignore[no-untyped-def]
+    """The options both fitting scripts share: draws, seed, iterations, --check, --out."""
+    parser.add_argument("--draws", type=int, default=draws, help="seeded emulator draws per frame")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--iterations", type=int, default=iterations, help="Nelder-Mead iterations")
+    parser.add_argument("--check", action="store_true", help="only score the current preset")
+    parser.add_argument("--out", type=Path, default=out)
+
+
+def relative_loss(figures: dict[str, float], targets: dict[str, float]) -> float:
+    """Sum of squared relative differences between measured figures and their targets."""
+    return float(sum(((figures[k] - v) / v) ** 2 for k, v in targets.items()))

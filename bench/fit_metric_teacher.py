@@ -27,10 +27,9 @@ import json
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
-from _teacher_frames import REPO, add_frame_arguments, load_frames
+from _teacher_frames import REPO, add_fit_arguments, add_frame_arguments, load_frames, relative_loss
 from scipy.optimize import minimize
 
 sys.path.insert(0, str(REPO))
@@ -75,18 +74,14 @@ def to_params(theta: np.ndarray, base: MetricTeacherParams, free: tuple[str, ...
 
 
 def loss(figures: dict[str, float]) -> float:
-    return float(sum(((figures[k] - v) / v) ** 2 for k, v in TARGETS.items()))
+    return relative_loss(figures, TARGETS)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_frame_arguments(parser)
-    parser.add_argument("--draws", type=int, default=3, help="seeded emulator draws per frame")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--iterations", type=int, default=150, help="Nelder-Mead iterations")
-    parser.add_argument("--check", action="store_true", help="only score the current preset")
+    add_fit_arguments(parser, draws=3, iterations=150, out=REPO / "bench" / "results" / "fit_metric_teacher.json")
     parser.add_argument("--free", nargs="+", default=list(FREE), help="parameters to fit")
-    parser.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "fit_metric_teacher.json")
     args = parser.parse_args()
     frames, described = load_frames(args)
     print(f"frames: {described}", file=sys.stderr)

@@ -23,10 +23,9 @@ import json
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
-from _teacher_frames import REPO, add_frame_arguments, load_frames
+from _teacher_frames import REPO, add_fit_arguments, add_frame_arguments, load_frames, relative_loss
 from scipy.optimize import minimize
 
 sys.path.insert(0, str(REPO))
@@ -63,17 +62,13 @@ def to_params(theta: np.ndarray, base: RelativeTeacherParams) -> RelativeTeacher
 
 
 def loss(figures: dict[str, float]) -> float:
-    return float(sum(((figures[k] - v) / v) ** 2 for k, v in TARGETS.items()))
+    return relative_loss(figures, TARGETS)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_frame_arguments(parser)
-    parser.add_argument("--draws", type=int, default=2, help="seeded emulator draws per frame")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--iterations", type=int, default=80, help="Nelder-Mead iterations")
-    parser.add_argument("--check", action="store_true", help="only score the current preset")
-    parser.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "fit_relative_teacher.json")
+    add_fit_arguments(parser, draws=2, iterations=80, out=REPO / "bench" / "results" / "fit_relative_teacher.json")
     args = parser.parse_args()
     frames, described = load_frames(args)
     print(f"frames: {described}", file=sys.stderr)
