@@ -756,8 +756,10 @@ def write_kitti_root(root, frames, *, skip_relative: frozenset[int] = frozenset(
         d = root / date
         d.mkdir(parents=True, exist_ok=True)
         p2 = [FX, 0, CX, 0.0, 0, FX, CY, 0.0, 0, 0, 1, 0]
+        p3 = [FX, 0, CX, -0.54 * FX, 0, FX, CY, 0.0, 0, 0, 1, 0]  # the right camera, 0.54 m baseline
         (d / "calib_cam_to_cam.txt").write_text(
             f"R_rect_00: 1 0 0 0 1 0 0 0 1\nP_rect_02: {' '.join(map(str, p2))}\nS_rect_02: {W} {H}\n"
+            f"P_rect_03: {' '.join(map(str, p3))}\nS_rect_03: {W} {H}\n"
         )
         (d / "calib_velo_to_cam.txt").write_text("R: 0 -1 0 0 0 -1 1 0 0\nT: 0.0 -0.08 -0.27\n")
     for i, f in enumerate(frames):

@@ -21,12 +21,13 @@ student         ``run/`` (the student's run folder, checkpoints included)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
 import time
 import warnings
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,13 +37,16 @@ from numpy.typing import NDArray
 from rsd.bench.tasks import StageContext
 
 __all__ = [
+    "SOURCE_FILE",
     "evaluate_prediction",
     "make_pseudo_label",
+    "read_teacher_output",
     "render_drive",
     "run_metric_teacher",
     "run_relative_teacher",
     "scan_lidar",
     "score_prediction",
+    "torch_threads",
     "train_student",
 ]
 
@@ -55,6 +59,36 @@ def _save(path: Path, array: NDArray[Any]) -> None:
 
 def _load(path: Path) -> NDArray[Any]:
     return np.load(path, allow_pickle=False)
+
+
+#: A teacher task that validated a user's file instead of copying it writes this (KITTI).
+SOURCE_FILE = "source.json"
+
+
+def read_teacher_output(folder: Path, kind: str) -> NDArray[np.float32]:
+    """The ``kind`` ('metric' or 'relative') map of a teacher task's cache entry: its ``.npy``, or
+    the user's prediction file that :data:`SOURCE_FILE` points at (float32)."""
+    path = folder / f"{kind}.npy"
+    if path.is_file():
+        return _load(path)
+    from rsd.io import read_depth
+
+    source = json.loads((folder / SOURCE_FILE).read_text(encoding="utf-8"))
+    pred = read_depth(Path(source["file"]), negative=source["negative"])
+    return np.ascontiguousarray(pred, dtype=np.float32)
+
+
+@contextlib.contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """torch's CPU thread count set to ``threads`` inside the block (a suite's student threads)."""
+    import torch
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 @functools.lru_cache(maxsize=2)
@@ -201,9 +235,9 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
     from rsd.calib import calibrate
 
     p = ctx.params
-    metric = _load(ctx.input("metric") / "metric.npy")
+    metric = read_teacher_output(ctx.input("metric"), "metric")
     rel_dir = ctx.input("relative")
-    relative = _load(rel_dir / "relative.npy")
+    relative = read_teacher_output(rel_dir, "relative")
     truth = json.loads((rel_dir / "truth.json").read_text(encoding="utf-8"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # fallbacks are recorded in the row instead
@@ -328,15 +362,9 @@ def evaluate_prediction(ctx: StageContext) -> Rows:
 def train_student(ctx: StageContext) -> Rows:
     """Train a student on the train frames' labels (resuming from its checkpoint) and score it on
     the test frames against every ground truth."""
-    import torch
-
     p = ctx.params
-    previous = torch.get_num_threads()
-    torch.set_num_threads(p["threads"])  # training and prediction: the suite's thread count
-    try:
+    with torch_threads(p["threads"]):  # training and prediction: the suite's thread count
         return _train_and_score(ctx, p)
-    finally:
-        torch.set_num_threads(previous)
 
 
 def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:

@@ -230,6 +230,10 @@ class KittiSpec:
     metric_predictions: str = ""
     relative_predictions: str = ""
     relative_space: str = "disparity"  # what the relative predictions are affine in
+    #: Frames pseudo-labeled for the suite's students (``[student]``), e.g. ``"eigen_train"``;
+    #: None = no student on KITTI. Students are scored on ``split``.
+    train_split: str | None = None
+    train_frames: int | None = None  # at most this many usable training frames; None = all
 
     @property
     def gt_name(self) -> str:
@@ -336,6 +340,8 @@ class Suite:
                 "split": k.split, "gt": k.gt, "metric_predictions": k.metric_predictions,
                 "relative_predictions": k.relative_predictions, "relative_space": k.relative_space,
                 **({"frames": k.frames} if k.frames is not None else {}),
+                **({"train_split": k.train_split} if k.train_split is not None else {}),
+                **({"train_frames": k.train_frames} if k.train_frames is not None else {}),
             }  # fmt: skip
         if self.student is not None:
             s = self.student
@@ -638,8 +644,16 @@ def _parse_kitti(root: _Table, source: str) -> KittiSpec | None:
         folders.append(value)
     space = t.get("relative_space", "disparity", kind=str)
     check_choice(space, ("disparity", "depth"), name="field 'kitti.relative_space'", source=source)
+    train_split = t.get("train_split", None, kind=str)
+    if train_split is not None and not train_split:
+        raise RsdInputError(
+            f"{where(source, t.key('train_split'))}expected a split name (e.g. 'eigen_train') or a split file"
+        )
+    train_frames = _int(t, "train_frames", 0, low=0)
+    if train_frames and train_split is None:
+        raise RsdInputError(f"{where(source, t.key('train_frames'))}given without 'kitti.train_split'")
     t.finish()
-    return KittiSpec(split, gt, frames or None, folders[0], folders[1], space)
+    return KittiSpec(split, gt, frames or None, folders[0], folders[1], space, train_split, train_frames or None)
 
 
 def _teacher_name(t: _Table, kind: str) -> str:

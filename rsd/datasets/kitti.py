@@ -282,15 +282,15 @@ class KittiDataset:
         KITTI root (see the module docstring for the layout).
     split : str or Path
         A shipped split name or a split file.
-    gt : {"annotated", "velodyne"}
-        Ground-truth source.
+    gt : {"annotated", "velodyne"} or None
+        Ground-truth source; None keeps frames without ground truth (training frames).
     sides : str
         Which cameras of the split to keep: ``"l"``, ``"r"`` or ``"lr"``.
     """
 
     root: Path
     split: str | Path = "eigen_benchmark"
-    gt: str = "annotated"
+    gt: str | None = "annotated"
     sides: str = "l"
     frames: list[KittiFrame] = field(init=False)
     missing: Counter[str] = field(init=False)
@@ -298,7 +298,8 @@ class KittiDataset:
 
     def __post_init__(self) -> None:
         self.root = Path(self.root)
-        check_choice(self.gt, GT_SOURCES, name="gt")
+        if self.gt is not None:
+            check_choice(self.gt, GT_SOURCES, name="gt")
         listed = [f for f in read_split(self.split) if f.side in self.sides]
         self.frames, self.missing = [], Counter()
         for frame in listed:
@@ -349,6 +350,8 @@ class KittiDataset:
 
     def read_gt(self, frame: KittiFrame) -> NDArray[np.float32]:
         """Ground-truth depth of ``frame`` (annotated map, or projected Velodyne), metres, 0 = none."""
+        if self.gt is None:
+            raise RsdInputError(f"KITTI at {self.root}: this dataset was opened without ground truth (gt=None)")
         if self.gt == "annotated":
             from rsd.io import read_depth
 
@@ -359,6 +362,7 @@ class KittiDataset:
     def summary(self) -> str:
         """One line: how many frames the split lists, how many are present, and what is missing."""
         if not self.missing:
-            return f"KITTI {self.split!s}: all {self.n_listed} frames present (gt: {self.gt})"
+            return f"KITTI {self.split!s}: all {self.n_listed} frames present (gt: {self.gt or 'none needed'})"
         parts = ", ".join(f"{n} without {what}" for what, n in sorted(self.missing.items()))
-        return f"KITTI {self.split!s}: {len(self.frames)} of {self.n_listed} frames usable (gt: {self.gt}); {parts}"
+        return (f"KITTI {self.split!s}: {len(self.frames)} of {self.n_listed} frames usable "
+                f"(gt: {self.gt or 'none needed'}); {parts}")

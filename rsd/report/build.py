@@ -283,7 +283,10 @@ def _pseudo_label_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -
 
 def _student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Section:
     section = Section(title, anchor)
-    students = ctx.res.students()
+    from rsd.bench.kitti import KITTI_STUDENT_PREFIX
+
+    # Students trained on KITTI pseudo-labels carry the prefix; the others trained on rendered frames.
+    students = [s for s in ctx.res.students() if s.student_id.startswith(KITTI_STUDENT_PREFIX) == (dataset == "kitti")]
     if students:
         rows = [
             [s.student_id, s.label_source, s.space, s.preset, s.status,

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -124,6 +124,13 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
     when loaded; with ``preload=True`` (the default) all are loaded, validated and resized once at
     construction, so bad input fails before training starts.
 
+    With ``spill`` (a folder), the preloaded samples go to two memory-mapped files there instead
+    of RAM (``rgb.u8``: N×3×h×w uint8, ``label.f32``: N×h×w float32, ``spill.json``: what they
+    hold), so memory stays flat whatever the number of frames and each epoch reads resized
+    samples, not the full-size images. The files are written once, in order, and ``spill.json``
+    records how many are done: an interrupted build continues where it stopped, and a complete
+    one for the same frames and size is reused as it is.
+
     Parameters
     ----------
     source : sequence of StudentSample or SampleSource
@@ -132,17 +139,27 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
         Network input ``(height, width)``.
     preload : bool
         Keep every resized sample in memory (RGB as uint8).
+    spill : path, optional
+        With ``preload``, keep them in memory-mapped files in this folder instead (see above).
+    names : sequence of str, optional
+        The frames' names, recorded in ``spill.json`` so a spill of other frames is not reused.
+    show_progress : bool
+        Show a progress bar while spilling.
     """
 
     def __init__(self, source: Sequence[StudentSample] | SampleSource, *, size: tuple[int, int],
-                 preload: bool = True) -> None:
+                 preload: bool = True, spill: str | Path | None = None,
+                 names: Sequence[str] | None = None, show_progress: bool = True) -> None:
         if len(source) == 0:
             raise RsdInputError("training data: expected at least one sample, got none")
         self.source = source
         self.size = (int(size[0]), int(size[1]))
         self._rgb: Tensor | None = None
         self._label: Tensor | None = None
-        if preload:
+        self._maps: tuple[np.memmap[Any, Any], np.memmap[Any, Any]] | None = None
+        if preload and spill is not None:
+            self._maps = self._spill(Path(spill), names, show_progress)
+        elif preload:
             rgbs, labels = [], []
             for i in range(len(source)):
                 rgb, label = self._load(i)
@@ -150,6 +167,43 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
                 labels.append(label)
             self._rgb = torch.stack(rgbs)
             self._label = torch.stack(labels)
+
+    def _spill(self, folder: Path, names: Sequence[str] | None, show: bool) -> tuple[np.memmap[Any, Any], np.memmap[Any, Any]]:
+        import hashlib
+        import json
+
+        from rsd._progress import progress_bar
+
+        n, (h, w) = len(self.source), self.size
+        digest = hashlib.sha256("\n".join(names or []).encode()).hexdigest()[:16] if names else None
+        want = {"frames": n, "size": [h, w], "names": digest}
+        info_path = folder / "spill.json"
+        done = 0
+        if info_path.is_file():
+            try:
+                info = json.loads(info_path.read_text(encoding="utf-8"))
+            except (OSError, json.JSONDecodeError):
+                info = {}
+            if {k: info.get(k) for k in want} == want:
+                done = int(info.get("done", 0))
+        folder.mkdir(parents=True, exist_ok=True)
+        mode: Literal["r+", "w+"] = "r+" if done else "w+"
+        rgb = np.memmap(folder / "rgb.u8", dtype=np.uint8, mode=mode, shape=(n, 3, h, w))
+        label = np.memmap(folder / "label.f32", dtype=np.float32, mode=mode, shape=(n, h, w))
+        if done < n:
+            every = 256
+            for i in progress_bar(range(done, n), desc="resizing frames", total=n, initial=done, unit="frame",
+                                  disable=not show):
+                r, lab = self._load(i)
+                rgb[i] = torch.round(r * 255.0).to(torch.uint8).numpy()
+                label[i] = lab.numpy()
+                if (i + 1) % every == 0 or i + 1 == n:
+                    rgb.flush()
+                    label.flush()
+                    io.write_json_atomic(info_path, {**want, "done": i + 1})
+        return np.memmap(folder / "rgb.u8", dtype=np.uint8, mode="r", shape=(n, 3, h, w)), np.memmap(
+            folder / "label.f32", dtype=np.float32, mode="r", shape=(n, h, w)
+        )
 
     def _load(self, index: int) -> tuple[Tensor, Tensor]:
         sample = check_sample(self.source[index], name=None)
@@ -167,6 +221,9 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
     def __getitem__(self, index: int) -> tuple[Tensor, Tensor]:
         if self._rgb is not None and self._label is not None:
             return self._rgb[index].float() / 255.0, self._label[index]
+        if self._maps is not None:
+            rgb, label = self._maps
+            return torch.from_numpy(np.array(rgb[index])).float() / 255.0, torch.from_numpy(np.array(label[index]))
         return self._load(index)
 
 

@@ -231,6 +231,7 @@ def train(
     device: str | torch.device | None = None,
     threads: int | None = None,
     preload: bool = True,
+    spill: str | Path | None = None,
     data_description: dict[str, Any] | None = None,
     on_epoch_end: EpochCallback | None = None,
     show_progress: bool = True,
@@ -255,6 +256,9 @@ def train(
         CPU threads for torch during training (restored afterwards); default unchanged.
     preload : bool
         Load, validate and resize every frame before the first step (see :class:`StudentDataset`).
+    spill : path, optional
+        With ``preload``, keep the resized frames in memory-mapped files in this folder, not in
+        RAM (flat memory for large training sets; see :class:`StudentDataset`).
     data_description : dict, optional
         Recorded in ``config.json`` (e.g. dataset folders and label source).
     on_epoch_end : callable, optional
@@ -286,7 +290,9 @@ def train(
     dev = _pick_device(device)
 
     indices = select_frames(len(source), config.max_frames)
-    dataset = StudentDataset(_Subset(source, indices), size=config.model.input_size, preload=preload)
+    names = [str(getattr(source, "names", [])[i]) for i in indices] if hasattr(source, "names") else None
+    dataset = StudentDataset(_Subset(source, indices), size=config.model.input_size, preload=preload,
+                             spill=spill, names=names, show_progress=show_progress)
     n = len(dataset)
     steps_per_epoch = math.ceil(n / config.batch_size)
     total_steps = steps_per_epoch * config.epochs

@@ -21,7 +21,7 @@ from rsd.bench.runner import run_suite, suite_status
 from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, load_suite, suite_from_dict
 from rsd.datasets.kitti import KittiFrame, read_split
-from rsd.io import read_depth
+from rsd.io import read_depth, read_rgb
 from rsd.metrics import compute
 from tests.factories import KITTI_FIXTURE_SIZE, write_kitti_root
 from tests.report.report_parsing import html_tables
@@ -224,3 +224,95 @@ def test_wrong_size_prediction_fails_its_frame_only(tmp_path: Path) -> None:
     with ResultsStore(results) as store:
         ok = store.query("SELECT COUNT(*) FROM calibrations WHERE frame_id = ?", (frames[0].name,))[0][0]
     assert ok == 6
+
+
+def _student_suite(**kitti: object) -> Suite:
+    data = load_suite(SUITE).to_dict()
+    data["student"] = {
+        "preset": "quick", "label_sources": ["baseline", "masked_ransac"], "space": "depth",
+        "params": {"epochs": 2, "batch_size": 2, "input_size": [24, 64]},
+    }  # fmt: skip
+    data["kitti"].update(kitti)
+    return suite_from_dict(data)
+
+
+def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_path: Path, tiny_cache: Path) -> None:
+    from rsd.student import load_student, predict
+
+    test, train = read_split("eigen_benchmark")[:2], read_split("eigen_train")[:4]
+    root = tmp_path / "kitti"
+    write_kitti_root(root, [*test, *train], skip_relative=frozenset({3}))  # train[1] lacks its relative file
+    suite = _student_suite(train_split="eigen_train", train_frames=3)
+    assert suite_from_dict(suite.to_dict()).kitti == suite.kitti
+    plan = build_plan(suite, kitti_root=root)
+    assert plan.kitti is not None
+    notes = "\n".join(plan.notes)
+    assert "the first 3 of 4 usable frames" in notes and train[1].file_stem in notes
+    assert "2 training frame(s) pseudo-labeled for 2 student(s)" in notes
+    used = [train[0], train[2]]
+    assert plan.kitti.train_frames == [f.name for f in used]
+    # Training frames get pseudo-labels of the label sources only, and no evaluation tasks.
+    assert {k for k in plan.kitti.labels if k[0] == used[0].name} == {
+        (used[0].name, "baseline", "depth"), (used[0].name, "masked_ransac", "depth")}
+    assert not [t for t in plan.tasks if t.stage == "evaluation" and t.params.get("frame_id") == used[0].name]
+
+    results = tmp_path / "results"
+    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", kitti_root=root)
+    assert summary.status == "done", summary.format()
+    with ResultsStore(results) as store:
+        q = store.query
+        assert q("SELECT frame_id, split FROM frames WHERE dataset = 'kitti' AND split = 'train' ORDER BY frame_id") \
+            == sorted((f.name, "train") for f in used)
+        students = {r[0]: r[1:] for r in q("SELECT student_id, status, n_train FROM students")}
+        assert students["kitti:baseline/-/quick"] == ("done", 2)
+        assert students["kitti:masked_ransac/depth/quick"] == ("done", 2)
+        assert "masked_ransac/depth/quick" in students  # the synthetic student, apart
+        for source, space in (("baseline", "-"), ("masked_ransac", "depth")):
+            task = plan.kitti.students[source]
+            run = results / "cache" / "student" / task.key / "run"
+            assert not (run.parent / "spill").exists()  # the resized frames are removed once trained
+            model = load_student(run / "model.pt")
+            for f in test:
+                gt = read_depth(f.annotated_paths(root)[0])
+                pred = np.asarray(predict(model, read_rgb(f.image_path(root))))
+                expected = compute(pred, gt, crop="garg")
+                stored = dict(q("SELECT metric, value FROM metrics WHERE frame_id = ? AND subject = 'student' AND "
+                                "method = ? AND space = ? AND region = 'all' AND gt = 'lidar_annotated'",
+                                (f.name, source, space)))
+                assert stored["n_valid"] == expected["n_valid"] > 0
+                assert stored["abs_rel"] == pytest.approx(float(expected["abs_rel"]), rel=1e-5)
+    text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    kitti_part = text[text.index("## Real KITTI"):]
+    assert "No student metrics for kitti frames" not in kitti_part
+    tables = html_tables(tmp_path / "report" / "report.html")
+    kitti_students = {r[0].text for r in tables["kitti-students-students"].rows}
+    assert kitti_students == {"kitti:baseline/-/quick", "kitti:masked_ransac/depth/quick"}
+    assert "kitti:baseline/-/quick" not in {r[0].text for r in tables["students-students"].rows}
+
+    again = run_suite(suite, results, workers=1, report=False, kitti_root=root)
+    assert sum(s.computed + s.cached for s in again.stages.values()) == 0
+
+
+def test_kitti_students_need_a_train_split_and_a_student(tmp_path: Path) -> None:
+    write_kitti_root(tmp_path, read_split("eigen_benchmark")[:1])
+    plan = build_plan(_student_suite(), kitti_root=tmp_path)
+    assert any("no train_split" in n for n in plan.notes) and plan.kitti is not None and not plan.kitti.students
+    data = load_suite(SUITE).to_dict()
+    data["kitti"]["train_split"] = "eigen_train"
+    plan = build_plan(suite_from_dict(data), kitti_root=tmp_path)
+    assert any("has no [student]" in n for n in plan.notes)
+    data["kitti"]["train_split"] = ""
+    with pytest.raises(RsdInputError, match=r"kitti\.train_split"):
+        suite_from_dict(data)
+    data["kitti"].pop("train_split")
+    data["kitti"]["train_frames"] = 5
+    with pytest.raises(RsdInputError, match=r"kitti\.train_frames.*without"):
+        suite_from_dict(data)
+    # 'exact' labels have no KITTI counterpart: noted, no student for them.
+    suite = _student_suite(train_split="eigen_train")
+    data = suite.to_dict()
+    data["student"]["label_sources"] = ["exact", "masked_ransac"]
+    write_kitti_root(tmp_path, read_split("eigen_train")[:1])
+    plan = build_plan(suite_from_dict(data), kitti_root=tmp_path)
+    assert plan.kitti is not None and set(plan.kitti.students) == {"masked_ransac"}
+    assert any("'exact' has no KITTI counterpart" in n for n in plan.notes)
