@@ -744,13 +744,18 @@ def write_street_drive(folder, *, n: int = 2, seed: int = 0, width: int = 207, h
 KITTI_FIXTURE_SIZE = (64, 24)
 
 
-def write_kitti_root(root, frames, *, skip_relative: frozenset[int] = frozenset()) -> None:  # type: ignore[no-untyped-def]
+def write_kitti_root(  # type: ignore[no-untyped-def]
+    root, frames, *, skip_relative: frozenset[int] = frozenset(), size: tuple[int, int] = KITTI_FIXTURE_SIZE
+) -> None:
     """A KITTI root holding ``frames`` (:class:`rsd.datasets.kitti.KittiFrame`): calibration,
     images, annotated depth, and teacher predictions under ``predictions/metric`` (gt·1.1 with 2 %
-    noise) and ``predictions/relative`` (3/gt + 0.05), skipping the relative ones of ``skip_relative``."""
+    noise) and ``predictions/relative`` (3/gt + 0.05), skipping the relative ones of ``skip_relative``.
+
+    ``size = (W, H)`` sets the frames' size (S_rect_02/03); ``(1242, 375)`` is full KITTI
+    resolution (about 0.2 s and 3.5 MB per frame, for bench/perf_kitti.py)."""
     from rsd.io import write_depth, write_rgb
 
-    W, H = KITTI_FIXTURE_SIZE
+    W, H = size
     FX, CX, CY = 721.5377 * W / 1242, 609.5593 * W / 1242, 172.854 * H / 375
     for date in {f.date for f in frames}:
         d = root / date

@@ -299,9 +299,8 @@ def _add_students(pl: _Planner, tests: list[list[Any]], eval_params: Mapping[str
     if not tests:
         kp.notes.append("KITTI: no evaluation frame is usable, so no student is trained on KITTI")
         return
-    # Every line of the training split, both cameras (the Eigen training list's 23k images are
-    # left and right frames; each is its own pseudo-labeled sample).
-    ds = pl.dataset(spec.train_split, None, sides="lr")
+    # The Eigen training list names each frame once per camera; train_sides picks the cameras.
+    ds = pl.dataset(spec.train_split, None, sides=spec.train_sides)
     train = pl.usable(ds, spec.train_frames, "train_frames")
     if not train:
         kp.notes.append(f"KITTI: no usable training frame in {spec.train_split!s}: no student is trained on KITTI")

@@ -234,6 +234,9 @@ class KittiSpec:
     #: None = no student on KITTI. Students are scored on ``split``.
     train_split: str | None = None
     train_frames: int | None = None  # at most this many usable training frames; None = all
+    #: Cameras of the training split: the Eigen list names each of its 22,600 frames once per
+    #: camera; "l" (the default) is the paper's ~23k training images, "lr" uses both (45,200).
+    train_sides: str = "l"
 
     @property
     def gt_name(self) -> str:
@@ -342,6 +345,7 @@ class Suite:
                 **({"frames": k.frames} if k.frames is not None else {}),
                 **({"train_split": k.train_split} if k.train_split is not None else {}),
                 **({"train_frames": k.train_frames} if k.train_frames is not None else {}),
+                **({"train_sides": k.train_sides} if k.train_split is not None else {}),
             }  # fmt: skip
         if self.student is not None:
             s = self.student
@@ -652,8 +656,11 @@ def _parse_kitti(root: _Table, source: str) -> KittiSpec | None:
     train_frames = _int(t, "train_frames", 0, low=0)
     if train_frames and train_split is None:
         raise RsdInputError(f"{where(source, t.key('train_frames'))}given without 'kitti.train_split'")
+    sides = t.get("train_sides", "l", kind=str)
+    check_choice(sides, ("l", "r", "lr"), name="field 'kitti.train_sides'", source=source)
     t.finish()
-    return KittiSpec(split, gt, frames or None, folders[0], folders[1], space, train_split, train_frames or None)
+    return KittiSpec(split, gt, frames or None, folders[0], folders[1], space, train_split, train_frames or None,
+                     sides)
 
 
 def _teacher_name(t: _Table, kind: str) -> str:

@@ -26,16 +26,28 @@ __all__ = ["open_dataset", "register", "run_check", "run_eval"]
 _HOW = "give --kitti PATH or set RSD_KITTI_ROOT to the folder holding <date>/ and data_depth_annotated/"
 
 
-def _dataset_options(p: argparse.ArgumentParser) -> None:
+def _dataset_options(p: argparse.ArgumentParser, *, gt_optional: bool = False) -> None:
     p.add_argument("--kitti", type=Path, metavar="PATH", help="KITTI root (default: $RSD_KITTI_ROOT)")
     p.add_argument(
         "--split", default="eigen_benchmark", metavar="SPLIT",
         help="eigen_benchmark (652 frames), eigen_test (697), eigen_train, eigen_val, or a split file "
         "('<date>/<drive> <index> <l|r>' per line) (default: eigen_benchmark)",
     )  # fmt: skip
+    if gt_optional:
+        p.add_argument(
+            "--gt", choices=["none", "annotated", "velodyne"], default="none",
+            help="keep only frames with this ground truth: none (every frame with an image, e.g. "
+            "training frames), annotated depth maps, or raw Velodyne (default: none)",
+        )  # fmt: skip
+    else:
+        p.add_argument(
+            "--gt", choices=["annotated", "velodyne"], default="annotated",
+            help="ground truth: annotated depth maps, or raw Velodyne projected as monodepth2 (default: annotated)",
+        )  # fmt: skip
     p.add_argument(
-        "--gt", choices=["annotated", "velodyne"], default="annotated",
-        help="ground truth: annotated depth maps, or raw Velodyne projected as monodepth2 (default: annotated)",
+        "--sides", choices=["l", "r", "lr"], default="l",
+        help="cameras of the split to use: l (image_02), r (image_03) or both; the Eigen training "
+        "list names each frame once per camera (default: l)",
     )  # fmt: skip
 
 
@@ -97,7 +109,7 @@ def register(subparsers: Any) -> None:
             "--param model=/models/depth-anything-v2-large --out /data/kitti/predictions/depth_anything"
         ),
     )
-    _dataset_options(pr)
+    _dataset_options(pr, gt_optional=True)
     pr.add_argument("--teacher", default="transformers", help="registered teacher name (default: transformers)")
     pr.add_argument(
         "--param", action="append", default=[], metavar="KEY=VALUE",
@@ -152,7 +164,7 @@ def run_predict(args: argparse.Namespace) -> int:
     write_json_atomic(
         args.out / "predict.json",
         {"teacher": teacher.params(), "kind": teacher.kind, "split": str(args.split), "gt": args.gt,
-         "frames": len(frames), "kitti_root": str(ds.root)},
+         "sides": args.sides, "frames": len(frames), "kitti_root": str(ds.root)},
     )
     print(f"wrote {len(todo)} predictions ({teacher.kind}) to {args.out}")
     return 0
@@ -168,7 +180,8 @@ def open_dataset(args: argparse.Namespace) -> Any:
         raise RsdInputError(f"no KITTI root: {_HOW}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # the summary below says the same, once
-        return KittiDataset(root, split=args.split, gt=args.gt)
+        gt = None if args.gt == "none" else args.gt
+        return KittiDataset(root, split=args.split, gt=gt, sides=args.sides)
 
 
 def run_check(args: argparse.Namespace) -> int:

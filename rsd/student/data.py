@@ -35,6 +35,9 @@ __all__ = [
     "resize_rgb",
 ]
 
+#: A spill records its progress every this many frames (see :class:`StudentDataset`).
+_SPILL_EVERY = 256
+
 #: Label file formats, in the order they are looked for (see :func:`rsd.io.read_depth`).
 LABEL_SUFFIXES = (".exr", ".npy", ".png")
 
@@ -191,13 +194,12 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
         rgb = np.memmap(folder / "rgb.u8", dtype=np.uint8, mode=mode, shape=(n, 3, h, w))
         label = np.memmap(folder / "label.f32", dtype=np.float32, mode=mode, shape=(n, h, w))
         if done < n:
-            every = 256
             for i in progress_bar(range(done, n), desc="resizing frames", total=n, initial=done, unit="frame",
                                   disable=not show):
                 r, lab = self._load(i)
                 rgb[i] = torch.round(r * 255.0).to(torch.uint8).numpy()
                 label[i] = lab.numpy()
-                if (i + 1) % every == 0 or i + 1 == n:
+                if (i + 1) % _SPILL_EVERY == 0 or i + 1 == n:
                     rgb.flush()
                     label.flush()
                     io.write_json_atomic(info_path, {**want, "done": i + 1})

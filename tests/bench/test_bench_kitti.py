@@ -242,7 +242,7 @@ def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_p
     test, train = read_split("eigen_benchmark")[:2], read_split("eigen_train")[:4]
     root = tmp_path / "kitti"
     write_kitti_root(root, [*test, *train], skip_relative=frozenset({3}))  # train[1] lacks its relative file
-    suite = _student_suite(train_split="eigen_train", train_frames=3)
+    suite = _student_suite(train_split="eigen_train", train_frames=3, train_sides="lr")  # r, r, l, r
     assert suite_from_dict(suite.to_dict()).kitti == suite.kitti
     plan = build_plan(suite, kitti_root=root)
     assert plan.kitti is not None
@@ -304,6 +304,11 @@ def test_kitti_students_need_a_train_split_and_a_student(tmp_path: Path) -> None
     data["kitti"]["train_split"] = ""
     with pytest.raises(RsdInputError, match=r"kitti\.train_split"):
         suite_from_dict(data)
+    data["kitti"]["train_split"] = "eigen_train"
+    data["kitti"]["train_sides"] = "both"
+    with pytest.raises(RsdInputError, match=r"kitti\.train_sides"):
+        suite_from_dict(data)
+    data["kitti"].pop("train_sides")
     data["kitti"].pop("train_split")
     data["kitti"]["train_frames"] = 5
     with pytest.raises(RsdInputError, match=r"kitti\.train_frames.*without"):
@@ -312,7 +317,8 @@ def test_kitti_students_need_a_train_split_and_a_student(tmp_path: Path) -> None
     suite = _student_suite(train_split="eigen_train")
     data = suite.to_dict()
     data["student"]["label_sources"] = ["exact", "masked_ransac"]
-    write_kitti_root(tmp_path, read_split("eigen_train")[:1])
+    write_kitti_root(tmp_path, read_split("eigen_train")[:3])  # r, r, l
     plan = build_plan(suite_from_dict(data), kitti_root=tmp_path)
     assert plan.kitti is not None and set(plan.kitti.students) == {"masked_ransac"}
+    assert plan.kitti.train_frames == [read_split("eigen_train")[2].name]  # the left camera by default
     assert any("'exact' has no KITTI counterpart" in n for n in plan.notes)

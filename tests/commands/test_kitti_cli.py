@@ -121,3 +121,25 @@ def test_kitti_predict_writes_what_a_kitti_suite_reads(tmp_path) -> None:  # typ
     assert main(argv) == 0
     assert (out / f"{frames[0].file_stem}.npy").stat().st_mtime_ns == before
     assert main([*argv[:-2], "--param", "oops"]) == 2
+
+
+def test_kitti_predict_on_training_frames_needs_no_ground_truth(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    pytest.importorskip("transformers")
+    from tests.factories import tiny_depth_anything, write_kitti_root
+
+    frames = read_split("eigen_train")[:3]  # cameras r, r, l
+    root = tmp_path / "kitti"
+    write_kitti_root(root, frames)
+    for f in frames:  # training frames without annotated depth
+        for p in f.annotated_paths(root):
+            p.unlink(missing_ok=True)
+    model = tiny_depth_anything(tmp_path / "tiny")
+    argv = ["kitti", "predict", "--kitti", str(root), "--split", "eigen_train", "--teacher", "transformers",
+            "--param", f"model={model}", "--param", "device=cpu", "--batch", "2"]
+    assert main([*argv, "--out", str(tmp_path / "left")]) == 0
+    assert sorted(p.stem for p in (tmp_path / "left").glob("*.npy")) == [frames[2].file_stem]
+    assert main([*argv, "--sides", "lr", "--out", str(tmp_path / "both")]) == 0
+    assert sorted(p.stem for p in (tmp_path / "both").glob("*.npy")) == sorted(f.file_stem for f in frames)
+    # With --gt annotated, frames without annotated depth are left out.
+    assert main([*argv, "--gt", "annotated", "--sides", "lr", "--out", str(tmp_path / "gt")]) == 0
+    assert not list((tmp_path / "gt").glob("*.npy"))

@@ -60,6 +60,60 @@ def test_preload_and_lazy_give_the_same_items(train_frames: list) -> None:
             torch.testing.assert_close(a, b, atol=1 / 255 / 2 + 1e-6, rtol=0)
 
 
+class _Counting:
+    """A sample source that counts reads, and can fail at one index (an interrupted spill)."""
+
+    def __init__(self, samples: list, fail_at: int | None = None) -> None:
+        self.samples, self.fail_at, self.reads = samples, fail_at, 0
+        self.names = [s.name for s in samples]
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, i: int) -> StudentSample:
+        if i == self.fail_at:
+            raise KeyboardInterrupt
+        self.reads += 1
+        return self.samples[i]
+
+
+def test_spilled_samples_equal_the_in_memory_ones_and_are_reused(tmp_path, train_frames: list) -> None:
+    samples = [StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:6])]
+    eager = StudentDataset(samples, size=(16, 48))
+    source = _Counting(samples)
+    spilled = StudentDataset(source, size=(16, 48), spill=tmp_path / "spill", names=source.names)
+    assert source.reads == 6
+    assert (tmp_path / "spill" / "rgb.u8").stat().st_size == 6 * 3 * 16 * 48
+    for i in range(6):
+        for a, b in zip(eager[i], spilled[i]):
+            assert torch.equal(a, b)
+    # A complete spill of the same frames and size is reused without reading a frame.
+    again = _Counting(samples)
+    StudentDataset(again, size=(16, 48), spill=tmp_path / "spill", names=again.names)
+    assert again.reads == 0
+    # Other frames (or another size) rebuild it.
+    other = _Counting(samples[::-1])
+    rebuilt = StudentDataset(other, size=(16, 48), spill=tmp_path / "spill", names=other.names)
+    assert other.reads == 6 and torch.equal(rebuilt[0][0], eager[5][0])
+
+
+def test_interrupted_spill_continues_where_it_stopped(tmp_path, monkeypatch, train_frames: list) -> None:
+    import rsd.student.data as data
+
+    samples = [StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:7])]
+    monkeypatch.setattr(data, "_SPILL_EVERY", 2)  # record progress every 2 frames
+    first = _Counting(samples, fail_at=5)
+    with pytest.raises(KeyboardInterrupt):
+        StudentDataset(first, size=(16, 48), spill=tmp_path / "spill", names=first.names)
+    assert first.reads == 5
+    rest = _Counting(samples)
+    resumed = StudentDataset(rest, size=(16, 48), spill=tmp_path / "spill", names=rest.names)
+    assert rest.reads == 3  # indices 4, 5, 6: progress was last recorded after index 3
+    eager = StudentDataset(samples, size=(16, 48))
+    for i in range(7):
+        assert torch.equal(resumed[i][0], eager[i][0]) and torch.equal(resumed[i][1], eager[i][1])
+
+
 def test_label_lost_by_resizing_is_an_error() -> None:
     label = np.zeros((64, 64), np.float32)
     label[1, 1] = 5.0  # one point that nearest-neighbour downsampling to 4×4 misses

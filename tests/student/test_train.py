@@ -95,6 +95,15 @@ def test_same_seed_same_weights_other_seed_other_weights(tmp_path, train_frames:
     assert [r["loss"] for r in a.history] == [r["loss"] for r in b.history]
 
 
+def test_spilled_training_gives_the_same_weights(tmp_path, train_frames: list) -> None:
+    samples = as_samples(train_frames[:8])
+    a = train(samples, tmp_path / "a", config=tiny_config(epochs=2), threads=THREADS)
+    b = train(samples, tmp_path / "b", config=tiny_config(epochs=2), threads=THREADS, spill=tmp_path / "spill")
+    wa, wb = _weights(a.model), _weights(b.model)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert (tmp_path / "spill" / "spill.json").is_file()
+
+
 class _Interrupt(Exception):
     pass
 
