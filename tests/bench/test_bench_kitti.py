@@ -164,7 +164,7 @@ def test_cli_kitti_flag(tmp_path: Path, tiny_cache: Path, kitti_root: tuple[Path
         assert store.query("SELECT COUNT(*) FROM frames WHERE dataset = 'kitti'")[0][0] == 2
 
 
-def _run_kitti_tasks(tmp_path: Path, suite: Suite, root: Path):  # type: ignore[no-untyped-def]
+def _run_kitti_tasks(tmp_path: Path, suite: Suite, root: Path, executor=None):  # type: ignore[no-untyped-def]
     """Only the KITTI tasks of the plan (the synthetic part is tested elsewhere)."""
     from rsd.bench.cache import StageCache
     from rsd.bench.executors import InlineExecutor
@@ -175,7 +175,7 @@ def _run_kitti_tasks(tmp_path: Path, suite: Suite, root: Path):  # type: ignore[
     results = tmp_path / "results"
     with ResultsStore(results) as store:
         summary = run_tasks(tasks, results_dir=results, store=store, cache=StageCache(results / "cache"),
-                            executor=InlineExecutor(), run_id=new_run_id())
+                            executor=executor or InlineExecutor(), run_id=new_run_id())
     return plan, results, summary
 
 
@@ -322,3 +322,28 @@ def test_kitti_students_need_a_train_split_and_a_student(tmp_path: Path) -> None
     assert plan.kitti is not None and set(plan.kitti.students) == {"masked_ransac"}
     assert plan.kitti.train_frames == [read_split("eigen_train")[2].name]  # the left camera by default
     assert any("'exact' has no KITTI counterpart" in n for n in plan.notes)
+
+
+def test_kitti_part_with_students_gives_the_same_rows_on_ray_as_inline(tmp_path: Path) -> None:
+    """The 23k-frame path is meant for Ray or the local pool: same rows wherever tasks ran."""
+    pytest.importorskip("ray")
+    from rsd.bench.executors import create_executor
+    from tests.bench.test_bench_pipeline import RUN_COLUMNS
+
+    test, train = read_split("eigen_benchmark")[:2], read_split("eigen_train")[:6]
+    root = tmp_path / "kitti"
+    write_kitti_root(root, [*test, *train])
+    suite = _student_suite(train_split="eigen_train")
+    dumps = {}
+    for name, kind, workers in (("inline", "local", 1), ("ray", "ray", 2)):
+        executor = create_executor(kind, workers=workers)
+        try:
+            _, results, summary = _run_kitti_tasks(tmp_path / name, suite, root, executor)
+        finally:
+            executor.close()
+        assert summary.n_failed == 0, summary.format()
+        with ResultsStore(results) as store:
+            dumps[name] = {t: store.dump(t, exclude=RUN_COLUMNS)
+                           for t in ("calibrations", "metrics", "students")}
+    assert len(dumps["inline"]["students"]) == 2 and dumps["inline"]["metrics"]
+    assert dumps["ray"] == dumps["inline"]
