@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -39,8 +40,15 @@ PAGE = os.sysconf("SC_PAGE_SIZE")
 
 def _tree_rss(root_pid: int) -> int:
     """Resident bytes of ``root_pid`` and all its descendants (scans /proc)."""
+    return _tree_mem(root_pid)[0]
+
+
+def _tree_mem(root_pid: int) -> tuple[int, int]:
+    """Resident bytes of ``root_pid`` and all its descendants, and the anonymous part of them
+    (resident minus file-backed/shared pages: memory-mapped files read by a task do not count)."""
     parent: dict[int, int] = {}
     rss: dict[int, int] = {}
+    anon: dict[int, int] = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
@@ -49,39 +57,49 @@ def _tree_rss(root_pid: int) -> int:
             with open(f"/proc/{pid}/stat") as fh:
                 stat = fh.read()
             with open(f"/proc/{pid}/statm") as fh:
-                resident = int(fh.read().split()[1])
+                statm = fh.read().split()
+            resident, shared = int(statm[1]), int(statm[2])
         except (OSError, ValueError, IndexError):
             continue
         parent[pid] = int(stat[stat.rindex(")") + 2 :].split()[1])
         rss[pid] = resident * PAGE
-    total, stack = 0, [root_pid]
+        anon[pid] = (resident - shared) * PAGE
+    total, total_anon, stack = 0, 0, [root_pid]
     children: dict[int, list[int]] = {}
     for pid, ppid in parent.items():
         children.setdefault(ppid, []).append(pid)
     while stack:
         pid = stack.pop()
         total += rss.get(pid, 0)
+        total_anon += anon.get(pid, 0)
         stack.extend(children.get(pid, []))
-    return total
+    return total, total_anon
 
 
-def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | None = None, report: bool = False) -> dict[str, Any]:
-    """One ``rsd bench run`` in a subprocess: wall time, peak tree RSS, per-stage timings."""
+def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | None = None, report: bool = False,
+              extra_args: Sequence[str] = ()) -> dict[str, Any]:
+    """One ``rsd bench run`` in a subprocess: wall time, peak tree RSS, per-stage timings.
+
+    ``extra_args`` go to the command line as they are (e.g. ``["--kitti", ROOT]``). Besides
+    ``peak_rss_mib`` the result has ``peak_anon_mib`` (the anonymous part) and ``run_id``.
+    """
     cmd = [sys.executable, "-m", "rsd.cli", "bench", "run", str(suite), "--results", str(results),
            "--workers", str(workers)]
     cmd += ["--report-out", str(results / "report")] if report else ["--no-report"]
     if cache is not None:
         cmd += ["--cache", str(cache)]
+    cmd += [str(a) for a in extra_args]
     env = {**os.environ, "RSD_PROGRESS": "0"}
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    peak = 0
+    peak = peak_anon = 0
     stop = threading.Event()
 
     def sample() -> None:
-        nonlocal peak
+        nonlocal peak, peak_anon
         while not stop.is_set():
-            peak = max(peak, _tree_rss(proc.pid))
+            rss, anon = _tree_mem(proc.pid)
+            peak, peak_anon = max(peak, rss), max(peak_anon, anon)
             stop.wait(0.1)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -105,7 +123,8 @@ def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | N
     for s in stages.values():
         s["frames_per_s"] = (n_frames / s["task_s"]) if s["task_s"] else None
         s["frames_per_cpu_s"] = (n_frames / s["cpu_s"]) if s["cpu_s"] else None
-    return {"wall_s": wall, "peak_rss_mib": peak / 2**20, "frames": n_frames, "workers": workers, "stages": stages}
+    return {"wall_s": wall, "peak_rss_mib": peak / 2**20, "peak_anon_mib": peak_anon / 2**20, "frames": n_frames,
+            "workers": workers, "stages": stages, "run_id": run_id}
 
 
 def doubled_suite(folder: Path) -> Path:

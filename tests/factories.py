@@ -752,7 +752,7 @@ def write_kitti_root(  # type: ignore[no-untyped-def]
     noise) and ``predictions/relative`` (3/gt + 0.05), skipping the relative ones of ``skip_relative``.
 
     ``size = (W, H)`` sets the frames' size (S_rect_02/03); ``(1242, 375)`` is full KITTI
-    resolution (about 0.2 s and 3.5 MB per frame, for bench/perf_kitti.py)."""
+    resolution (about 0.2 s and 5 MB per frame; bench/perf_kitti.py)."""
     from rsd.io import write_depth, write_rgb
 
     W, H = size
