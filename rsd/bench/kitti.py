@@ -446,8 +446,8 @@ def train_kitti_student(ctx: StageContext) -> Rows:
     from rsd.io import read_rgb
     from rsd.student.config import get_preset
     from rsd.student.model import count_parameters
-    from rsd.student.predict import predict
-    from rsd.student.train import train
+    from rsd.student.prediction import predict
+    from rsd.student.training import train
 
     p = ctx.params
     samples = KittiTrainSamples(

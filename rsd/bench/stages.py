@@ -371,8 +371,8 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
     from rsd.student.config import get_preset
     from rsd.student.data import StudentSample
     from rsd.student.model import count_parameters
-    from rsd.student.predict import predict
-    from rsd.student.train import train
+    from rsd.student.prediction import predict
+    from rsd.student.training import train
 
     drives = {(r, s): _drive(path) for (r, s), path in zip(p["drives"], ctx.inputs("renders"))}
     labels = ctx.inputs("labels") if "labels" in ctx.spec.input_dirs else None

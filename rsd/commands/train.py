@@ -63,7 +63,7 @@ def parse_size(text: str) -> tuple[int, int]:
 def run(args: argparse.Namespace) -> int:
     from rsd.student.config import get_preset
     from rsd.student.labels import drive_samples
-    from rsd.student.train import train
+    from rsd.student.training import train
 
     overrides = {
         "epochs": args.epochs, "batch_size": args.batch_size, "lr": args.lr, "seed": args.seed,

@@ -20,10 +20,97 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from rsd._validate import RsdInputError, check_choice, check_range
-from rsd.student.losses import LOSSES
-from rsd.student.model import StudentConfig
 
-__all__ = ["PRESETS", "TrainConfig", "get_preset"]
+__all__ = ["LOSS_NAMES", "PRESETS", "StudentConfig", "TrainConfig", "get_preset"]
+
+def _check_keys(cls: type, data: dict[str, Any], what: str, source: str | None) -> None:
+    """Unknown keys of a settings dict are an error that names ``source`` and the known keys."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        prefix = f"{source}: " if source else ""
+        raise RsdInputError(f"{prefix}{what}: unknown keys {unknown}; known: {', '.join(sorted(known))}")
+
+
+#: Names of the training losses (:data:`rsd.student.losses.LOSSES` holds the functions, with the
+#: same names). Kept here so settings are validated without importing torch (``rsd`` starts fast).
+LOSS_NAMES = ("silog", "l1", "log_l1", "berhu")
+
+
+@dataclass(frozen=True)
+class StudentConfig:
+    """Architecture of the student network (serialised into every checkpoint).
+
+    Parameters
+    ----------
+    base_width : int
+        Channels after the stem; stage ``i`` has ``min(base_width * width_growth**(i+1), max_width)``.
+    levels : int
+        Number of downsampling encoder stages after the stem (total stride ``2**(levels + 1)``).
+    blocks_per_level : int
+        Residual blocks per encoder stage.
+    width_growth : int
+        Channel multiplier per stage.
+    max_width : int
+        Channel cap.
+    min_depth, max_depth : float
+        Bounds of the predicted depth, metres (``0 < min_depth < init_depth < max_depth``).
+    init_depth : float
+        Depth the untrained network predicts everywhere, metres (sets the head bias).
+    input_height, input_width : int
+        The resolution the network is trained and run at; :func:`rsd.student.predict` resizes
+        frames to it. It does not change the weights' shapes.
+    """
+
+    base_width: int = 16
+    levels: int = 4
+    blocks_per_level: int = 1
+    width_growth: int = 2
+    max_width: int = 128
+    min_depth: float = 0.1
+    max_depth: float = 80.0
+    init_depth: float = 10.0
+    input_height: int = 128
+    input_width: int = 416
+
+    def __post_init__(self) -> None:
+        check_range(self.base_width, name="base_width", low=1)
+        check_range(self.levels, name="levels", low=1, high=8)
+        check_range(self.blocks_per_level, name="blocks_per_level", low=0)
+        check_range(self.width_growth, name="width_growth", low=1)
+        check_range(self.max_width, name="max_width", low=self.base_width)
+        check_range(self.min_depth, name="min_depth", low=0.0, low_open=True)
+        check_range(self.max_depth, name="max_depth", low=self.min_depth, low_open=True)
+        check_range(
+            self.init_depth, name="init_depth", low=self.min_depth, high=self.max_depth,
+            low_open=True, high_open=True,
+        )
+        check_range(self.input_height, name="input_height", low=1)
+        check_range(self.input_width, name="input_width", low=1)
+
+    @property
+    def stride(self) -> int:
+        """Total downsampling factor; inputs are padded to a multiple of it."""
+        return int(2 ** (self.levels + 1))
+
+    @property
+    def input_size(self) -> tuple[int, int]:
+        """``(height, width)`` the network runs at."""
+        return (self.input_height, self.input_width)
+
+    def widths(self) -> list[int]:
+        """Channels of the stem and of each encoder stage."""
+        return [min(self.base_width * self.width_growth**i, self.max_width) for i in range(self.levels + 1)]
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str | None = None) -> StudentConfig:
+        """Build from a dict (a checkpoint's or ``config.json``'s); unknown keys are an error."""
+        _check_keys(cls, data, "student config", source)
+        return cls(**data)
+
 
 
 @dataclass(frozen=True)
@@ -79,7 +166,7 @@ class TrainConfig:
         check_range(self.weight_decay, name="weight_decay", low=0.0)
         check_range(self.warmup_fraction, name="warmup_fraction", low=0.0, high=1.0, high_open=True)
         check_range(self.min_lr_ratio, name="min_lr_ratio", low=0.0, high=1.0)
-        check_choice(self.loss, LOSSES, name="loss")
+        check_choice(self.loss, LOSS_NAMES, name="loss")
         check_range(self.flip_prob, name="flip_prob", low=0.0, high=1.0)
         check_range(self.grad_clip, name="grad_clip", low=0.0)
         if self.max_frames is not None:
@@ -92,11 +179,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str | None = None) -> TrainConfig:
         """Inverse of :meth:`to_dict`; unknown keys are an error naming ``source``."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            prefix = f"{source}: " if source else ""
-            raise RsdInputError(f"{prefix}training config: unknown keys {unknown}; known: {', '.join(sorted(known))}")
+        _check_keys(cls, data, "training config", source)
         values = dict(data)
         values["model"] = StudentConfig.from_dict(dict(values.get("model", {})), source=source)
         return cls(**values)

@@ -31,10 +31,13 @@ def test_rows_and_aggregates_match_rsd_metrics(heldout_frames: list) -> None:
     result = evaluate(model, images, {"exact": exact, "lidar": lidar}, crop="none", n_boot=20)
     assert len(result.rows) == 8 and {r["gt"] for r in result.rows} == {"exact", "lidar"}
     assert list(result.aggregates) == ["exact", "lidar"]
-    # The untrained student predicts init_depth = 10 m everywhere: rows equal rsd.metrics on that.
-    for row, gt in zip(result.rows[:4], exact):
-        expected = metrics.compute(np.full(gt.shape, 10.0, np.float32), gt, crop="none")
-        assert row["abs_rel"] == pytest.approx(expected["abs_rel"], rel=1e-5)
+    # Rows equal rsd.metrics on the student's prediction; untrained, it is init_depth = 10 m
+    # everywhere (up to float rounding, which depends on torch's threads: compare to the prediction).
+    for row, image, gt in zip(result.rows[:4], images, exact):
+        pred = np.asarray(predict(model, image))
+        np.testing.assert_allclose(pred, 10.0, rtol=1e-5)
+        expected = metrics.compute(pred, gt, crop="none")
+        assert row["abs_rel"] == pytest.approx(expected["abs_rel"], rel=1e-9)
         assert row["n_valid"] == expected["n_valid"]
     assert result.aggregates["lidar"]["n_valid"] < result.aggregates["exact"]["n_valid"]
     table = result.table()

@@ -21,7 +21,7 @@ from rsd.student import (
     predict,
     train,
 )
-from rsd.student.train import WarmupCosine, select_frames
+from rsd.student.training import WarmupCosine, select_frames
 from tests.factories import corrupt_depth_labels
 from tests.student.conftest import TINY_MODEL, as_samples, tiny_config
 

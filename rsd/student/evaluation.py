@@ -23,7 +23,7 @@ from rsd._validate import RsdInputError, check_choice
 from rsd.student.checkpoint import load_student, resolve_model_file
 from rsd.student.data import StudentSample
 from rsd.student.labels import drive_frame_names
-from rsd.student.predict import predict
+from rsd.student.prediction import predict
 
 __all__ = [
     "GT_SOURCES",
