@@ -23,7 +23,17 @@ from tests.factories import sparse_lidar
 from tests.student.conftest import as_samples, tiny_config, write_drive
 
 
-def test_rows_and_aggregates_match_rsd_metrics(heldout_frames: list) -> None:
+def test_rows_and_aggregates_match_rsd_metrics(heldout_frames: list, monkeypatch: pytest.MonkeyPatch) -> None:
+    import rsd.student.evaluation as evaluation
+
+    seen: list[list[np.ndarray]] = []
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        out = predict(*args, **kwargs)
+        seen.append([np.array(x, copy=True) for x in out])
+        return out
+
+    monkeypatch.setattr(evaluation, "predict", spy)
     model = build_student(StudentConfig(base_width=8, max_width=16, levels=2, input_height=32, input_width=96))
     images = [rgb for rgb, _ in heldout_frames[:4]]
     exact = [d for _, d in heldout_frames[:4]]
@@ -31,13 +41,15 @@ def test_rows_and_aggregates_match_rsd_metrics(heldout_frames: list) -> None:
     result = evaluate(model, images, {"exact": exact, "lidar": lidar}, crop="none", n_boot=20)
     assert len(result.rows) == 8 and {r["gt"] for r in result.rows} == {"exact", "lidar"}
     assert list(result.aggregates) == ["exact", "lidar"]
-    # Rows equal rsd.metrics on the student's prediction; untrained, it is init_depth = 10 m
-    # everywhere (up to float rounding, which depends on torch's threads: compare to the prediction).
-    for row, image, gt in zip(result.rows[:4], images, exact):
-        pred = np.asarray(predict(model, image))
-        np.testing.assert_allclose(pred, 10.0, rtol=1e-5)
+    # Rows equal rsd.metrics on the predictions evaluate made. Untrained, the student predicts
+    # about init_depth = 10 m everywhere, but not bit-exactly: in some full pytest-xdist runs the
+    # first batch of a fresh model came out ~7e-5 relative off while the same call moments later
+    # gave exactly 10 (cause not found; see the closing note of issue 8).
+    assert len(seen) == 1
+    for row, pred, gt in zip(result.rows[:4], seen[0], exact):
+        np.testing.assert_allclose(pred, 10.0, rtol=1e-3)
         expected = metrics.compute(pred, gt, crop="none")
-        assert row["abs_rel"] == pytest.approx(expected["abs_rel"], rel=1e-9)
+        assert row["abs_rel"] == pytest.approx(expected["abs_rel"], rel=1e-12)
         assert row["n_valid"] == expected["n_valid"]
     assert result.aggregates["lidar"]["n_valid"] < result.aggregates["exact"]["n_valid"]
     table = result.table()
