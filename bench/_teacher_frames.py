@@ -5,9 +5,12 @@ Used by ``bench/fit_metric_teacher.py`` and ``bench/fit_relative_teacher.py``.
 
 from __future__ import annotations
 
+import json
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,3 +121,17 @@ def add_fit_arguments(parser, *, draws: int, iterations: int, out: Path) -> None
 def relative_loss(figures: dict[str, float], targets: dict[str, float]) -> float:
     """Sum of squared relative differences between measured figures and their targets."""
     return float(sum(((figures[k] - v) / v) ** 2 for k, v in targets.items()))
+
+
+def write_fit_report(args, *, described: str, n_frames: int, targets: dict[str, float],  # type: ignore[no-untyped-def]
+                     figures: dict[str, float], loss: float, params: dict[str, Any], resolved: dict[str, Any],
+                     t0: float) -> None:
+    """Write a fit's JSON report to ``args.out`` and print its summary (both fitting scripts)."""
+    report = {
+        "frames": described, "n_frames": n_frames, "draws": args.draws, "seed": args.seed,
+        "targets": targets, "figures": figures, "loss": loss, "params": params, "resolved": resolved,
+        "seconds": round(time.time() - t0, 1),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2))
+    print(json.dumps({k: report[k] for k in ("frames", "figures", "targets", "params", "loss")}, indent=2))

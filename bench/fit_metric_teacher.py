@@ -23,13 +23,19 @@ It prints the fitted parameters and their figures and writes them to ``--out`` (
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import replace
 
 import numpy as np
-from _teacher_frames import REPO, add_fit_arguments, add_frame_arguments, load_frames, relative_loss
+from _teacher_frames import (
+    REPO,
+    add_fit_arguments,
+    add_frame_arguments,
+    load_frames,
+    relative_loss,
+    write_fit_report,
+)
 from scipy.optimize import minimize
 
 sys.path.insert(0, str(REPO))
@@ -105,21 +111,9 @@ def main() -> int:
                           options={"maxiter": args.iterations, "xatol": 1e-3, "fatol": 1e-6})
         fitted = to_params(result.x, base, free)
         figures = evaluate(fitted, frames, args.draws, args.seed)
-    report = {
-        "frames": described,
-        "n_frames": len(frames),
-        "draws": args.draws,
-        "seed": args.seed,
-        "targets": TARGETS,
-        "figures": figures,
-        "loss": loss(figures),
-        "params": {k: getattr(fitted, k) for k in args.free},
-        "resolved": fitted.to_dict(),
-        "seconds": round(time.time() - t0, 1),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2))
-    print(json.dumps({k: report[k] for k in ("frames", "figures", "targets", "params", "loss")}, indent=2))
+    write_fit_report(args, described=described, n_frames=len(frames), targets=TARGETS, figures=figures,
+                     loss=loss(figures), params={k: getattr(fitted, k) for k in args.free},
+                     resolved=fitted.to_dict(), t0=t0)
     return 0
 
 

@@ -19,13 +19,19 @@ Run::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import replace
 
 import numpy as np
-from _teacher_frames import REPO, add_fit_arguments, add_frame_arguments, load_frames, relative_loss
+from _teacher_frames import (
+    REPO,
+    add_fit_arguments,
+    add_frame_arguments,
+    load_frames,
+    relative_loss,
+    write_fit_report,
+)
 from scipy.optimize import minimize
 
 sys.path.insert(0, str(REPO))
@@ -82,22 +88,9 @@ def main() -> int:
                           method="Nelder-Mead", options={"maxiter": args.iterations, "xatol": 1e-3, "fatol": 1e-7})
         fitted = to_params(result.x, base)
     figures = evaluate(fitted, frames, args.draws, args.seed)
-    report = {
-        "frames": described,
-        "n_frames": len(frames),
-        "draws": args.draws,
-        "seed": args.seed,
-        "targets": TARGETS,
-        "figures": figures,
-        "loss": loss(figures),
-        "params": {"noise_sigma": fitted.noise_sigma, "offset_sigma": fitted.offset_sigma,
-                   "field_sigma": fitted.field_sigma, "warp_gamma": fitted.warp_gamma},
-        "resolved": fitted.to_dict(),
-        "seconds": round(time.time() - t0, 1),
-    }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2))
-    print(json.dumps({k: report[k] for k in ("frames", "figures", "targets", "params", "loss")}, indent=2))
+    write_fit_report(args, described=described, n_frames=len(frames), targets=TARGETS, figures=figures,
+                     loss=loss(figures), params={k: getattr(fitted, k) for k in ("noise_sigma", "offset_sigma", "field_sigma", "warp_gamma")},
+                     resolved=fitted.to_dict(), t0=t0)
     return 0
 
 

@@ -38,11 +38,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
 
-def _tree_rss(root_pid: int) -> int:
-    """Resident bytes of ``root_pid`` and all its descendants (scans /proc)."""
-    return _tree_mem(root_pid)[0]
-
-
 def _tree_mem(root_pid: int) -> tuple[int, int]:
     """Resident bytes of ``root_pid`` and all its descendants, and the anonymous part of them
     (resident minus file-backed/shared pages: memory-mapped files read by a task do not count)."""

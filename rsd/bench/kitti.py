@@ -291,11 +291,13 @@ def _add_students(pl: _Planner, tests: list[list[Any]], eval_params: Mapping[str
         kp.notes.append(f"KITTI: [kitti] train_split = {spec.train_split!r} but the suite has no [student]: "
                         "nothing is trained on it")
         return
-    sources = [s for s in st.label_sources if s not in _NO_KITTI_SOURCES]
+    sources = []
     for s in st.label_sources:
         if s in _NO_KITTI_SOURCES:
             kp.notes.append(f"KITTI: student label source {s!r} has no KITTI counterpart (no exact depth of real "
                             "frames); no KITTI student for it")
+        else:
+            sources.append(s)
     if not tests:
         kp.notes.append("KITTI: no evaluation frame is usable, so no student is trained on KITTI")
         return
@@ -442,10 +444,8 @@ class KittiTrainSamples:
 def train_kitti_student(ctx: StageContext) -> Rows:
     """Train a student on KITTI pseudo-labels (resuming from its checkpoint) and score it on the
     evaluation frames against the KITTI ground truth."""
-    from rsd.bench.stages import torch_threads
+    from rsd.bench.stages import student_config, student_row, torch_threads
     from rsd.io import read_rgb
-    from rsd.student.config import get_preset
-    from rsd.student.model import count_parameters
     from rsd.student.prediction import predict
     from rsd.student.training import train
 
@@ -454,13 +454,11 @@ def train_kitti_student(ctx: StageContext) -> Rows:
         [name for name, _ in p["train"]], [Path(stamp[0]) for _, stamp in p["train"]],
         [folder / "label.npy" for folder in ctx.inputs("labels")],
     )  # fmt: skip
-    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in p["overrides"].items()}
-    config = get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
     spill = ctx.out / "spill"
     with torch_threads(p["threads"]):
         start = time.perf_counter()
         result = train(
-            samples, ctx.out / "run", config=config, resume=True, show_progress=False, threads=p["threads"],
+            samples, ctx.out / "run", config=student_config(p), resume=True, show_progress=False, threads=p["threads"],
             spill=spill, data_description={"dataset": "kitti", "label_source": p["label_source"],
                                            "frames": len(samples)},
         )  # fmt: skip
@@ -472,10 +470,5 @@ def train_kitti_student(ctx: StageContext) -> Rows:
             identity = {"frame_id": name, "subject": "student", "method": p["label_source"], "space": p["space"]}
             metrics += _score(pred, gt, p, identity)
     shutil.rmtree(spill, ignore_errors=True)  # the resized frames: only needed while training
-    student = {
-        "student_id": f"{KITTI_STUDENT_PREFIX}{p['label_source']}/{p['space']}/{p['preset']}",
-        "label_source": p["label_source"], "space": p["space"], "preset": p["preset"], "status": "done",
-        "train_s": train_s, "n_train": len(samples), "n_params": count_parameters(result.model),
-        "run_dir": ctx.artifact_path("run"), "error": None,
-    }  # fmt: skip
+    student = student_row(ctx, result.model, n_train=len(samples), train_s=train_s, prefix=KITTI_STUDENT_PREFIX)
     return {"students": [student], "metrics": metrics}

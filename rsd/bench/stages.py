@@ -46,6 +46,8 @@ __all__ = [
     "run_relative_teacher",
     "scan_lidar",
     "score_prediction",
+    "student_config",
+    "student_row",
     "torch_threads",
     "train_student",
 ]
@@ -368,9 +370,7 @@ def train_student(ctx: StageContext) -> Rows:
 
 
 def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
-    from rsd.student.config import get_preset
     from rsd.student.data import StudentSample
-    from rsd.student.model import count_parameters
     from rsd.student.prediction import predict
     from rsd.student.training import train
 
@@ -381,11 +381,9 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
         drive = drives[(recipe, seed)]
         label = drive.read_depth(index) if labels is None else _load(labels[j] / "label.npy")
         samples.append(StudentSample(rgb=drive.read_rgb(index), label=np.asarray(label, np.float32), name=frame_id))
-    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in p["overrides"].items()}
-    config = get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
     start = time.perf_counter()
     result = train(
-        samples, ctx.out / "run", config=config, resume=True, show_progress=False,
+        samples, ctx.out / "run", config=student_config(p), resume=True, show_progress=False,
         threads=p["threads"], data_description={"label_source": p["label_source"], "frames": len(samples)},
     )  # fmt: skip
     train_s = time.perf_counter() - start
@@ -400,10 +398,25 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
             "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         }  # fmt: skip
         metrics += score_prediction(np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p)
-    student = {
-        "student_id": f"{p['label_source']}/{p['space']}/{p['preset']}", "label_source": p["label_source"],
+    return {"students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)], "metrics": metrics}
+
+
+def student_config(p: Mapping[str, Any]) -> Any:
+    """The :class:`~rsd.student.config.TrainConfig` of a student task: its preset, overrides and seed."""
+    from rsd.student.config import get_preset
+
+    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in p["overrides"].items()}
+    return get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
+
+
+def student_row(ctx: StageContext, model: Any, *, n_train: int, train_s: float, prefix: str = "") -> dict[str, Any]:
+    """The ``students`` row of a trained student task (``prefix`` starts the id, e.g. ``kitti:``)."""
+    from rsd.student.model import count_parameters
+
+    p = ctx.params
+    return {
+        "student_id": f"{prefix}{p['label_source']}/{p['space']}/{p['preset']}", "label_source": p["label_source"],
         "space": p["space"], "preset": p["preset"], "status": "done", "train_s": train_s,
-        "n_train": len(samples), "n_params": count_parameters(result.model),
-        "run_dir": ctx.artifact_path("run"), "error": None,
+        "n_train": n_train, "n_params": count_parameters(model), "run_dir": ctx.artifact_path("run"),
+        "error": None,
     }  # fmt: skip
-    return {"students": [student], "metrics": metrics}

@@ -33,17 +33,13 @@ def _dataset_options(p: argparse.ArgumentParser, *, gt_optional: bool = False) -
         help="eigen_benchmark (652 frames), eigen_test (697), eigen_train, eigen_val, or a split file "
         "('<date>/<drive> <index> <l|r>' per line) (default: eigen_benchmark)",
     )  # fmt: skip
-    if gt_optional:
-        p.add_argument(
-            "--gt", choices=["none", "annotated", "velodyne"], default="none",
-            help="keep only frames with this ground truth: none (every frame with an image, e.g. "
-            "training frames), annotated depth maps, or raw Velodyne (default: none)",
-        )  # fmt: skip
-    else:
-        p.add_argument(
-            "--gt", choices=["annotated", "velodyne"], default="annotated",
-            help="ground truth: annotated depth maps, or raw Velodyne projected as monodepth2 (default: annotated)",
-        )  # fmt: skip
+    default = "none" if gt_optional else "annotated"
+    p.add_argument(
+        "--gt", choices=(["none"] if gt_optional else []) + ["annotated", "velodyne"], default=default,
+        help=("keep only frames with this ground truth: none (every frame with an image, e.g. training "
+              "frames), " if gt_optional else "ground truth: ")
+        + f"annotated depth maps, or raw Velodyne projected as monodepth2 (default: {default})",
+    )  # fmt: skip
     p.add_argument(
         "--sides", choices=["l", "r", "lr"], default="l",
         help="cameras of the split to use: l (image_02), r (image_03) or both; the Eigen training "

@@ -290,7 +290,8 @@ def train(
     dev = _pick_device(device)
 
     indices = select_frames(len(source), config.max_frames)
-    names = [str(getattr(source, "names", [])[i]) for i in indices] if hasattr(source, "names") else None
+    source_names = getattr(source, "names", None)  # FolderSamples, KittiTrainSamples: record them in a spill
+    names = [str(source_names[i]) for i in indices] if source_names is not None else None
     dataset = StudentDataset(_Subset(source, indices), size=config.model.input_size, preload=preload,
                              spill=spill, names=names, show_progress=show_progress)
     n = len(dataset)
