@@ -446,7 +446,7 @@ def make_flat_road_scene(length: float = 2000.0):  # type: ignore[no-untyped-def
     return make_box_scene([((-10.0, -1000.0, -1.0), (length, 1000.0, 0.0), 1)])
 
 
-# --- results store (rsd.report): a small synthetic store written with rsd/bench/schema.sql ----
+# --- results store (rsd.report): a small synthetic store written with rsd/results/schema.sql --
 
 _TASK_INSERT = ("INSERT INTO tasks (key, stage, label, status, error, wall_s, worker, run_id, finished_at) "
                 "VALUES (?,?,?,?,?,?,?,?,?)")
@@ -496,9 +496,11 @@ def make_results_store(  # type: ignore[no-untyped-def]
 
     root = Path(results_dir)
     root.mkdir(parents=True, exist_ok=True)
-    schema = (Path(__file__).resolve().parents[1] / "rsd" / "bench" / "schema.sql").read_text()
-    conn = sqlite3.connect(root / "results.sqlite")
-    conn.executescript(schema)
+    from rsd.results.names import SCHEMA_VERSION, STORE_NAME, frame_id, student_id
+    from rsd.results.writer import SCHEMA_PATH
+
+    conn = sqlite3.connect(root / STORE_NAME)
+    conn.executescript(SCHEMA_PATH.read_text(encoding="utf-8"))
     rng = np.random.default_rng(seed)
     h, w = size
     run_id = "20261213T000000Z-test00"
@@ -510,7 +512,7 @@ def make_results_store(  # type: ignore[no-untyped-def]
     }
     env = {"commit": "abc1234", "rsd": "0.1.0", "numpy": np.__version__, "mitsuba variant": "scalar_rgb",
            "torch device": "cpu", "host": "testhost", "workers": 2}
-    conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', '2')")
+    conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
     conn.execute(
         "INSERT INTO runs (run_id, suite, suite_hash, command, config_json, env_json, started_at, "
         "finished_at, status) VALUES (?,?,?,?,?,?,?,?,?)",
@@ -522,7 +524,7 @@ def make_results_store(  # type: ignore[no-untyped-def]
         conn.execute("INSERT INTO stage_timings (run_id, stage, n_tasks, wall_s) VALUES (?,?,?,?)",
                      (run_id, stage, n, wall))
     settings = [("none", 0.0)] + [(m, float(r)) for m in outlier_models for r in outlier_rates]
-    frames = [(f"urban/s7/f{i:06d}", "synthetic", i) for i in range(n_frames)]
+    frames = [(frame_id("urban", 7, i), "synthetic", i) for i in range(n_frames)]
     frames += [(f"kitti/2011_09_26_drive_0002/{i:010d}", "kitti", i) for i in range(kitti_frames)]
     metrics_rows = []
     failed_ids = {frames[i][0] for i in failed_frames}
@@ -593,9 +595,9 @@ def make_results_store(  # type: ignore[no-untyped-def]
     for k, source in enumerate(students):
         bad = failed_student and k == len(students) - 1
         conn.execute(
-            "INSERT INTO students (student_id, label_source, space, preset, status, train_s, n_train, "
-            "n_params, run_dir, error) VALUES (?,?,?,?,?,?,?,?,?,?)",
-            (f"{source}/depth/tiny", source, "depth", "tiny", "failed" if bad else "done",
+            "INSERT INTO students (student_id, dataset, label_source, space, preset, status, train_s, n_train, "
+            "n_params, run_dir, error) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+            (student_id(source, "depth", "tiny"), "synthetic", source, "depth", "tiny", "failed" if bad else "done",
              None if bad else 42.0, n_frames // 2, 12345, f"students/{source}",
              "RuntimeError: loss is NaN" if bad else None))
     art = root / "artifacts"

@@ -5,7 +5,7 @@
 
 Modules: :mod:`~rsd.bench.suite` (suite files), :mod:`~rsd.bench.plan` (task graph),
 :mod:`~rsd.bench.stages` (stage functions), :mod:`~rsd.bench.tasks` (task specs, seeds),
-:mod:`~rsd.bench.cache` (content-addressed stage cache), :mod:`~rsd.bench.store` (SQLite results
+:mod:`~rsd.bench.cache` (content-addressed stage cache), :mod:`~rsd.results.writer` (SQLite results
 store, run lock, export), :mod:`~rsd.bench.executors` (inline, process pool, Ray),
 :mod:`~rsd.bench.runner` (runs a plan), :mod:`~rsd.bench.cost` (cost estimates). See docs/bench.md.
 """
@@ -14,7 +14,7 @@ from rsd.bench.cache import StageCache
 from rsd.bench.executors import EXECUTORS, create_executor
 from rsd.bench.plan import STAGE_VERSIONS, Plan, build_plan
 from rsd.bench.runner import RunSummary, TaskFailedError, run_suite, run_tasks, suite_status
-from rsd.bench.store import ResultsStore, RunLock, RunLockedError
+from rsd.results.writer import ResultsStore, RunLock, RunLockedError
 from rsd.bench.suite import Suite, list_suites, load_suite, suite_from_dict
 from rsd.bench.tasks import STAGES, Task, derive_seed, task_key
 

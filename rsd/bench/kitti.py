@@ -58,7 +58,6 @@ if TYPE_CHECKING:
     from rsd.student.data import StudentSample
 
 __all__ = [
-    "KITTI_STUDENT_PREFIX",
     "KittiPlan",
     "KittiTrainSamples",
     "add_kitti",
@@ -70,8 +69,6 @@ __all__ = [
 
 Rows = dict[str, list[dict[str, Any]]]
 _FN = "rsd.bench.kitti"
-#: ``students.student_id`` of a student trained on KITTI starts with this.
-KITTI_STUDENT_PREFIX = "kitti:"
 #: Label sources a KITTI student cannot use: there is no exact depth of real frames.
 _NO_KITTI_SOURCES = ("exact",)
 
@@ -483,5 +480,5 @@ def train_kitti_student(ctx: StageContext) -> Rows:
                         "fit_region": "-"}
             metrics += _score(pred, gt, p, identity)
     shutil.rmtree(spill, ignore_errors=True)  # the resized frames: only needed while training
-    student = student_row(ctx, result.model, n_train=len(samples), train_s=train_s, prefix=KITTI_STUDENT_PREFIX)
+    student = student_row(ctx, result.model, n_train=len(samples), train_s=train_s, dataset="kitti")
     return {"students": [student], "metrics": metrics}

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 from rsd.bench.suite import FrameRef, OutlierSetting, Suite
 from rsd.bench.tasks import Task, derive_seed, task_key
+from rsd.results import names
 
 if TYPE_CHECKING:
     from rsd.bench.kitti import KittiPlan
@@ -51,7 +52,7 @@ STAGE_VERSIONS: dict[str, str] = {
     "teachers": "3",
     "pseudo_labels": "3",
     "evaluation": "2",
-    "student": "1",
+    "student": "2",  # 2: students.dataset
     "report": "1",
 }
 
@@ -161,7 +162,7 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
                 "recipe": d.recipe, "seed": seed, "frames": d.frames, "width": suite.width,
                 "height": suite.height, "spp": suite.spp,
                 "previews": sorted(
-                    i for i in range(d.frames) if f"{d.recipe}/s{seed}/f{i:06d}" in previews
+                    i for i in range(d.frames) if names.frame_id(d.recipe, seed, i) in previews
                 ),
             }
             plan.renders[(d.recipe, seed)] = plan.add(

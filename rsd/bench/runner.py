@@ -1,43 +1,51 @@
 """The staged runner: a suite's task graph through an executor into the results store.
 
-Stages run render → sensors → teachers → pseudo_labels → evaluation → student → report; each task
+Stages run render → sensors → teachers → pseudo_labels → evaluation → student (→ report); each task
 is a pure function of its inputs, cached by content (:mod:`rsd.bench.cache`). On start the runner
-locks the results directory, drops rows of tasks the suite no longer has, and works out what is
-left: tasks without a ``done`` row in the store, plus any upstream task whose cached outputs are
-missing or corrupt while something still needs them. Tasks whose cache entry is valid are not
-recomputed: their stored rows are written again. Everything else goes to the executor in graph
-order; the main process alone writes the store, one transaction per task.
+locks the results directory, drops rows of tasks the suite no longer has, and hands the task graph
+to the scheduler (:mod:`rsd.bench.scheduler`), which works out what is left and runs it; the main
+process alone writes the store (:mod:`rsd.results.writer`), one transaction per task.
 
 A failed task is recorded with its error; the tasks that need it are recorded as not run
 (``failed``, "upstream failed"), and the rest of the suite goes on — unless ``fail_fast``.
+
+The runner does not build the report (rsd.bench does not import rsd.report): a caller that wants
+one passes its builder as ``run_suite(report=...)`` (``rsd bench run`` passes
+:func:`rsd.report.build_report`), and the runner records it as the run's ``report`` task.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 import uuid
-from collections import defaultdict
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rsd._validate import RsdError, RsdInputError
+from rsd._validate import RsdInputError
 from rsd.bench._bars import Bars
 from rsd.bench.cache import StageCache
 from rsd.bench.executors import Executor, create_executor
-from rsd.bench.store import ResultsStore, RunLock, utc_now
+from rsd.bench.scheduler import (
+    RunSummary,
+    StageSummary,
+    TaskFailedError,
+    relative_to,
+    run_tasks,
+    tasks_left,
+)
 from rsd.bench.suite import Suite
-from rsd.bench.tasks import STAGES, Task, TaskResult, TaskSpec, _error_summary, input_dirs, task_key
+from rsd.bench.tasks import STAGES, TaskResult, _error_summary, task_key
+from rsd.results.writer import ResultsStore, RunLock, utc_now
 
 __all__ = [
+    "ReportBuilder",
     "ResultsOwnedError",
     "RunSummary",
     "StageStatus",
@@ -54,322 +62,23 @@ __all__ = [
     "tasks_left",
 ]
 
-
-class TaskFailedError(RsdError):
-    """A task failed and the run was asked to stop at the first failure (``--fail-fast``)."""
-
-
-@dataclass
-class StageSummary:
-    """Counts and times of one stage in one run."""
-
-    total: int = 0
-    earlier: int = 0  # done in an earlier run, outputs still valid
-    cached: int = 0  # rows re-read from a valid cache entry
-    computed: int = 0
-    failed: int = 0
-    blocked: int = 0  # not run because an upstream task failed
-    task_s: float = 0.0  # sum of task wall times
-    cpu_s: float = 0.0  # sum of task CPU times
-    first: float | None = None
-    last: float | None = None
-
-    @property
-    def span_s(self) -> float:
-        """Wall time from the stage's first task start to its last task end in this run."""
-        return 0.0 if self.first is None or self.last is None else self.last - self.first
-
-
-@dataclass
-class RunSummary:
-    """What one run did, per stage, and where its outputs are."""
-
-    run_id: str
-    results_dir: Path
-    stages: dict[str, StageSummary] = field(default_factory=dict)
-    wall_s: float = 0.0
-    status: str = "running"
-    failures: list[tuple[str, str, str]] = field(default_factory=list)  # (stage, label, error)
-    report_dir: Path | None = None
-    pruned: int = 0
-    notes: list[str] = field(default_factory=list)  # the plan's notes (e.g. KITTI frames skipped)
-
-    @property
-    def n_failed(self) -> int:
-        return sum(s.failed + s.blocked for s in self.stages.values())
-
-    def format(self) -> str:
-        """A human-readable table of the run."""
-        lines = [
-            f"rsd bench: run {self.run_id} {self.status} in {self.wall_s:.1f} s "
-            f"(results: {self.results_dir})",
-            f"  {'stage':<14}{'tasks':>7}{'earlier':>9}{'cached':>8}{'ran':>7}{'failed':>8}"
-            f"{'blocked':>9}{'wall s':>9}{'task s':>9}{'cpu s':>9}",
-        ]
-        order = {name: i for i, name in enumerate(STAGES)}
-        for name, s in sorted(self.stages.items(), key=lambda kv: order.get(kv[0], len(order))):
-            lines.append(
-                f"  {name:<14}{s.total:>7}{s.earlier:>9}{s.cached:>8}{s.computed:>7}{s.failed:>8}"
-                f"{s.blocked:>9}{s.span_s:>9.1f}{s.task_s:>9.1f}{s.cpu_s:>9.1f}"
-            )
-        lines += [f"  note: {n}" for n in self.notes]
-        if self.pruned:
-            lines.append(f"  pruned {self.pruned} task(s) of an earlier suite configuration")
-        for stage, label, error in self.failures[:10]:
-            lines.append(f"  FAILED {stage} {label}: {error}")
-        if len(self.failures) > 10:
-            lines.append(f"  ... and {len(self.failures) - 10} more ('rsd bench status' lists them)")
-        if self.report_dir is not None:
-            lines.append(f"  report: {self.report_dir / 'report.md'} (and report.html)")
-        return "\n".join(lines)
-
-
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        )
-        commit = out.stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--", ":/rsd", ":/bench", ":/scenes"],
-            cwd=Path(__file__).resolve().parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        ).stdout.strip()
-        return (commit + ("+dirty" if dirty else "")) if commit else "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
+#: Builds a report: ``build(results_dir, out_dir)`` (e.g. :func:`rsd.report.build_report`).
+ReportBuilder = Callable[[Path, Path], Any]
 
 
 def collect_env(executor: Executor | None = None) -> dict[str, Any]:
-    """Environment facts recorded with every run: commit, versions, variant, device, threads."""
-    from rsd.commands.info import collect
+    """Environment facts recorded with every run: :func:`rsd.provenance.environment` (``full``),
+    plus the executor, its workers and the torch threads per task."""
+    from rsd.provenance import environment
 
-    env: dict[str, Any] = dict(collect())
-    env.update(
-        commit=_git_commit(),
-        host=platform.node(),
-        cpu_count=os.cpu_count(),
-        python_executable=sys.executable,
-    )
+    env = environment(full=True)
     if executor is not None:
         env.update(executor=executor.name, workers=executor.workers, threads_per_task=executor.threads)
     return env
 
 
-def _order(tasks: Sequence[Task]) -> list[Task]:
-    """Tasks in a dependency-respecting order, stable with respect to the given order."""
-    by_key = {t.key: t for t in tasks}
-    if len(by_key) != len(tasks):
-        dupes = len(tasks) - len(by_key)
-        raise RsdInputError(f"task graph: {dupes} duplicate task key(s)")
-    for t in tasks:
-        for d in t.deps():
-            if d not in by_key:
-                raise RsdInputError(f"task graph: {t.label} needs unknown task {d}")
-    out: list[Task] = []
-    state: dict[str, int] = {}
-    for root in tasks:
-        stack: list[tuple[Task, int]] = [(root, 0)]
-        while stack:
-            task, i = stack.pop()
-            if i == 0:
-                if state.get(task.key) == 2:
-                    continue
-                if state.get(task.key) == 1:
-                    raise RsdInputError(f"task graph: cycle through {task.label}")
-                state[task.key] = 1
-            deps = task.deps()
-            if i < len(deps):
-                stack.append((task, i + 1))
-                dep = by_key[deps[i]]
-                if state.get(dep.key) != 2:
-                    stack.append((dep, 0))
-            else:
-                state[task.key] = 2
-                out.append(task)
-    return out
-
-
-def tasks_left(tasks: Sequence[Task], store: ResultsStore, cache: StageCache) -> set[str]:
-    """Keys of the tasks a run must execute: not ``done`` in the store, or needed but invalid."""
-    status = store.task_status()
-    by_key = {t.key: t for t in tasks}
-    todo = {t.key for t in tasks if status.get(t.key) != "done"}
-    stack = list(todo)
-    checked: dict[str, bool] = {}
-    while stack:
-        key = stack.pop()
-        for dep in by_key[key].deps():
-            if dep in todo:
-                continue
-            d = by_key[dep]
-            if dep not in checked:
-                checked[dep] = not d.cached or cache.verify(d.stage, dep)
-            if not checked[dep]:
-                todo.add(dep)
-                stack.append(dep)
-    return todo
-
-
-def run_tasks(
-    tasks: Sequence[Task],
-    *,
-    results_dir: str | Path,
-    store: ResultsStore,
-    cache: StageCache,
-    executor: Executor,
-    run_id: str,
-    fail_fast: bool = False,
-    bars: Bars | None = None,
-    summary: RunSummary | None = None,
-) -> RunSummary:
-    """Execute what is left of ``tasks`` and write every result to ``store``.
-
-    The caller holds the results directory's :class:`~rsd.bench.store.RunLock`.
-
-    Raises
-    ------
-    TaskFailedError
-        With ``fail_fast``, after the first failure (finished tasks are kept).
-    """
-    results_dir = Path(results_dir)
-    summary = summary or RunSummary(run_id, results_dir)
-    # Long, resumable tasks (renders, students) first among the ready ones: a student then trains
-    # on one worker while the others evaluate, instead of starting after everything else.
-    ordered = _order(tasks)
-    ordered = [t for t in ordered if t.resumable] + [t for t in ordered if not t.resumable]
-    ordered = _order(ordered)
-    index = {t.key: i for i, t in enumerate(ordered)}
-    by_key = {t.key: t for t in ordered}
-    stage_of = {t.key: t.stage for t in ordered}
-    for t in ordered:
-        summary.stages.setdefault(t.stage, StageSummary()).total += 1
-    todo = tasks_left(ordered, store, cache)
-    for t in ordered:
-        if t.key not in todo:
-            summary.stages[t.stage].earlier += 1
-    bars = bars or Bars.disabled()
-    bars.open({s: (v.total, v.earlier) for s, v in summary.stages.items()}, workers=getattr(executor, "workers", 1))
-
-    dependants: dict[str, list[str]] = defaultdict(list)
-    waiting: dict[str, int] = {}
-    for t in ordered:
-        if t.key not in todo:
-            continue
-        deps = [d for d in t.deps() if d in todo]
-        waiting[t.key] = len(set(deps))
-        for d in set(deps):
-            dependants[d].append(t.key)
-    ready = [index[k] for k, n in waiting.items() if n == 0]
-    heapq.heapify(ready)
-    finished: set[str] = set()
-    max_in_flight = max(2, 2 * executor.workers)
-    stopping = False
-
-    def record(task: Task, result: TaskResult, *, cached: bool) -> None:
-        now = time.perf_counter()
-        st = summary.stages[task.stage]
-        st.first = now - result.wall_s if st.first is None else min(st.first, now - result.wall_s)
-        st.last = now
-        st.task_s += result.wall_s
-        st.cpu_s += result.cpu_s
-        rows = _localize(result.rows, cache.entry(task.stage, task.key), results_dir)
-        store.write_task(
-            {
-                "key": task.key,
-                "stage": task.stage,
-                "label": task.label,
-                "status": result.status,
-                "error": result.error,
-                "wall_s": result.wall_s,
-                "cpu_s": result.cpu_s,
-                "worker": result.worker,
-                "run_id": run_id,
-                "finished_at": utc_now(),
-            },
-            rows if result.status == "done" else None,
-        )
-        finished.add(task.key)
-        if result.status == "done":
-            if cached or not result.computed:
-                st.cached += 1
-            else:
-                st.computed += 1
-            for child in dependants[task.key]:
-                waiting[child] -= 1
-                if waiting[child] == 0:
-                    heapq.heappush(ready, index[child])
-        else:
-            st.failed += 1
-            summary.failures.append((task.stage, task.label, result.error or ""))
-            _block(task, result.error or "")
-        bars.advance(task.stage, 0.0 if cached or not result.computed else result.wall_s)
-
-    def _block(task: Task, error: str) -> None:
-        """Record every not-yet-run dependant of a failed task as not run."""
-        stack = list(dependants[task.key])
-        rows = []
-        while stack:
-            key = stack.pop()
-            if key in finished:
-                continue
-            finished.add(key)
-            child = by_key[key]
-            summary.stages[child.stage].blocked += 1
-            bars.advance(child.stage)
-            rows.append(
-                {
-                    "key": key, "stage": child.stage, "label": child.label, "status": "failed",
-                    "error": f"not run: upstream {task.stage} task failed: {task.label}: {error}",
-                    "wall_s": 0.0, "worker": None, "run_id": run_id, "finished_at": utc_now(),
-                }
-            )  # fmt: skip
-            stack.extend(dependants[key])
-        store.write_blocked(rows)
-
-    try:
-        while (ready or executor.pending()) and not (stopping and not executor.pending()):
-            while ready and not stopping and executor.pending() < max_in_flight:
-                task = ordered[heapq.heappop(ready)]
-                if task.cached and cache.verify(task.stage, task.key):
-                    start = time.perf_counter()
-                    rows = cache.rows(task.stage, task.key)
-                    res = TaskResult(task.key, "done", rows, None, time.perf_counter() - start, "cache", False)
-                    record(task, res, cached=True)
-                    continue
-                executor.submit(
-                    TaskSpec(
-                        task=task,
-                        cache_root=str(cache.root),
-                        results_dir=str(results_dir),
-                        input_dirs=input_dirs(task, cache, stage_of),
-                        threads=executor.threads,
-                    )
-                )
-            if not executor.pending():
-                continue
-            for result in executor.results():
-                record(by_key[result.key], result, cached=False)
-                if result.status == "failed" and fail_fast:
-                    stopping = True
-        if stopping:
-            stage, label, error = summary.failures[0]
-            raise TaskFailedError(f"--fail-fast: {stage} task {label} failed: {error}")
-    finally:
-        bars.close()
-    return summary
-
-
 def run_report(
-    build: Callable[[Path, Path], Any],
+    build: ReportBuilder,
     *,
     store: ResultsStore,
     results_dir: Path,
@@ -401,8 +110,8 @@ def run_report(
 
 
 def _report_stage(
-    summary: RunSummary, store: ResultsStore, results_dir: Path, out_dir: Path, suite_hash: str,
-    *, bars: Bars | None = None,
+    build: ReportBuilder, summary: RunSummary, store: ResultsStore, results_dir: Path, out_dir: Path,
+    suite_hash: str, *, bars: Bars | None = None,
 ) -> None:
     """Build the report as the run's last stage and account for it in ``summary``."""
     st = summary.stages.setdefault("report", StageSummary(total=1))
@@ -410,7 +119,7 @@ def _report_stage(
     if bars is not None:
         bars.report("start")
     res = run_report(
-        _build_report, store=store, results_dir=results_dir, out_dir=out_dir,
+        build, store=store, results_dir=results_dir, out_dir=out_dir,
         suite_hash=suite_hash, run_id=summary.run_id,
     )  # fmt: skip
     st.first, st.last, st.task_s, st.cpu_s = t0, time.perf_counter(), res.wall_s, res.cpu_s
@@ -425,41 +134,11 @@ def _report_stage(
         summary.status = "failed"
 
 
-def _build_report(results_dir: Path, out_dir: Path) -> Any:
-    from rsd.report import build_report
-
-    return build_report(results_dir, out_dir)
-
-
 def report_key(suite_hash: str, out_dir: Path) -> str:
     """The ``report`` task's key: one per suite configuration and output folder."""
     from rsd.bench.plan import STAGE_VERSIONS
 
     return task_key("report", STAGE_VERSIONS["report"], {"out": str(out_dir)}, {"suite": suite_hash})
-
-
-#: Row columns holding a path relative to the task's cache entry (see StageContext.artifact_path).
-_ENTRY_PATHS = {"artifacts": "path", "students": "run_dir"}
-
-
-def _localize(rows: Mapping[str, list[dict[str, Any]]], entry: Path, results_dir: Path) -> dict[str, list[dict[str, Any]]]:
-    """Rows with entry-relative paths turned into paths relative to the results directory."""
-    out = dict(rows)
-    for table, column in _ENTRY_PATHS.items():
-        if table in out:
-            out[table] = [
-                {**r, column: _relative(entry / r[column], results_dir)} if r.get(column) else r
-                for r in out[table]
-            ]
-    return out
-
-
-def _relative(path: Path, root: Path) -> str:
-    """``path`` relative to ``root`` when inside it (the store stays valid if RESULTS moves)."""
-    try:
-        return path.resolve().relative_to(root.resolve()).as_posix()
-    except ValueError:
-        return str(path.resolve())
 
 
 def new_run_id() -> str:
@@ -482,7 +161,6 @@ def stage_walls(summary: RunSummary) -> Mapping[str, tuple[int, float, float, fl
     return out
 
 
-
 def run_suite(
     suite: Suite,
     results_dir: str | Path,
@@ -493,14 +171,14 @@ def run_suite(
     address: str | None = None,
     fail_fast: bool = False,
     report_out: str | Path | None = None,
-    report: bool = True,
+    report: ReportBuilder | None = None,
     wait: bool = False,
     command: str | None = None,
     bars: Bars | None = None,
     kitti_root: str | Path | None = None,
     replace: bool = False,
 ) -> RunSummary:
-    """Run (or resume) a suite into ``results_dir`` and build its report.
+    """Run (or resume) a suite into ``results_dir``, and build its report when given a builder.
 
     Parameters
     ----------
@@ -518,8 +196,10 @@ def run_suite(
         Stop at the first failed task (:class:`TaskFailedError`).
     report_out : path, optional
         Report folder (default ``results_dir/report``).
-    report : bool
-        Build the report at the end.
+    report : callable, optional
+        ``report(results_dir, report_out)`` builds the report as the run's last stage (recorded
+        as its ``report`` task); ``rsd bench run`` passes :func:`rsd.report.build_report`.
+        Without it no report is built.
     wait : bool
         Wait for another runner holding ``results_dir`` instead of failing.
     command : str, optional
@@ -553,7 +233,7 @@ def run_suite(
         keep = [t.key for t in plan.tasks] + [report_key(suite.content_hash, out_dir)]
         check_owner(store, suite, keep, replace=replace)
         pruned = store.prune(keep)
-        store.sync_frames(plan.frame_rows(lambda stage, key: _relative(cache.entry(stage, key), results_dir)))
+        store.sync_frames(plan.frame_rows(lambda stage, key: relative_to(cache.entry(stage, key), results_dir)))
         exe = create_executor(executor, workers=workers, address=address)
         run_id = new_run_id()
         summary = RunSummary(run_id, results_dir, pruned=pruned, notes=list(plan.notes))
@@ -581,8 +261,8 @@ def run_suite(
             summary.wall_s = time.perf_counter() - started
             # Closed before the report is built, so the report shows this run's status and times.
             store.finish_run(run_id, status=status, stage_walls=stage_walls(summary))
-            if report and status != "interrupted":
-                _report_stage(summary, store, results_dir, out_dir, suite.content_hash, bars=shown)
+            if report is not None and status != "interrupted":
+                _report_stage(report, summary, store, results_dir, out_dir, suite.content_hash, bars=shown)
                 summary.wall_s = time.perf_counter() - started
                 store.finish_run(run_id, status=summary.status, stage_walls=stage_walls(summary))
     return summary

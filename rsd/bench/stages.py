@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rsd.bench.tasks import StageContext
+from rsd.results import names
 
 __all__ = [
     "SOURCE_FILE",
@@ -129,7 +130,7 @@ def render_drive(ctx: StageContext) -> Rows:
     render(ctx.out, load_recipe(p["recipe"]), seed=p["seed"], frames=p["frames"], camera=camera, spp=p["spp"])
     rows = []
     for i in p["previews"]:
-        frame_id = f"{p['recipe']}/s{p['seed']}/f{i:06d}"
+        frame_id = names.frame_id(p["recipe"], p["seed"], i)
         name = frame_name(i)
         rows += [
             _artifact(ctx, frame_id, "rgb", f"rgb/{name}.png"),
@@ -455,13 +456,14 @@ def student_config(p: Mapping[str, Any]) -> Any:
     return get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
 
 
-def student_row(ctx: StageContext, model: Any, *, n_train: int, train_s: float, prefix: str = "") -> dict[str, Any]:
-    """The ``students`` row of a trained student task (``prefix`` starts the id, e.g. ``kitti:``)."""
+def student_row(ctx: StageContext, model: Any, *, n_train: int, train_s: float, dataset: str = "synthetic") -> dict[str, Any]:
+    """The ``students`` row of a trained student task (``dataset``: the frames it trained on)."""
     from rsd.student.model import count_parameters
 
     p = ctx.params
     return {
-        "student_id": f"{prefix}{p['label_source']}/{p['space']}/{p['preset']}", "label_source": p["label_source"],
+        "student_id": names.student_id(p["label_source"], p["space"], p["preset"], dataset=dataset), "dataset": dataset,
+        "label_source": p["label_source"],
         "space": p["space"], "preset": p["preset"], "status": "done", "train_s": train_s,
         "n_train": n_train, "n_params": count_parameters(model), "run_dir": ctx.artifact_path("run"),
         "error": None,

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from rsd.bench.cache import StageCache
+from rsd.results.names import STAGES  # the stage order of the results store
 
 __all__ = [
     "STAGES",
@@ -41,9 +42,6 @@ __all__ = [
     "input_dirs",
     "task_key",
 ]
-
-#: Stage names in pipeline order (the ``tasks.stage`` values of the results store).
-STAGES = ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report")
 
 Rows = dict[str, list[dict[str, Any]]]
 

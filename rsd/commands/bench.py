@@ -116,6 +116,7 @@ def _run(args: argparse.Namespace) -> int:
     from rsd.bench.runner import TaskFailedError, run_suite
     from rsd.bench.suite import load_suite
     from rsd.datasets.kitti import find_kitti_root
+    from rsd.report import build_report
 
     suite = load_suite(args.suite)
     kitti = find_kitti_root(args.kitti)
@@ -131,7 +132,7 @@ def _run(args: argparse.Namespace) -> int:
         summary = run_suite(
             suite, results, cache_dir=cache, workers=workers, executor=args.executor,
             address=args.address, fail_fast=args.fail_fast, report_out=report_out,
-            report=not args.no_report, wait=args.wait, kitti_root=kitti, replace=args.replace,
+            report=None if args.no_report else build_report, wait=args.wait, kitti_root=kitti, replace=args.replace,
         )  # fmt: skip
     except TaskFailedError as exc:
         print(f"rsd bench run: {exc}", file=sys.stderr)
@@ -198,7 +199,7 @@ def _status(args: argparse.Namespace) -> int:
         print(f"  FAILED {stage} {label}: {error}")
     if len(failed) > args.errors:
         print(f"  ... and {len(failed) - args.errors} more failed tasks")
-    from rsd.bench.store import RunLock
+    from rsd.results.writer import RunLock
 
     left = sum(s.left for s in stages.values())
     holder = RunLock(args.results).held_by_other()
@@ -215,9 +216,11 @@ def referenced_keys(results: Path) -> set[str]:
 
     from rsd._validate import RsdInputError
 
-    db = results / "results.sqlite"
+    from rsd.results.names import STORE_NAME
+
+    db = results / STORE_NAME
     if not db.is_file():
-        raise RsdInputError(f"{results}: no results store (results.sqlite) here")
+        raise RsdInputError(f"{results}: no results store ({STORE_NAME}) here")
     con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     try:
         return {row[0] for row in con.execute("SELECT key FROM tasks")}
@@ -229,7 +232,7 @@ def _gc(args: argparse.Namespace) -> int:
     import shutil
 
     from rsd._validate import RsdInputError
-    from rsd.bench.store import RunLock
+    from rsd.results.writer import RunLock
 
     for results in args.results:
         holder = RunLock(results).held_by_other()

@@ -1,5 +1,5 @@
-"""``rsd info``: what this machine gives rsd (versions; with ``--full`` the Mitsuba variant, LLVM,
-torch device, Ray).
+"""``rsd info``: what this machine gives rsd (versions, commit, CPU, load; with ``--full`` the
+Mitsuba variant, LLVM, torch device). The facts are :func:`rsd.provenance.environment`.
 
 Without ``--full`` nothing heavy is imported (versions come from the installed packages'
 metadata), so it answers in well under a second.
@@ -8,12 +8,8 @@ metadata), so it answers in well under a second.
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.metadata
-import platform
 from typing import Any
 
-from rsd import __version__
 from rsd.commands._common import add_command
 
 
@@ -31,71 +27,12 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=run)
 
 
-#: Packages whose versions ``rsd info`` reports (distribution names).
-PACKAGES = ("numpy", "mitsuba", "drjit", "torch", "ray", "transformers")
-
-
-def _installed(distribution: str) -> str:
-    """The installed version from package metadata (no import), or "not installed"."""
-    try:
-        return importlib.metadata.version(distribution)
-    except importlib.metadata.PackageNotFoundError:
-        return "not installed"
-
-
-def _version(module: str) -> str:
-    try:
-        return str(getattr(importlib.import_module(module), "__version__", "installed"))
-    except Exception:
-        return "not installed"
-
-
-def collect(*, full: bool = True) -> dict[str, str]:
-    """The facts ``rsd info`` prints, as a dict (benchmark runs record the ``full`` set).
-
-    ``full=False`` gives the versions only, read from package metadata without importing them.
-    """
-    if not full:
-        facts = {"rsd": __version__, "python": platform.python_version(), "platform": platform.platform()}
-        facts.update({name: _installed(name) for name in PACKAGES})
-        return facts
-    try:
-        # Before anything imports drjit: point it at the newest libLLVM (an old one aborts).
-        from rsd.render.variant import prepare_llvm
-
-        prepare_llvm()
-    except ImportError:
-        pass
-    facts = {
-        "rsd": __version__,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "numpy": _version("numpy"),
-        "mitsuba": _version("mitsuba"),
-        "drjit": _version("drjit"),
-        "torch": _version("torch"),
-        "ray": _version("ray"),
-        "transformers": _version("transformers"),
-    }
-    try:
-        from rsd.render.variant import describe_variant
-
-        facts.update(describe_variant())
-    except ImportError:
-        facts["mitsuba variant"] = "unknown (rsd.render not available)"
-    try:
-        import torch
-
-        facts["torch device"] = "cuda" if torch.cuda.is_available() else "cpu"
-        facts["torch threads"] = str(torch.get_num_threads())
-    except ImportError:
-        pass
-    return facts
-
-
 def run(args: argparse.Namespace) -> int:
-    facts = collect(full=args.full)
+    from rsd.provenance import environment
+
+    facts = environment(full=args.full)
     width = max(len(k) for k in facts)
     for key, value in facts.items():
-        print(f"{key:<{width}}  {value}")
+        shown = " ".join(f"{v:.2f}" for v in value) if key == "load" else value
+        print(f"{key:<{width}}  {shown}")
     return 0

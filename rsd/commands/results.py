@@ -42,7 +42,7 @@ def register(subparsers: Any) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from rsd.bench.store import ResultsStore
+    from rsd.results.writer import ResultsStore
 
     with ResultsStore(args.results, readonly=True) as store:
         files = store.export(args.out, format=args.format, tables=args.table)

@@ -1,6 +1,6 @@
 """``build_report``: read a results store and write ``report.md``, ``report.html`` and ``figures/``.
 
-The builder only reads the store (:mod:`rsd.report.results`); every number in the report is a
+The builder only reads the store (:mod:`rsd.results.reader`); every number in the report is a
 stored per-frame value or a mean / bootstrap interval of such values (:mod:`rsd.report.stats`).
 Sections that have nothing to show say so, with the reason, instead of failing.
 """
@@ -48,7 +48,8 @@ from rsd.report.html import render_html
 from rsd.report.markdown import render_markdown
 from rsd.report.panels import choose_frames, panel_figure
 from rsd.report.paper import PAPER_PSEUDO_LABELS, PAPER_SPACE, PAPER_STUDENTS, PAPER_TITLE
-from rsd.report.results import Results, SeriesKey, Setting, open_results
+from rsd.results.names import STAGES
+from rsd.results.reader import Results, SeriesKey, Setting, open_results
 from rsd.report.stats import BOOTSTRAP_RESAMPLES, CONFIDENCE, Summary
 from rsd.report.stress import (
     BREAKDOWN_FACTOR,
@@ -333,10 +334,7 @@ def _pseudo_label_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -
 
 def _student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Section:
     section = Section(title, anchor)
-    from rsd.bench.kitti import KITTI_STUDENT_PREFIX
-
-    # Students trained on KITTI pseudo-labels carry the prefix; the others trained on rendered frames.
-    students = [s for s in ctx.res.students() if s.student_id.startswith(KITTI_STUDENT_PREFIX) == (dataset == "kitti")]
+    students = ctx.res.students(dataset=dataset)
     if students:
         rows = [
             [s.student_id, s.label_source, s.space, s.preset, s.status,
@@ -885,7 +883,7 @@ def _run_facts_section(ctx: _Ctx) -> Section:
     if lidar is not None:
         section.blocks.append(lidar)
     timings = ctx.res.stage_timings()
-    stage_rank = {s: i for i, s in enumerate(("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report"))}
+    stage_rank = {s: i for i, s in enumerate(STAGES)}
     if timings:
         rows = [
             [_c(r), _c(s), _c(str(n)), Cell(f"{w:.1f}", w),

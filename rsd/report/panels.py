@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from rsd.report._artifacts import load_depth_like, load_rgb
 from rsd.report._format import HIGHER_IS_BETTER, method_order, space_order
-from rsd.report.results import Setting
+from rsd.results.reader import Setting
 
 __all__ = ["ERROR_MAX", "PanelFrame", "choose_frames", "panel_figure"]
 
@@ -85,7 +85,7 @@ def panel_figure(
 ) -> tuple[MplFigure, list[str]]:
     """The panel of one frame and the list of artifacts it could not show (missing or unreadable).
 
-    ``artifacts`` is :meth:`rsd.report.results.Results.artifacts` of the frame; pseudo-labels
+    ``artifacts`` is :meth:`rsd.results.reader.Results.artifacts` of the frame; pseudo-labels
     are the kinds ``pseudo_label:<method>:<space>`` at ``setting`` (or the clean one).
     """
     problems: list[str] = []

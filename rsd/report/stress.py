@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rsd.report._format import HIGHER_IS_BETTER
-from rsd.report.results import CalibrationRow, Setting
+from rsd.results.reader import CalibrationRow, Setting
 from rsd.report.stats import Summary
 
 __all__ = [

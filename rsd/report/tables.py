@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from rsd.report._format import better, fmt, fmt_change, metric_label
 from rsd.report.document import Cell, Table
-from rsd.report.results import SeriesKey
+from rsd.results.reader import SeriesKey
 from rsd.report.stats import Summary, summarize
 
 __all__ = [

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rsd.metrics import PairedDifference, paired_bootstrap
-from rsd.report.results import Results, SeriesKey
+from rsd.results.reader import Results, SeriesKey
 
 __all__ = [
     "PAPER_CLAIMS",

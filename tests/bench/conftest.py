@@ -32,7 +32,7 @@ def tiny_render_cache(tmp_path_factory: pytest.TempPathFactory, tiny_suite: Suit
     from rsd.bench.executors import InlineExecutor
     from rsd.bench.plan import build_plan
     from rsd.bench.runner import new_run_id, run_tasks
-    from rsd.bench.store import ResultsStore
+    from rsd.results.writer import ResultsStore
 
     root = tmp_path_factory.mktemp("tiny-template")
     plan = build_plan(tiny_suite)

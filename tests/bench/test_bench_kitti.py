@@ -18,11 +18,12 @@ import pytest
 from rsd._validate import RsdInputError
 from rsd.bench.plan import build_plan
 from rsd.bench.runner import run_suite, suite_status
-from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, load_suite, suite_from_dict
 from rsd.datasets.kitti import KittiFrame, read_split
 from rsd.io import read_depth, read_rgb
 from rsd.metrics import compute
+from rsd.report import build_report
+from rsd.results.writer import ResultsStore
 from tests.factories import KITTI_FIXTURE_SIZE, write_kitti_root
 from tests.report.report_parsing import html_tables
 
@@ -88,7 +89,7 @@ def test_kitti_part_runs_calibrates_evaluates_and_reports(
     notes = "\n".join(plan.notes)
     assert "3 of 652 frames usable" in notes and "2 frame(s) calibrated and evaluated" in notes
     assert "1 frame(s) have no relative prediction" in notes and frames[2].file_stem in notes
-    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", kitti_root=root)
+    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", report=build_report, kitti_root=root)
     assert summary.status == "done", summary.format()
     assert "no relative prediction" in summary.format()
 
@@ -149,7 +150,7 @@ def test_kitti_part_runs_calibrates_evaluates_and_reports(
     assert sources == {"paper (real KITTI)", "ours (real KITTI)"}
 
     # A rerun with the same KITTI root finds everything done.
-    again = run_suite(suite, results, workers=1, report=False, kitti_root=root)
+    again = run_suite(suite, results, workers=1, kitti_root=root)
     assert sum(s.computed + s.cached for s in again.stages.values()) == 0
 
 
@@ -257,7 +258,7 @@ def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_p
     assert not [t for t in plan.tasks if t.stage == "evaluation" and t.params.get("frame_id") == used[0].name]
 
     results = tmp_path / "results"
-    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", kitti_root=root)
+    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", report=build_report, kitti_root=root)
     assert summary.status == "done", summary.format()
     with ResultsStore(results) as store:
         q = store.query
@@ -289,7 +290,7 @@ def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_p
     assert kitti_students == {"kitti:baseline/-/quick", "kitti:masked_ransac/depth/quick"}
     assert "kitti:baseline/-/quick" not in {r[0].text for r in tables["students-students"].rows}
 
-    again = run_suite(suite, results, workers=1, report=False, kitti_root=root)
+    again = run_suite(suite, results, workers=1, kitti_root=root)
     assert sum(s.computed + s.cached for s in again.stages.values()) == 0
 
 

@@ -10,9 +10,9 @@ import pytest
 
 from rsd._validate import RsdInputError
 from rsd.bench.runner import ResultsOwnedError, check_owner, run_suite
-from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, suite_from_dict
 from rsd.cli import main
+from rsd.results.writer import ResultsStore
 
 TINY = Path(__file__).parent / "suites" / "tiny.toml"
 

@@ -20,8 +20,9 @@ import pytest
 from rsd.bench.cache import StageCache
 from rsd.bench.plan import build_plan
 from rsd.bench.runner import ResultsOwnedError, TaskFailedError, run_suite, suite_status
-from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, suite_from_dict
+from rsd.report import build_report
+from rsd.results.writer import ResultsStore
 
 # Columns that record when/where/how long, not what: excluded when comparing two runs.
 RUN_COLUMNS = ("wall_s", "cpu_s", "worker", "run_id", "finished_at", "calib_ms", "train_s")
@@ -42,7 +43,7 @@ def without_student(suite: Suite) -> Suite:
 
 def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
     results = tmp_path / "results"
-    summary = run_suite(tiny_suite, results, workers=1, report_out=tmp_path / "report")
+    summary = run_suite(tiny_suite, results, workers=1, report_out=tmp_path / "report", report=build_report)
     assert summary.status == "done", summary.format()
     assert summary.stages["render"].cached == 2 and summary.stages["sensors"].cached == 4
     assert summary.stages["pseudo_labels"].computed == 48
@@ -106,7 +107,7 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
     _, stages, failed = suite_status(results)
     assert all(s.left == 0 for s in stages.values()) and not failed
     # A rerun finds everything done.
-    again = run_suite(tiny_suite, results, workers=1, report=False)
+    again = run_suite(tiny_suite, results, workers=1)
     assert sum(s.computed + s.cached for s in again.stages.values()) == 0
 
 
@@ -118,7 +119,7 @@ def test_executors_agree(tmp_path: Path, tiny_suite: Suite, tiny_render_cache: P
         results = tmp_path / name
         for stage in ("render", "sensors"):
             shutil.copytree(tiny_render_cache / stage, results / "cache" / stage)
-        summary = run_suite(tiny_suite, results, workers=workers, executor=kind, report=False)
+        summary = run_suite(tiny_suite, results, workers=workers, executor=kind)
         assert summary.status == "done", summary.format()
         assert summary.stages["evaluation"].computed == 60  # 4 frames x (metric + 2 settings x (oracle + 6 labels))
         dumps[name] = dump(results)
@@ -134,7 +135,7 @@ def test_corrupt_cached_render_is_detected_and_recomputed(tmp_path: Path, tiny_s
     good = exr.read_bytes()
     exr.write_bytes(good[: len(good) // 2])  # truncated
     assert StageCache(tiny_cache).bad_files("render", render.key) == ["depth/000001.exr"]
-    summary = run_suite(suite, tmp_path / "results", workers=1, report=False)
+    summary = run_suite(suite, tmp_path / "results", workers=1)
     assert summary.status == "done", summary.format()
     assert summary.stages["render"].computed == 1 and summary.stages["render"].cached == 1
     assert exr.read_bytes() == good  # re-rendered, identical
@@ -156,7 +157,7 @@ def test_failing_frame_is_recorded_and_the_suite_goes_on(
 
     monkeypatch.setattr(stages, "run_metric_teacher", flaky)
     results = tmp_path / "results"
-    summary = run_suite(suite, results, workers=1, report=False)
+    summary = run_suite(suite, results, workers=1)
     assert summary.status == "failed"
     assert summary.stages["teachers"].failed == 1
     per_frame = len(suite.outlier_settings()) * 6  # settings x methods x spaces
@@ -167,10 +168,10 @@ def test_failing_frame_is_recorded_and_the_suite_goes_on(
         assert "ValueError: emulated teacher crash" in failed["urban/s0/f000001 metric metric-emulator"]
         assert store.query("SELECT COUNT(DISTINCT frame_id) FROM calibrations")[0][0] == 3
     with pytest.raises(TaskFailedError, match="emulated teacher crash"):  # the retry fails again
-        run_suite(suite, results, workers=1, fail_fast=True, report=False)
+        run_suite(suite, results, workers=1, fail_fast=True)
     # Fixed, the rerun completes only what was missing.
     monkeypatch.setattr(stages, "run_metric_teacher", real)
-    again = run_suite(suite, results, workers=1, report=False)
+    again = run_suite(suite, results, workers=1)
     assert again.status == "done" and again.stages["teachers"].computed == 1
     assert again.stages["pseudo_labels"].computed == per_frame
 
@@ -178,13 +179,13 @@ def test_failing_frame_is_recorded_and_the_suite_goes_on(
 def test_changing_one_rate_recomputes_only_its_tasks(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
     suite = without_student(tiny_suite)
     results = tmp_path / "results"
-    run_suite(suite, results, workers=1, report=False)
+    run_suite(suite, results, workers=1)
     data = suite.to_dict()
     data["outliers"]["rates"] = [0.0, 0.5]
     changed = suite_from_dict(data)
     with pytest.raises(ResultsOwnedError, match=r"earlier configuration of suite 'tiny'.*--replace"):
-        run_suite(changed, results, workers=1, report=False)  # refused: it would delete results
-    summary = run_suite(changed, results, workers=1, report=False, replace=True)
+        run_suite(changed, results, workers=1)  # refused: it would delete results
+    summary = run_suite(changed, results, workers=1, replace=True)
     per_frame = 6
     outputs = 1  # one relative map per frame and setting, whatever the number of fit spaces
     assert summary.pruned == 4 * outputs + 4 * per_frame * 2 + 4 * outputs  # relative, labels + evals, oracles
@@ -201,7 +202,7 @@ def test_second_runner_refuses_with_the_holders_pid(tmp_path: Path) -> None:
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
             import time
-            from rsd.bench.store import RunLock
+            from rsd.results.writer import RunLock
             with RunLock({str(results)!r}):
                 print("locked", flush=True)
                 time.sleep(60)
@@ -233,7 +234,7 @@ def test_real_resume_after_kill_equals_uninterrupted(tmp_path: Path, tiny_suite:
         return results
 
     reference = fresh("reference")
-    run_suite(tiny_suite, reference, workers=1, report=False)
+    run_suite(tiny_suite, reference, workers=1)
     killed = fresh("killed")
     cmd = [sys.executable, "-m", "rsd.cli", "bench", "run", str(TINY), "--results", str(killed),
            "--workers", "2", "--no-report"]
@@ -258,7 +259,7 @@ def test_real_resume_after_kill_equals_uninterrupted(tmp_path: Path, tiny_suite:
                 and Path(f"/proc/{w}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
     with ResultsStore(killed) as store:
         assert len(store.task_status()) < len(build_plan(tiny_suite).tasks)
-    resumed = run_suite(tiny_suite, killed, workers=1, report=False)
+    resumed = run_suite(tiny_suite, killed, workers=1)
     assert resumed.status == "done"
     assert dump(killed) == dump(reference)
 
@@ -268,7 +269,7 @@ def test_status_and_export_commands(tmp_path: Path, tiny_suite: Suite, tiny_cach
 
     suite = without_student(tiny_suite)
     results = tmp_path / "results"
-    run_suite(suite, results, workers=1, report=False)
+    run_suite(suite, results, workers=1)
     out = tmp_path / "export"
     assert main(["results", "export", str(results), "--format", "csv", "--out", str(out)]) == 0
     assert (out / "metrics.csv").read_text().splitlines()[0].startswith("frame_id,subject,method")

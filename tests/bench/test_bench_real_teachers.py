@@ -29,7 +29,7 @@ def test_the_tiny_suite_runs_with_depth_anything_as_the_relative_teacher(
     model = tmp_path / "da-tiny"
     tiny_depth_anything(model)
     suite = suite_from_dict(_with_depth_anything(tiny_suite, model, rates=[0.0]), source="tiny-da")
-    summary = run_suite(suite, tmp_path / "results", workers=1, report=False)
+    summary = run_suite(suite, tmp_path / "results", workers=1)
     assert summary.status == "done", summary.format()
     con = sqlite3.connect(tmp_path / "results" / "results.sqlite")
     spaces = {r[0] for r in con.execute("SELECT DISTINCT space FROM calibrations WHERE method != 'baseline'")}
@@ -60,7 +60,7 @@ def test_a_real_teacher_in_another_declared_space_is_an_error(
     data = _with_depth_anything(tiny_suite, model, rates=[0.0])
     data["teachers"]["relative_output"] = "depth"
     del data["student"]
-    summary = run_suite(suite_from_dict(data, source="tiny-da-depth"), tmp_path / "results", workers=1, report=False)
+    summary = run_suite(suite_from_dict(data, source="tiny-da-depth"), tmp_path / "results", workers=1)
     assert summary.status != "done"
     con = sqlite3.connect(tmp_path / "results" / "results.sqlite")
     errors = [r[0] for r in con.execute("SELECT error FROM tasks WHERE status = 'failed'")]

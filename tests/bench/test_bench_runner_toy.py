@@ -18,7 +18,7 @@ from rsd._validate import RsdInputError
 from rsd.bench.cache import StageCache
 from rsd.bench.executors import InlineExecutor, create_executor
 from rsd.bench.runner import TaskFailedError, new_run_id, run_tasks, tasks_left
-from rsd.bench.store import ResultsStore
+from rsd.results.writer import ResultsStore
 
 RUN_COLUMNS = ("wall_s", "cpu_s", "worker", "run_id", "finished_at", "calib_ms")
 HERE = Path(__file__).parent

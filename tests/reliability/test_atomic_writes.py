@@ -17,7 +17,7 @@ from _fs import fill
 
 import rsd.io as io
 from rsd._validate import RsdError, RsdInputError, RsdOutputError
-from rsd.bench.store import ResultsStore
+from rsd.results.writer import ResultsStore
 
 DEPTH = np.full((16, 24), 7.5, dtype=np.float32)
 WRITERS = {

@@ -45,7 +45,7 @@ def test_failures_and_missing_methods_are_reported(tmp_path: Path) -> None:
 
 
 def test_empty_store_builds_a_report_that_says_it_is_empty(tmp_path: Path) -> None:
-    from rsd.bench.store import ResultsStore
+    from rsd.results.writer import ResultsStore
 
     root = tmp_path / "empty"
     with ResultsStore(root) as store:  # a run that recorded nothing yet
@@ -129,7 +129,7 @@ def test_missing_and_unreadable_artifacts_are_named_in_the_panel(tmp_path: Path)
 def test_report_built_inside_a_run_from_the_bench_store(tmp_path: Path) -> None:
     # The runner builds the report as the last stage, before it closes the run: status 'running'
     # and no stage_timings yet. Written with the runner's own store class.
-    from rsd.bench.store import ResultsStore
+    from rsd.results.writer import ResultsStore
 
     root = tmp_path / "results"
     with ResultsStore(root) as store:

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from rsd._validate import RsdInputError, RsdOutputError
-from rsd.bench.store import ResultsStore
 from rsd.cli import main
 from rsd.report import build_report
 from rsd.report.build import FIGURE_MANIFEST
+from rsd.results.writer import ResultsStore
 from tests.factories import make_results_store
 
 

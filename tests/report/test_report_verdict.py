@@ -10,8 +10,8 @@ import pytest
 
 from rsd.metrics import paired_bootstrap
 from rsd.report.build import assemble_report
-from rsd.report.results import open_results
 from rsd.report.verdict import PAPER_CLAIMS, paper_verdict, verdict_spaces
+from rsd.results.reader import open_results
 from tests.factories import make_results_store
 
 

@@ -1,7 +1,8 @@
-"""The results store: one SQLite file per results directory (``RESULTS/results.sqlite``).
+"""The results store's writer: one SQLite file per results directory (``RESULTS/results.sqlite``).
 
-The schema is ``rsd/bench/schema.sql`` (the contract with the report builder). Only the runner's
-main process writes; workers return rows. Every task's rows are written in **one transaction
+The schema is ``rsd/results/schema.sql`` and the names around it (store name, schema version,
+ids) are :mod:`rsd.results.names`; the report reads the store through :mod:`rsd.results.reader`.
+Only the bench runner's main process writes; workers return rows. Every task's rows are written in **one transaction
 together with its** ``tasks`` **row**, keyed by the tables' primary keys (``INSERT OR REPLACE``),
 so a killed run (even ``kill -9``) never leaves half a task behind and a resumed run writes no
 duplicate. WAL mode lets readers (``rsd bench status``, a report) read while a run writes.
@@ -29,9 +30,11 @@ from typing import Any
 
 from rsd._validate import RsdError, RsdInputError, _nearly_full, check_choice, output_error
 from rsd.io import json_text
+from rsd.results.names import LOCK_NAME, SCHEMA_VERSION, STORE_NAME
 
 __all__ = [
     "RESULT_TABLES",
+    "SCHEMA_PATH",
     "SCHEMA_VERSION",
     "STORE_NAME",
     "ResultsStore",
@@ -40,10 +43,8 @@ __all__ = [
     "utc_now",
 ]
 
-STORE_NAME = "results.sqlite"
-LOCK_NAME = ".lock"
-SCHEMA_VERSION = "2"  # 2: fit_region in calibrations and metrics, scale_error
-_SCHEMA = Path(__file__).with_name("schema.sql")
+#: The store's tables (package data; the contract with :mod:`rsd.results.reader`).
+SCHEMA_PATH = Path(__file__).with_name("schema.sql")
 
 #: Tables a task writes rows into (each row carries the task's key in ``task_key``).
 RESULT_TABLES = ("calibrations", "metrics", "students", "artifacts")
@@ -200,7 +201,7 @@ class ResultsStore:
                 f"{', '.join(sorted(names)[:5])}); use another --results directory"
             )
         try:
-            self.conn.executescript(_SCHEMA.read_text(encoding="utf-8"))
+            self.conn.executescript(SCHEMA_PATH.read_text(encoding="utf-8"))
         except sqlite3.OperationalError as exc:
             err = self._write_error(exc)
             if err is exc:

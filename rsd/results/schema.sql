@@ -1,11 +1,12 @@
 -- rsd results store (SQLite, WAL mode; one file per results directory: RESULTS/results.sqlite).
--- Contract between the bench runner (writer) and the report builder (reader). Add columns and
--- tables freely; never rename or drop one without a migration (schema_version below).
+-- Contract between the bench runner (rsd.results.writer) and the report builder (rsd.results.reader);
+-- ids, stage order and the schema version are in rsd/results/names.py. Add columns and tables
+-- freely; never rename or drop one without bumping names.SCHEMA_VERSION.
 -- Metrics are stored in long form: one row per (frame, subject, method, ..., gt, region, metric).
 
 CREATE TABLE IF NOT EXISTS meta (
     key   TEXT PRIMARY KEY,
-    value TEXT NOT NULL                  -- e.g. schema_version = '2'
+    value TEXT NOT NULL                  -- e.g. schema_version = '3'
 );
 
 CREATE TABLE IF NOT EXISTS runs (
@@ -34,7 +35,7 @@ CREATE TABLE IF NOT EXISTS tasks (       -- one row per completed (or failed) st
 );
 
 CREATE TABLE IF NOT EXISTS frames (
-    frame_id    TEXT PRIMARY KEY,        -- '<recipe>/s<seed>/f<index:06d>' or 'kitti/<drive>/<index>'
+    frame_id    TEXT PRIMARY KEY,        -- names.frame_id: '<recipe>/s<seed>/f<index:06d>', or the KITTI frame's name
     dataset     TEXT NOT NULL,           -- 'synthetic' | 'kitti'
     recipe      TEXT,
     seed        INTEGER,
@@ -84,7 +85,8 @@ CREATE TABLE IF NOT EXISTS metrics (
 );
 
 CREATE TABLE IF NOT EXISTS students (
-    student_id   TEXT PRIMARY KEY,       -- '<label source>/<space>/<preset>'
+    student_id   TEXT PRIMARY KEY,       -- '<label source>/<space>/<preset>' (names.student_id)
+    dataset      TEXT NOT NULL,          -- 'synthetic' | 'kitti': the frames it trained and was tested on
     label_source TEXT NOT NULL,          -- 'baseline', 'masked_ransac', 'exact', ...
     space        TEXT NOT NULL,
     preset       TEXT NOT NULL,

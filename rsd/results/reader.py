@@ -1,8 +1,13 @@
-"""Read-only access to a results store (``RESULTS/results.sqlite``, schema in ``rsd/bench/schema.sql``).
+"""The results store's reader: read-only access to ``RESULTS/results.sqlite``.
 
-The report reads the store and never writes it: the database is opened through SQLite's
+The schema is ``rsd/results/schema.sql``, the names around it :mod:`rsd.results.names`; the bench
+runner writes the store through :mod:`rsd.results.writer`. The report reads it through this
+module and never writes it: the database is opened through SQLite's
 read-only URI (``file:...?mode=ro``), so a report built while a run is still going cannot disturb
 it. A store written by an older runner may lack a table; a missing table reads as empty.
+
+Whole tables for notebooks: :meth:`Results.to_pandas` (needs pandas) and :meth:`Results.to_arrow`
+(needs pyarrow).
 """
 
 from __future__ import annotations
@@ -10,14 +15,16 @@ from __future__ import annotations
 import json
 import sqlite3
 from collections import defaultdict
-from collections.abc import Iterable, Iterator
+import importlib
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from rsd._validate import RsdInputError
+from rsd._validate import RsdInputError, check_choice
+from rsd.results.names import SCHEMA_VERSION, STORE_NAME
 
 __all__ = [
     "STORE_NAME",
@@ -30,8 +37,6 @@ __all__ = [
     "find_store",
     "open_results",
 ]
-
-STORE_NAME = "results.sqlite"
 
 Setting = tuple[str, float]
 """An outlier setting: ``(outlier_model, outlier_rate)``; ``("none", 0.0)`` means no outliers."""
@@ -89,9 +94,10 @@ class CalibrationRow:
 
 @dataclass(frozen=True)
 class StudentRow:
-    """One row of ``students``."""
+    """One row of ``students`` (``dataset``: ``synthetic`` or ``kitti``, see :data:`~rsd.results.names.DATASETS`)."""
 
     student_id: str
+    dataset: str
     label_source: str
     space: str
     preset: str
@@ -122,8 +128,6 @@ def find_store(results: str | Path) -> Path:
 
 def _check_recognised(store: Path, conn: sqlite3.Connection, tables: frozenset[str]) -> None:
     """Refuse a file that is not an rsd results store: empty, unrelated, or without any run."""
-    from rsd.bench.store import SCHEMA_VERSION
-
     hint = "expected a results store written by 'rsd bench run'"
     if store.stat().st_size == 0:
         raise RsdInputError(f"{store}: empty file, {hint}")
@@ -403,11 +407,14 @@ class Results:
         )
         return {(r[0], r[1]): int(r[2]) for r in rows}
 
-    def students(self) -> list[StudentRow]:
+    def students(self, *, dataset: str | None = None) -> list[StudentRow]:
+        """Rows of ``students``, of one dataset when given (``synthetic`` or ``kitti``)."""
+        where, params = ("WHERE dataset = ? ", [dataset]) if dataset is not None else ("", [])
         rows = self._rows(
             "students",
-            "SELECT student_id, label_source, space, preset, status, train_s, n_train, n_params, "
-            "error FROM students ORDER BY label_source, space, preset, student_id",
+            "SELECT student_id, dataset, label_source, space, preset, status, train_s, n_train, "
+            f"n_params, error FROM students {where}ORDER BY label_source, space, preset, student_id",
+            params,
         )
         return [StudentRow(*r) for r in rows]
 
@@ -436,11 +443,45 @@ class Results:
             )
         ]
 
-    def iter_frame_ids(self, *, dataset: str) -> Iterator[str]:
-        for r in self._rows(
-            "frames", "SELECT frame_id FROM frames WHERE dataset = ? ORDER BY frame_id", [dataset]
-        ):
-            yield r[0]
+    # -- whole tables -----------------------------------------------------------------------
+    def table(self, name: str) -> tuple[list[str], list[tuple[Any, ...]]]:
+        """``(column names, rows)`` of one table, rows in insertion order."""
+        check_choice(name, sorted(t for t in self.tables if not t.startswith("sqlite_")), name="table")
+        return self.columns(name), list(self._conn.execute(f"SELECT * FROM {name} ORDER BY rowid"))
+
+    def to_pandas(self, name: str) -> Any:
+        """One table as a :class:`pandas.DataFrame` (columns in schema order).
+
+        Raises
+        ------
+        RsdInputError
+            pandas is not installed, or there is no table ``name``.
+        """
+        pd = _optional("pandas", "to_pandas()")
+        cols, rows = self.table(name)
+        return pd.DataFrame.from_records(rows, columns=cols)
+
+    def to_arrow(self, name: str) -> Any:
+        """One table as a :class:`pyarrow.Table` (columns in schema order).
+
+        Raises
+        ------
+        RsdInputError
+            pyarrow is not installed, or there is no table ``name``.
+        """
+        pa = _optional("pyarrow", "to_arrow()")
+        cols, rows = self.table(name)
+        return pa.table({c: [r[i] for r in rows] for i, c in enumerate(cols)})
+
+
+def _optional(module: str, what: str) -> Any:
+    """Import an optional dependency, or raise an error that says how to get it."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise RsdInputError(
+            f"Results.{what} needs {module}, which is not installed here; 'pip install {module}'"
+        ) from None
 
 
 def open_results(results: str | Path) -> Results:

@@ -1,0 +1,61 @@
+"""The names the results store's producers and readers agree on.
+
+One place for what the bench runner writes and the report reads besides the table layout of
+``schema.sql``: the store's file name and schema version, the stage order, the formats of the
+frame and student ids, and the datasets a row can belong to. Nothing here imports the rest of
+rsd beyond :mod:`rsd._validate`.
+"""
+
+from __future__ import annotations
+
+from rsd._validate import check_choice
+
+__all__ = [
+    "DATASETS",
+    "LOCK_NAME",
+    "SCHEMA_VERSION",
+    "STAGES",
+    "STORE_NAME",
+    "frame_id",
+    "student_id",
+]
+
+#: The store's file inside a results directory.
+STORE_NAME = "results.sqlite"
+#: The run lock's file inside a results directory.
+LOCK_NAME = ".lock"
+#: Written to ``meta.schema_version``; a store of another version is refused (use a new directory).
+#: 2: fit_region in calibrations and metrics, scale_error. 3: ``students.dataset``.
+SCHEMA_VERSION = "3"
+
+#: The bench stages, in run order (``tasks.stage``; tables and summaries list stages so).
+STAGES: tuple[str, ...] = ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report")
+
+#: Datasets of ``frames.dataset`` and ``students.dataset``: rendered frames or real KITTI frames.
+DATASETS: tuple[str, ...] = ("synthetic", "kitti")
+
+
+def frame_id(recipe: str, seed: int, index: int) -> str:
+    """The store's id of a rendered frame: ``'<recipe>/s<seed>/f<index:06d>'``.
+
+    A KITTI frame's id is its dataset name (:attr:`rsd.datasets.kitti.KittiFrame.name`).
+
+    >>> frame_id("urban", 3, 12)
+    'urban/s3/f000012'
+    """
+    return f"{recipe}/s{seed}/f{int(index):06d}"
+
+
+def student_id(label_source: str, space: str, preset: str, *, dataset: str = "synthetic") -> str:
+    """The store's id of a trained student: ``'<label source>/<space>/<preset>'``.
+
+    A student trained on KITTI frames gets the ``kitti:`` prefix, so that it and the synthetic
+    student of the same settings have distinct ids; which dataset a student belongs to is read
+    from ``students.dataset``, never parsed from the id.
+
+    >>> student_id("masked_ransac", "disparity", "tiny", dataset="kitti")
+    'kitti:masked_ransac/disparity/tiny'
+    """
+    check_choice(dataset, DATASETS, name="dataset")
+    prefix = "" if dataset == "synthetic" else f"{dataset}:"
+    return f"{prefix}{label_source}/{space}/{preset}"
