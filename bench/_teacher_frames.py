@@ -64,9 +64,9 @@ def render_default_drives(root: Path, *, recipes: tuple[str, ...], seeds: int, f
 
 
 def synthetic_frames(*, n: int, width: int, height: int) -> list[FitFrame]:
-    """``n`` frames of the synthetic street of ``tests/factories.py`` (one per seed)."""
+    """``n`` frames of the synthetic street of ``rsd/testing.py`` (one per seed)."""
     sys.path.insert(0, str(REPO))
-    from tests.factories import street_frames
+    from rsd.testing import street_frames
 
     out = []
     for seed in range(n):

@@ -168,12 +168,11 @@ def main() -> int:
     parser.add_argument("--keep", type=Path, help="keep the run folders here instead of a temporary folder")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
-    from rsd.bench.runner import collect_env
+    from rsd.provenance import environment, load_average
 
     work = Path(args.keep or tempfile.mkdtemp(prefix="rsd-perf-"))
     work.mkdir(parents=True, exist_ok=True)
-    load_before = os.getloadavg()
-    out: dict[str, Any] = {"env": collect_env(), "load_before": load_before, "runs": {}}
+    out: dict[str, Any] = {"env": environment(full=True), "runs": {}}
     runs = out["runs"]
 
     cold = work / "cold"
@@ -190,7 +189,7 @@ def main() -> int:
     runs["warm_1w"] = warm("warm1", 1)
     x2 = doubled_suite(work)
     runs["x2_cold_2w"] = run_bench(x2, work / "x2", workers=2)
-    out["load_after"] = os.getloadavg()
+    out["load_after"] = load_average()
     out["speedup_2w_vs_1w_warm"] = runs["warm_1w"]["wall_s"] / runs["warm_2w"]["wall_s"]
     out["peak_rss_mib"] = {"quick": runs["cold_2w"]["peak_rss_mib"], "quick_x2": runs["x2_cold_2w"]["peak_rss_mib"]}
 
@@ -204,7 +203,7 @@ def main() -> int:
         print(f"  {stage:<14}{s['n_tasks']:>6} tasks {s['task_s']:>8.1f} task-s {s['cpu_s'] or 0:>8.1f} cpu-s "
               f"{fps:>8.2f} frames/s {fpc:>8.2f} frames/cpu-s")
     print(f"\nspeed-up 2 vs 1 worker (warm): {out['speedup_2w_vs_1w_warm']:.2f}x")
-    print(f"load average before {load_before[0]:.1f}, after {out['load_after'][0]:.1f} "
+    print(f"load average before {out['env']['load'][0]:.1f}, after {out['load_after'][0]:.1f} "
           f"on {os.cpu_count()} CPUs (higher than the CPU count = other work shared the machine)")
     args.json.write_text(json.dumps(out, indent=1, default=str))
     print(f"wrote {args.json}")

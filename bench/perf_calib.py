@@ -1,6 +1,6 @@
 """Speed benchmark of rsd.calib against scikit-learn's RANSACRegressor (a script, not a test).
 
-On a synthetic 375×1242 road frame (tests/factories.py) with the paper's settings (1000
+On a synthetic 375×1242 road frame (rsd/testing.py) with the paper's settings (1000
 hypotheses, 50-point samples, threshold 0.1 m) it times, side by side in one run:
 
 * ``masked_ransac`` (support = p10/p90 pixels, ~20 %), ``ransac`` (all pixels) and ``mse``,
@@ -24,8 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -36,10 +34,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import rsd  # noqa: E402
 from rsd.calib import calibrate, fit_scale_shift, select_support  # noqa: E402
 from rsd.calib._hypotheses import DEFAULT_SCHEDULE, draw_hypotheses  # noqa: E402
-from tests.factories import make_calibration_frame  # noqa: E402
+from rsd.provenance import load_average  # noqa: E402
+from rsd.testing import make_calibration_frame  # noqa: E402
 
 ITERATIONS = 1000
 SAMPLE_SIZE = 50
@@ -93,35 +91,13 @@ def _exhaustive_counts(x: np.ndarray, y: np.ndarray, seed: int) -> np.ndarray:
 
 
 def _metadata() -> dict[str, Any]:
-    import scipy
-    import sklearn
+    """rsd.provenance's environment (commit, versions, cpu, load before) plus the thread pools."""
     from threadpoolctl import threadpool_info
 
-    def git(*args: str) -> str | None:
-        try:
-            return subprocess.run(
-                ["git", *args], cwd=ROOT, capture_output=True, text=True, check=True
-            ).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
+    from rsd.provenance import environment
 
-    cpu = None
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     return {
-        "commit": git("rev-parse", "HEAD"),
-        "dirty": bool(git("status", "--porcelain")),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "scipy": scipy.__version__,
-        "sklearn": sklearn.__version__,
-        "rsd": rsd.__version__,
-        "machine": {"platform": platform.platform(), "cpu": cpu, "cpu_count": os.cpu_count()},
+        **environment(),
         "threads": {
             "affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
             "blas": [
@@ -129,7 +105,6 @@ def _metadata() -> dict[str, Any]:
                 for d in threadpool_info()
             ],
         },
-        "load_average_before": list(os.getloadavg()),
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 
@@ -218,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             row["sklearn_shift"] = float(sk.estimator_.intercept_)
         rows.append(row)
 
-    meta["load_average_after"] = list(os.getloadavg())
+    meta["load_after"] = load_average()
     header = (
         f"{'method':<14}{'points':>8}{'rsd ms':>9}{'[p25, p75]':>16}{'cpu ms':>8}{'fit ms':>8}"
         f"{'brute ms':>10}{'sklearn ms':>12}{'speed-up':>10}{'cpu s-u':>9}{'consensus':>11}{'target':>8}"
@@ -250,9 +225,9 @@ def main(argv: list[str] | None = None) -> int:
         " cpu ms = its median CPU time (all threads);\nfit ms = fit_scale_shift alone; brute = the"
         " same fit scoring every hypothesis exactly; speed-up = sklearn / rsd (wall, end to end);"
         " cpu s-u = the same on CPU time.\n"
-        f"machine: {meta['machine']['cpu']}, {meta['threads']['affinity']} cores; "
-        f"load average before {meta['load_average_before'][0]:.2f}, "
-        f"after {meta['load_average_after'][0]:.2f}"
+        f"machine: {meta['cpu']}, {meta['threads']['affinity']} cores; "
+        f"load average before {meta['load'][0]:.2f}, "
+        f"after {meta['load_after'][0]:.2f}"
     )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {
@@ -262,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                 "height": 375,
                 "width": 1242,
                 "seed": args.seed,
-                "factory": "tests/factories.py:make_calibration_frame",
+                "factory": "rsd/testing.py:make_calibration_frame",
             },
             "iterations": ITERATIONS,
             "sample_size": SAMPLE_SIZE,

@@ -1,6 +1,6 @@
 """Throughput of the batched torch calibration (rsd.calib.batched) in frames/s (a script, not a test).
 
-Synthetic KITTI-sized road frames (375×1242, tests/factories.py ``make_calibration_frame``: 15 %
+Synthetic KITTI-sized road frames (375×1242, rsd/testing.py ``make_calibration_frame``: 15 %
 biased regions, 3 % noise) are calibrated with the paper's settings (1000 hypotheses, 50-point
 samples, threshold 0.1 m) in batches of 1, 8 and 32 frames, on the CPU or a CUDA device; the numpy
 engine (``rsd.calib.calibrate``, one frame at a time) runs beside it on the same frames as the
@@ -21,8 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,10 +32,10 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import rsd  # noqa: E402
 from rsd.calib import calibrate  # noqa: E402
 from rsd.calib.batched import calibrate_batch  # noqa: E402
-from tests.factories import make_calibration_frame  # noqa: E402
+from rsd.provenance import load_average  # noqa: E402
+from rsd.testing import make_calibration_frame  # noqa: E402
 
 
 def _sync(device: torch.device) -> None:
@@ -71,40 +69,22 @@ def _timeit(fn: Any, repeats: int, warmup: int, device: torch.device) -> dict[st
 
 
 def _metadata(device: torch.device) -> dict[str, Any]:
-    def git(*args: str) -> str | None:
-        try:
-            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return None
+    """rsd.provenance's environment (commit, versions, cpu, load before), the device and threads."""
+    from rsd.provenance import environment
 
-    cpu_name = None
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu_name = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     dev: dict[str, Any] = {"type": device.type}
     if device.type == "cuda":
         props = torch.cuda.get_device_properties(device)
         dev.update(name=props.name, memory_gib=round(props.total_memory / 2**30, 1),
                    capability=f"{props.major}.{props.minor}", cuda=torch.version.cuda)  # fmt: skip
     return {
-        "commit": git("rev-parse", "HEAD"),
-        "dirty": bool(git("status", "--porcelain")),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "rsd": rsd.__version__,
+        **environment(),
         "device": dev,
-        "machine": {"platform": platform.platform(), "cpu": cpu_name, "cpu_count": os.cpu_count()},
         "threads": {
             "torch_intra_op": torch.get_num_threads(),
             "torch_inter_op": torch.get_num_interop_threads(),
             "affinity": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         },
-        "load_average_before": list(os.getloadavg()),
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 
@@ -152,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
                 row["numpy_frames_per_s"] = 1e3 / reference["median_ms"]
                 row["numpy_per_frame"] = reference
             rows.append(row)
-    meta["load_average_after"] = list(os.getloadavg())
+    meta["load_after"] = load_average()
 
     header = f"{'method':<14}{'batch':>6}{'ms/batch':>10}{'[p25, p75]':>20}{'frames/s':>10}{'numpy f/s':>11}"
     print(f"device {device}, {width}x{height}, torch threads {torch.get_num_threads()}")
@@ -163,8 +143,8 @@ def main(argv: list[str] | None = None) -> int:
         spread = f"[{t['p25_ms']:.0f}, {t['p75_ms']:.0f}]"
         np_fps = f"{row['numpy_frames_per_s']:.1f}" if "numpy_frames_per_s" in row else "-"
         print(f"{row['method']:<14}{row['batch']:>6}{t['median_ms']:>10.0f}{spread:>20}{t['frames_per_s']:>10.2f}{np_fps:>11}")
-    print(f"load average before {meta['load_average_before'][0]:.2f}, after {meta['load_average_after'][0]:.2f} "
-          f"({meta['machine']['cpu_count']} CPUs)")  # fmt: skip
+    print(f"load average before {meta['load'][0]:.2f}, after {meta['load_after'][0]:.2f} "
+          f"({meta['cpu_count']} CPUs)")  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {
         "command": " ".join([Path(sys.executable).name, *sys.argv]),

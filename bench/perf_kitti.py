@@ -1,6 +1,6 @@
 """Performance benchmark of a suite's real-KITTI part at full KITTI resolution (1242×375).
 
-Writes (untimed) a KITTI-layout fixture with ``tests.factories.write_kitti_root``: the first
+Writes (untimed) a KITTI-layout fixture with ``rsd.testing.write_kitti_root``: the first
 N_test frames of ``eigen_benchmark`` and the first N_train frames of ``eigen_train`` (on the
 cameras of the suite's ``[kitti] train_sides``, by default the left one) at 1242×375, with both teachers' predictions as ``.npy``. One fixture serves every size
 (the largest N_test and N_train); a size picks its frames with the suite's ``[kitti] frames`` and
@@ -83,7 +83,7 @@ def write_fixture(root: Path, n_test: int, n_train: int, train_sides: str) -> di
     Training frames are the first ``n_train`` of ``eigen_train`` on the cameras the suite trains on
     (``[kitti] train_sides``): the split names each frame once per camera."""
     from rsd.datasets.kitti import read_split
-    from tests.factories import write_kitti_root
+    from rsd.testing import write_kitti_root
 
     test = read_split("eigen_benchmark")[:n_test]
     train = [f for f in read_split("eigen_train") if f.side in train_sides][:n_train]
@@ -192,7 +192,7 @@ def main() -> int:
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "perf_kitti.json")
     parser.add_argument("--keep", type=Path, help="keep the fixture and run folders here instead of a temporary folder")
     args = parser.parse_args()
-    from rsd.bench.runner import collect_env
+    from rsd.provenance import environment, load_average
 
     sizes: list[tuple[int, int]] = args.sizes
     work = Path(args.keep or tempfile.mkdtemp(prefix="rsd-perf-kitti-"))
@@ -207,8 +207,7 @@ def main() -> int:
     fixture = write_fixture(kitti, max_test, max_train, sides)
     print(f"  {fixture['write_s']:.0f} s, {fixture['disk_mib']:.0f} MiB", flush=True)
 
-    load_before = os.getloadavg()
-    out: dict[str, Any] = {"env": collect_env(), "load_before": load_before, "fixture": fixture,
+    out: dict[str, Any] = {"env": environment(full=True), "fixture": fixture,
                            "sizes": [list(s) for s in sizes], "runs": {}}
     runs = out["runs"]
     for n_test, n_train in sizes:
@@ -218,7 +217,7 @@ def main() -> int:
         shutil.rmtree(results, ignore_errors=True)
         print(f"running {name} (evaluation x training frames) …", flush=True)
         r = run_bench(suite, results, workers=2, extra_args=["--kitti", kitti])
-        r["load_after"] = os.getloadavg()
+        r["load_after"] = load_average()
         r["kitti"] = kitti_figures(results, r["run_id"])
         if r["kitti"]["failed_tasks"]:
             print(f"  {len(r['kitti']['failed_tasks'])} task(s) failed, e.g. {r['kitti']['failed_tasks'][0]}")
@@ -226,7 +225,7 @@ def main() -> int:
         runs[name] = r
         if args.keep is None:
             shutil.rmtree(results, ignore_errors=True)  # ~2 MB per pseudo-label: do not pile them up
-    out["load_after"] = os.getloadavg()
+    out["load_after"] = load_average()
     small, large = runs[f"{sizes[0][0]}x{sizes[0][1]}"], runs[f"{sizes[-1][0]}x{sizes[-1][1]}"]
     out["peak_rss_ratio_large_vs_small"] = large["peak_rss_mib"] / small["peak_rss_mib"]
     out["peak_anon_ratio_large_vs_small"] = large["peak_anon_mib"] / small["peak_anon_mib"]
@@ -261,7 +260,7 @@ def main() -> int:
           f"{out['peak_rss_ratio_large_vs_small']:.2f}x (anonymous {out['peak_anon_ratio_large_vs_small']:.2f}x) "
           f"for {out['frames_ratio_large_vs_small']:.2f}x the KITTI frames; "
           f"{growth['peak_rss_mib'] or 0:+.1f} MiB (anonymous {growth['peak_anon_mib'] or 0:+.1f} MiB) per 100 frames")
-    print(f"load average before {load_before[0]:.1f}, after {out['load_after'][0]:.1f} "
+    print(f"load average before {out['env']['load'][0]:.1f}, after {out['load_after'][0]:.1f} "
           f"on {os.cpu_count()} CPUs (higher than the CPU count = other work shared the machine)")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1, default=str))

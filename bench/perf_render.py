@@ -25,9 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,8 +35,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import rsd  # noqa: E402
 from rsd.camera import Camera  # noqa: E402
+from rsd.provenance import environment, load_average  # noqa: E402
 from rsd.render import Renderer, select_variant  # noqa: E402
 from rsd.scene import build_scene, load_recipe  # noqa: E402
 
@@ -67,13 +64,6 @@ def _time(fn: Any, repeats: int, warmup: int) -> dict[str, float]:
     return _stats(wall, cpu)
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=7)
@@ -86,10 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-grid", action="store_true", help="skip the resolution × spp grid")
     parser.add_argument("--out", default=str(ROOT / "bench" / "results" / "perf_render.json"))
     args = parser.parse_args(argv)
+    env = environment()  # before the timings: the load average they ran under
 
     choice = select_variant()
     import drjit as dr
-    import mitsuba as mi
 
     if args.threads > 0:
         dr.set_thread_count(args.threads)
@@ -122,11 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                 grid.append({"width": size[0], "height": size[1], "spp": spp, "rgb_only": stats})
     meta = {
         "benchmark": "perf_render",
-        "commit": _commit(),
-        "rsd": rsd.__version__,
-        "mitsuba": getattr(mi, "__version__", "?"),
-        "drjit": getattr(dr, "__version__", "?"),
-        "numpy": np.__version__,
+        **env,
         "variant": choice.variant,
         "variant_reason": choice.reason,
         "llvm": choice.llvm,
@@ -134,10 +120,6 @@ def main(argv: list[str] | None = None) -> int:
         "max_depth": args.max_depth,
         "spp": args.spp,
         "threads": int(dr.thread_count()) if hasattr(dr, "thread_count") else -1,
-        "cpu_count": os.cpu_count(),
-        "machine": platform.platform(),
-        "processor": platform.processor(),
-        "loadavg_start_end": None,
         "recipe": args.recipe,
         "triangles": scene.triangle_count,
         "scene_build_s": t_scene,
@@ -145,9 +127,9 @@ def main(argv: list[str] | None = None) -> int:
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
     }
     out = {"meta": meta, "results": results, "grid": grid, "targets_s": TARGET_S}
-    meta["loadavg_start_end"] = os.getloadavg()
+    meta["load_after"] = load_average()
     print(f"variant {choice.variant} ({choice.reason}); integrator {meta['integrator']}; threads {meta['threads']}; "
-          f"load {meta['loadavg_start_end'][0]:.1f}")
+          f"load {meta['load'][0]:.1f} before, {meta['load_after'][0]:.1f} after")
     print(f"scene build {t_scene:.2f} s, Mitsuba scene {t_mitsuba:.2f} s, {scene.triangle_count} triangles")
     print(f"{'case':<8} {'median s':>9} {'min s':>7} {'p25–p75 s':>13} {'fps':>6} {'cpu s':>6} {'target':>7}")
     for name, s in results.items():

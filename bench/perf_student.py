@@ -11,7 +11,7 @@ Sections (all by default on CPU; ``--device cuda`` runs the GPU section only):
 * ``gpu`` (``--device cuda``): images/s of the ``paper`` preset's training step (196×644, batch
   32) on the GPU, fp32, after warm-up.
 
-The frames are synthetic (``tests.factories.student_frames``) so the benchmark needs no rendered
+The frames are synthetic (``rsd.testing.student_frames``) so the benchmark needs no rendered
 drive. Results go to stdout as a table and to ``--json`` (default
 ``bench/results/perf_student.json``) with the commit, versions, threads and device.
 
@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import statistics
 import subprocess
@@ -41,30 +40,15 @@ sys.path.insert(0, str(ROOT))
 
 import torch  # noqa: E402
 
-from rsd import __version__  # noqa: E402
+from rsd.provenance import environment, load_average  # noqa: E402
 from rsd.student import StudentConfig, build_student, count_parameters, get_loss, get_preset  # noqa: E402
-
-
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain"], capture_output=True, text=True).stdout
-        return out.stdout.strip() + ("+dirty" if dirty.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def _metadata(device: str, threads: int) -> dict[str, Any]:
     meta: dict[str, Any] = {
-        "commit": _commit(),
-        "rsd": __version__,
-        "torch": torch.__version__,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "cpu_count": os.cpu_count(),
+        **environment(),
         "threads": threads,
         "device": device,
-        "load_average_at_start": os.getloadavg(),
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     if device.startswith("cuda"):
@@ -112,7 +96,7 @@ def train_throughput(size: tuple[int, int], *, batch: int, device: str, warmup: 
 def quick_child(threads: int) -> None:
     """Run the quick preset once (in this process) and print one JSON line."""
     from rsd.student import StudentSample, train
-    from tests.factories import student_frames
+    from rsd.testing import student_frames
 
     t0 = time.perf_counter()
     frames = student_frames(100, shape=(128, 416), seed=0)  # the quick suite renders 416×128
@@ -128,7 +112,7 @@ def quick_child(threads: int) -> None:
     usage = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({
         "frames_seconds": t_data, "train_seconds": t_train, "peak_rss_mib": usage.ru_maxrss / 1024,
-        "train_cpu_seconds": cpu_train, "load_average": os.getloadavg(),
+        "train_cpu_seconds": cpu_train, "load_average": load_average(),
         "epochs": len(result.history), "final_loss": result.history[-1]["loss"],
         "epoch_images_per_s": [r["images_per_s"] for r in result.history],
     }))
@@ -195,7 +179,7 @@ def main() -> int:
                   f"(min {q['train_seconds']['min']:.1f}, max {q['train_seconds']['max']:.1f}), "
                   f"CPU time {q['train_cpu_seconds']['median']:.1f} s; "
                   f"peak RSS {q['peak_rss_mib']['max']:.0f} MiB")
-    result["meta"]["load_average_at_end"] = os.getloadavg()
+    result["meta"]["load_after"] = load_average()
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.json}")
