@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from rsd._validate import RsdInputError, check_array, check_choice
 from rsd.camera import Camera
-from rsd.metrics import crop_mask
+from rsd.crops import crop_mask
 
 __all__ = [
     "RESAMPLE_RULES",
@@ -67,7 +67,7 @@ def crop_density(depth: NDArray[np.floating], crop: str = "garg") -> float:
     ----------
     depth : ndarray of shape (H, W), metres, 0 = none.
     crop : str
-        A crop of :data:`rsd.metrics.CROPS` (``"garg"``, ``"eigen"``, ``"none"``).
+        A crop of :data:`rsd.crops.CROPS` (``"garg"``, ``"eigen"``, ``"none"``).
     """
     mask = crop_mask((depth.shape[0], depth.shape[1]), crop)
     return float(int(np.count_nonzero((depth > 0) & mask)) / max(1, int(np.count_nonzero(mask))))
