@@ -37,4 +37,4 @@ def test_the_wheel_carries_them(tmp_path: Path) -> None:
                     "-w", str(tmp_path / "dist"), str(src)], check=True, timeout=600)
     (wheel,) = (tmp_path / "dist").glob("rsd-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    assert {"rsd/data/suites/quick.toml", "rsd/data/recipes/urban.toml", "rsd/bench/schema.sql"} <= names
+    assert {"rsd/data/suites/quick.toml", "rsd/data/recipes/urban.toml", "rsd/results/schema.sql"} <= names

@@ -36,7 +36,7 @@ def test_schema_matches_contract_and_is_versioned(tmp_path: Path) -> None:
         assert store.meta()["schema_version"] == SCHEMA_VERSION
         mode = store.query("PRAGMA journal_mode")[0][0]
         assert mode == "wal"
-        # The columns the report builder reads (rsd/bench/schema.sql) are all there.
+        # The columns the report builder reads (rsd/results/schema.sql) are all there.
         assert store.columns("metrics")[:11] == ["frame_id", "subject", "method", "space", "fit_region",
                                                  "outlier_model", "outlier_rate", "gt", "region", "metric", "value"]
     # Reopening is harmless (CREATE IF NOT EXISTS) and keeps the version.
