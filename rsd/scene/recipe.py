@@ -9,7 +9,6 @@ the file, the key and the allowed range. ``docs/scenes-rendering.md`` lists ever
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from dataclasses import dataclass, field, fields
@@ -292,9 +291,3 @@ def load_recipe(name_or_path: str | Path) -> Recipe:
     except tomllib.TOMLDecodeError as exc:
         raise RsdInputError(f"{path}: invalid TOML: {exc}") from exc
     return recipe_from_dict(data, source=str(path), name=path.stem)
-
-
-def replace_section(recipe: Recipe, section: str, **changes: Any) -> Recipe:
-    """A copy of ``recipe`` with keys of one section replaced (values as spans), for tests/tools."""
-    spec = dataclasses.replace(getattr(recipe, section), **changes)
-    return dataclasses.replace(recipe, **{section: spec})
