@@ -215,7 +215,6 @@ def referenced_keys(results: Path) -> set[str]:
     import sqlite3
 
     from rsd._validate import RsdInputError
-
     from rsd.results.names import STORE_NAME
 
     db = results / STORE_NAME

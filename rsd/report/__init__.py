@@ -5,7 +5,7 @@ The report only reads the store; see ``docs/report.md`` for what each section sh
 """
 
 from rsd.report.build import assemble_report, build_report
-from rsd.results.reader import Results, open_results
 from rsd.report.stats import Summary, summarize
+from rsd.results.reader import Results, open_results
 
 __all__ = ["Results", "Summary", "assemble_report", "build_report", "open_results", "summarize"]

@@ -48,8 +48,6 @@ from rsd.report.html import render_html
 from rsd.report.markdown import render_markdown
 from rsd.report.panels import choose_frames, panel_figure
 from rsd.report.paper import PAPER_PSEUDO_LABELS, PAPER_SPACE, PAPER_STUDENTS, PAPER_TITLE
-from rsd.results.names import STAGES
-from rsd.results.reader import Results, SeriesKey, Setting, open_results
 from rsd.report.stats import BOOTSTRAP_RESAMPLES, CONFIDENCE, Summary
 from rsd.report.stress import (
     BREAKDOWN_FACTOR,
@@ -77,6 +75,8 @@ from rsd.report.verdict import (
     values_by_method,
     verdict_spaces,
 )
+from rsd.results.names import STAGES
+from rsd.results.reader import Results, SeriesKey, Setting, open_results
 
 __all__ = ["HEADLINE_METHOD", "HEADLINE_METRIC", "assemble_report", "build_report"]
 

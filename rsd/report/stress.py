@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rsd.report._format import HIGHER_IS_BETTER
-from rsd.results.reader import CalibrationRow, Setting
 from rsd.report.stats import Summary
+from rsd.results.reader import CalibrationRow, Setting
 
 __all__ = [
     "BREAKDOWN_FACTOR",

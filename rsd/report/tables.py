@@ -10,8 +10,8 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 from rsd.report._format import better, fmt, fmt_change, metric_label
 from rsd.report.document import Cell, Table
-from rsd.results.reader import SeriesKey
 from rsd.report.stats import Summary, summarize
+from rsd.results.reader import SeriesKey
 
 __all__ = [
     "RowKey",

@@ -12,10 +12,10 @@ Whole tables for notebooks: :meth:`Results.to_pandas` (needs pandas) and :meth:`
 
 from __future__ import annotations
 
+import importlib
 import json
 import sqlite3
 from collections import defaultdict
-import importlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
