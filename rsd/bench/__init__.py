@@ -5,9 +5,10 @@
 
 Modules: :mod:`~rsd.bench.suite` (suite files), :mod:`~rsd.bench.plan` (task graph),
 :mod:`~rsd.bench.stages` (stage functions), :mod:`~rsd.bench.tasks` (task specs, seeds),
-:mod:`~rsd.bench.cache` (content-addressed stage cache), :mod:`~rsd.results.writer` (SQLite results
-store, run lock, export), :mod:`~rsd.bench.executors` (inline, process pool, Ray),
-:mod:`~rsd.bench.runner` (runs a plan), :mod:`~rsd.bench.cost` (cost estimates). See docs/bench.md.
+:mod:`~rsd.bench.cache` (content-addressed stage cache), :mod:`~rsd.bench.executors` (inline,
+process pool, Ray), :mod:`~rsd.bench.scheduler` (runs a task graph), :mod:`~rsd.bench.runner`
+(runs a suite), :mod:`~rsd.bench.cost` (cost estimates). The results store it writes is
+:mod:`rsd.results` (re-exported here: ``ResultsStore``, ``RunLock``). See docs/bench.md.
 """
 
 from rsd.bench.cache import StageCache
