@@ -30,7 +30,7 @@ from those. Task keys hash the input files' paths, sizes and modification times:
 prediction or ground-truth file recomputes exactly the tasks that read it. Frames are stored with
 ``frames.dataset = 'kitti'`` and ``frame_id = KittiFrame.name``; the relative teacher's true map
 is unknown on real data, so calibrations have no ``true_scale``/``true_shift``. KITTI students are
-``students`` rows with ids ``kitti:<label source>/<space>/<preset>``.
+``students`` rows with ``dataset = 'kitti'`` (ids ``kitti:<label source>/<space>/<preset>``).
 """
 
 from __future__ import annotations
