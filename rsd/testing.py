@@ -12,7 +12,8 @@ Everything here is seeded and needs no rendered data, downloaded model or KITTI 
 - KITTI: :func:`write_kitti_root`, a KITTI-layout folder with teacher predictions.
 
 Only numpy is imported at module level; :mod:`rsd.render` and :mod:`rsd.io` are imported by the
-functions that need them.
+functions that need them. The module is one file of about 450 lines so that ``tests/factories.py``
+re-exports one place; each section above is independent of the others.
 """
 
 from __future__ import annotations

@@ -17,7 +17,8 @@ from rsd.bench.plan import STAGE_VERSIONS, Plan, build_plan
 from rsd.bench.runner import RunSummary, TaskFailedError, run_suite, run_tasks, suite_status
 from rsd.bench.suite import Suite, list_suites, load_suite, suite_from_dict
 from rsd.bench.tasks import STAGES, Task, derive_seed, task_key
-from rsd.results.writer import ResultsStore, RunLock, RunLockedError
+from rsd.results.lock import RunLock, RunLockedError
+from rsd.results.writer import ResultsStore
 
 __all__ = [
     "EXECUTORS",

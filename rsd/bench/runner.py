@@ -42,7 +42,8 @@ from rsd.bench.scheduler import (
 )
 from rsd.bench.suite import Suite
 from rsd.bench.tasks import STAGES, TaskResult, _error_summary, task_key
-from rsd.results.writer import ResultsStore, RunLock, utc_now
+from rsd.results.lock import RunLock
+from rsd.results.writer import ResultsStore, utc_now
 
 __all__ = [
     "ReportBuilder",

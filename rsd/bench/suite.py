@@ -27,6 +27,7 @@ from types import MappingProxyType
 from typing import Any
 
 from rsd._validate import RsdInputError, check_choice, check_range, where
+from rsd.results import names
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -185,11 +186,7 @@ class FrameRef:
     @property
     def frame_id(self) -> str:
         """``'<recipe>/s<seed>/f<index:06d>'``, the store's frame id."""
-        return f"{self.recipe}/s{self.seed}/f{self.index:06d}"
-
-    @property
-    def drive_id(self) -> str:
-        return f"{self.recipe}/s{self.seed}"
+        return names.frame_id(self.recipe, self.seed, self.index)
 
 
 @dataclass(frozen=True, order=True)

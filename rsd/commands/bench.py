@@ -199,7 +199,7 @@ def _status(args: argparse.Namespace) -> int:
         print(f"  FAILED {stage} {label}: {error}")
     if len(failed) > args.errors:
         print(f"  ... and {len(failed) - args.errors} more failed tasks")
-    from rsd.results.writer import RunLock
+    from rsd.results.lock import RunLock
 
     left = sum(s.left for s in stages.values())
     holder = RunLock(args.results).held_by_other()
@@ -231,7 +231,7 @@ def _gc(args: argparse.Namespace) -> int:
     import shutil
 
     from rsd._validate import RsdInputError
-    from rsd.results.writer import RunLock
+    from rsd.results.lock import RunLock
 
     for results in args.results:
         holder = RunLock(results).held_by_other()

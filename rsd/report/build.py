@@ -148,7 +148,8 @@ def _flatten(prefix: str, value: Any, out: dict[str, str]) -> None:
         out[prefix] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
 
 
-def _first_line(text: str | None) -> str:
+def _error_line(text: str | None) -> str:
+    """The last non-empty line of a stored error (a traceback summary ends with the exception), ≤ 200 chars."""
     if not text:
         return "(no error recorded)"
     lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
@@ -356,7 +357,7 @@ def _student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Sec
         if failed:
             section.blocks.append(
                 Note(f"{len(failed)} student(s) failed to train: "
-                     + "; ".join(f"`{s.student_id}`: {_first_line(s.error)}" for s in failed))
+                     + "; ".join(f"`{s.student_id}`: {_error_line(s.error)}" for s in failed))
             )
     settings = ctx.res.settings(subject="student", dataset=dataset)
     setting = headline_setting(settings)
@@ -645,7 +646,7 @@ def _stress_section(ctx: _Ctx, *, dataset: str) -> Section:
     if failed:
         by_frame: dict[str, Counter[str]] = defaultdict(Counter)
         for bad in failed:
-            by_frame[bad.frame_id][_first_line(bad.error)] += 1
+            by_frame[bad.frame_id][_error_line(bad.error)] += 1
         listed = "; ".join(
             f"`{f}`: " + ", ".join(f"{n}× {err}" for err, n in sorted(errs.items()))
             for f, errs in sorted(by_frame.items())[:_MAX_LISTED]
@@ -657,7 +658,7 @@ def _stress_section(ctx: _Ctx, *, dataset: str) -> Section:
         )
         fail_rows = [
             [_c(c.frame_id), _c(c.method), _c(c.space), _c(c.outlier_model), _c(fmt_rate(c.outlier_rate)),
-             _c(_first_line(c.error))]
+             _c(_error_line(c.error))]
             for c in failed
         ]
         section.blocks.append(
@@ -918,7 +919,7 @@ def _run_facts_section(ctx: _Ctx) -> Section:
     failed = ctx.res.failed_tasks()
     if failed:
         section.blocks.append(Note(f"{len(failed)} task(s) failed; their frames or methods are missing from the tables above."))
-        rows = [[_c(s), _c(lab), _c(_first_line(e))] for s, lab, e in failed[:_MAX_LISTED]]
+        rows = [[_c(s), _c(lab), _c(_error_line(e))] for s, lab, e in failed[:_MAX_LISTED]]
         caption = "Failed tasks" + (f" (first {_MAX_LISTED} of {len(failed)})" if len(failed) > _MAX_LISTED else "")
         section.blocks.append(Table(["stage", "task", "error (last line)"], rows, caption, "failed-tasks"))
     return section

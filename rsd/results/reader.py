@@ -8,6 +8,9 @@ it. A store written by an older runner may lack a table; a missing table reads a
 
 Whole tables for notebooks: :meth:`Results.to_pandas` (needs pandas) and :meth:`Results.to_arrow`
 (needs pyarrow).
+
+One module of about 500 lines on purpose: :class:`Results` is the report's whole read interface
+(every query it makes, each a few lines of SQL), and splitting it would split that contract.
 """
 
 from __future__ import annotations

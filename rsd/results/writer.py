@@ -7,16 +7,13 @@ together with its** ``tasks`` **row**, keyed by the tables' primary keys (``INSE
 so a killed run (even ``kill -9``) never leaves half a task behind and a resumed run writes no
 duplicate. WAL mode lets readers (``rsd bench status``, a report) read while a run writes.
 
-:class:`RunLock` keeps two runners off one results directory: an OS file lock (``flock``) on
-``RESULTS/.lock``, released by the kernel when its process dies, so a killed runner never leaves a
-stale lock behind.
+The run lock that keeps two runners off one results directory is :mod:`rsd.results.lock`.
 """
 
 from __future__ import annotations
 
 import csv
 import errno
-import fcntl
 import importlib
 import json
 import os
@@ -28,9 +25,9 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from rsd._validate import RsdError, RsdInputError, _nearly_full, check_choice, output_error
+from rsd._validate import RsdInputError, _nearly_full, check_choice, output_error
 from rsd.io import json_text
-from rsd.results.names import LOCK_NAME, SCHEMA_VERSION, STORE_NAME
+from rsd.results.names import SCHEMA_VERSION, STORE_NAME
 
 __all__ = [
     "RESULT_TABLES",
@@ -38,8 +35,6 @@ __all__ = [
     "SCHEMA_VERSION",
     "STORE_NAME",
     "ResultsStore",
-    "RunLock",
-    "RunLockedError",
     "utc_now",
 ]
 
@@ -54,81 +49,6 @@ EXPORT_FORMATS = ("csv", "parquet")
 def utc_now() -> str:
     """The current time, ISO 8601 UTC with seconds."""
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
-
-
-class RunLockedError(RsdError):
-    """Another runner holds the results directory."""
-
-
-class RunLock:
-    """Exclusive lock on a results directory, held while a runner writes it.
-
-    Parameters
-    ----------
-    results_dir : Path
-        The results directory (created if missing).
-    wait : bool
-        Block until the holder finishes instead of raising :class:`RunLockedError`.
-    """
-
-    def __init__(self, results_dir: str | Path, *, wait: bool = False) -> None:
-        self.path = Path(results_dir) / LOCK_NAME
-        self.wait = wait
-        self._fd: int | None = None
-
-    def holder(self) -> str:
-        """What the lock file says about its holder (pid, start time, command)."""
-        try:
-            return self.path.read_text(encoding="utf-8").strip() or "unknown"
-        except OSError:
-            return "unknown"
-
-    def held_by_other(self) -> str | None:
-        """The holder's description when another process holds the lock, else None."""
-        if not self.path.exists():
-            return None
-        fd = os.open(self.path, os.O_RDONLY)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return self.holder()
-        finally:
-            os.close(fd)  # closing drops a lock we may have taken
-        return None
-
-    def acquire(self) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if not self.wait:
-                os.close(fd)
-                raise RunLockedError(
-                    f"{self.path.parent}: results directory is in use by another runner "
-                    f"({self.holder()}); wait for it (--wait), or use another --out directory"
-                ) from None
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"pid {os.getpid()} since {utc_now()}\n".encode())
-        self._fd = fd
-
-    def release(self) -> None:
-        if self._fd is not None:
-            # The file stays (unlinking it would race with a waiter that has it open).
-            os.ftruncate(self._fd, 0)
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-            os.close(self._fd)
-            self._fd = None
-
-    def __enter__(self) -> RunLock:
-        self.acquire()
-        return self
-
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.release()
 
 
 class ResultsStore:

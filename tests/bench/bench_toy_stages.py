@@ -91,7 +91,8 @@ def run_toy(results: Path, *, workers: int = 1, frames: int = 3, sleep: float = 
     from rsd.bench.cache import StageCache
     from rsd.bench.executors import create_executor
     from rsd.bench.runner import new_run_id, run_tasks
-    from rsd.results.writer import ResultsStore, RunLock
+    from rsd.results.lock import RunLock
+    from rsd.results.writer import ResultsStore
 
     with RunLock(results), ResultsStore(results) as store:
         executor = create_executor("local", workers=workers)

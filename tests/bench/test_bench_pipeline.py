@@ -202,7 +202,7 @@ def test_second_runner_refuses_with_the_holders_pid(tmp_path: Path) -> None:
     holder = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(f"""
             import time
-            from rsd.results.writer import RunLock
+            from rsd.results.lock import RunLock
             with RunLock({str(results)!r}):
                 print("locked", flush=True)
                 time.sleep(60)

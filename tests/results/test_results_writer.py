@@ -15,7 +15,8 @@ from pathlib import Path
 import pytest
 
 from rsd._validate import RsdInputError
-from rsd.results.writer import SCHEMA_VERSION, ResultsStore, RunLock, RunLockedError
+from rsd.results.lock import RunLock, RunLockedError
+from rsd.results.writer import SCHEMA_VERSION, ResultsStore
 
 
 def _task(key: str, status: str = "done", stage: str = "pseudo_labels") -> dict[str, object]:
@@ -88,7 +89,7 @@ def test_prune_drops_tasks_and_rows_of_other_configs(tmp_path: Path) -> None:
 def test_run_lock_refuses_a_second_holder_with_its_pid(tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import sys, time
-        from rsd.results.writer import RunLock
+        from rsd.results.lock import RunLock
         with RunLock({str(tmp_path)!r}):
             print("locked", flush=True)
             time.sleep(30)
@@ -108,7 +109,7 @@ def test_run_lock_refuses_a_second_holder_with_its_pid(tmp_path: Path) -> None:
 def test_run_lock_wait_blocks_until_the_holder_is_gone(tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import time
-        from rsd.results.writer import RunLock
+        from rsd.results.lock import RunLock
         with RunLock({str(tmp_path)!r}):
             print("locked", flush=True)
             time.sleep(1.0)
