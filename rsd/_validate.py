@@ -6,6 +6,7 @@ Inside the numeric core, trust the types.
 
 from __future__ import annotations
 
+import difflib
 import errno
 import numbers
 import os
@@ -24,6 +25,7 @@ __all__ = [
     "check_array",
     "check_choice",
     "check_range",
+    "did_you_mean",
     "output_error",
     "where",
 ]
@@ -149,10 +151,19 @@ def check_choice(value: Any, choices: Iterable[Any], *, name: str, source: str |
     """Check that ``value`` is one of ``choices``; the error lists the known ones."""
     known = list(choices)
     if value not in known:
+        hint = did_you_mean(value, [str(k) for k in known])
         raise RsdInputError(
-            f"{where(source)}{name}: unknown value {value!r}; known: {', '.join(map(str, known))}"
+            f"{where(source)}{name}: unknown value {value!r}{hint}; known: {', '.join(map(str, known))}"
         )
     return value
+
+
+def did_you_mean(name: object, known: Iterable[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``known`` to ``name`` (difflib), else ``""``."""
+    if not isinstance(name, str):
+        return ""
+    near = difflib.get_close_matches(name, list(known), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
 
 
 def check_range(

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_array, check_choice, check_range
 
 __all__ = [
@@ -81,13 +82,12 @@ METRIC_KEYS: tuple[str, ...] = (
 )
 
 #: Crop registry: name -> (top, bottom, left, right) fractions of (H, H, W, W), or None (no crop).
-CROPS: dict[str, tuple[float, float, float, float] | None] = {
-    # Garg et al. 2016, as monodepth2 evaluates KITTI (its "eigen" split evaluation).
-    "garg": (0.40810811, 0.99189189, 0.03594771, 0.96405229),
-    # Eigen et al. 2014, as BTS / ZoeDepth / Depth Anything V2 evaluate with eigen_crop.
-    "eigen": (0.3324324, 0.91351351, 0.0359477, 0.96405229),
-    "none": None,
-}
+CROPS: Registry[tuple[float, float, float, float] | None] = Registry("crop")
+# Garg et al. 2016, as monodepth2 evaluates KITTI (its "eigen" split evaluation).
+CROPS.register("garg", (0.40810811, 0.99189189, 0.03594771, 0.96405229), summary="Garg et al. 2016 (monodepth2)")
+# Eigen et al. 2014, as BTS / ZoeDepth / Depth Anything V2 evaluate with eigen_crop.
+CROPS.register("eigen", (0.3324324, 0.91351351, 0.0359477, 0.96405229), summary="Eigen et al. 2014 (BTS, ZoeDepth)")
+CROPS.register("none", None, summary="the whole image")
 
 _LN10 = math.log(10.0)
 
@@ -107,7 +107,7 @@ def register_crop(name: str, fractions: tuple[float, float, float, float] | None
         if not (top < bottom and left < right):
             raise RsdInputError(f"crop {name!r}: expected top < bottom and left < right, got {fractions}")
         fractions = (top, bottom, left, right)
-    CROPS[name] = fractions
+    CROPS.register(name, fractions)
 
 
 def crop_bounds(shape: tuple[int, int], crop: str = "garg") -> tuple[int, int, int, int]:

@@ -29,7 +29,8 @@ import sys
 from collections import deque
 from typing import Any, Protocol
 
-from rsd._validate import RsdError, RsdInputError, check_choice
+from rsd._registry import Registry
+from rsd._validate import RsdError, RsdInputError
 from rsd.bench.tasks import TaskResult, TaskSpec, execute_task
 
 __all__ = [
@@ -274,22 +275,32 @@ class RayExecutor:
             self._ray.shutdown()
 
 
-EXECUTORS = ("local", "ray")
-
-
-def create_executor(kind: str = "local", *, workers: int = 1, address: str | None = None) -> Executor:
-    """An executor by name: ``local`` (inline when ``workers == 1``, else a process pool) or ``ray``.
-
-    Each task may use ``max(1, cpu_count // workers)`` torch threads; BLAS gets one thread.
-    """
-    check_choice(kind, EXECUTORS, name="executor")
-    if workers < 1:
-        raise RsdInputError(f"workers: expected >= 1, got {workers}")
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    if kind == "ray":
-        return RayExecutor(workers, address=address, threads=threads)
+def _local(workers: int, *, address: str | None, threads: int) -> Executor:
     if address:
         raise RsdInputError("--address is only meaningful with --executor ray")
     if workers == 1:
         return InlineExecutor()
     return LocalExecutor(workers, threads=threads)
+
+
+def _ray(workers: int, *, address: str | None, threads: int) -> Executor:
+    return RayExecutor(workers, address=address, threads=threads)
+
+
+#: Executor factories by name: ``factory(workers, address=..., threads=...) -> Executor``.
+EXECUTORS: Registry[Any] = Registry("executor")
+EXECUTORS.register("local", _local, summary="inline when workers == 1, else a local process pool (default)")
+EXECUTORS.register("ray", _ray, summary="Ray tasks on a local instance or a cluster (--address)")
+
+
+def create_executor(kind: str = "local", *, workers: int = 1, address: str | None = None) -> Executor:
+    """An executor by name (:data:`EXECUTORS`): ``local`` (inline when ``workers == 1``, else a process pool) or ``ray``.
+
+    Each task may use ``max(1, cpu_count // workers)`` torch threads; BLAS gets one thread.
+    """
+    factory = EXECUTORS[kind]
+    if workers < 1:
+        raise RsdInputError(f"workers: expected >= 1, got {workers}")
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    executor: Executor = factory(workers, address=address, threads=threads)
+    return executor

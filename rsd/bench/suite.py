@@ -147,7 +147,7 @@ def _recipes() -> tuple[str, ...]:
 def _teacher_names() -> tuple[str, ...]:
     from rsd.teachers import registry
 
-    return tuple(registry.list())
+    return tuple(registry.names())
 
 
 def _outlier_models() -> tuple[str, ...]:

@@ -52,8 +52,8 @@ def register(subparsers: Any) -> None:
                           "env RSD_CACHE)")
     run.add_argument("--workers", type=int, default=None, metavar="N",
                      help="parallel tasks (default: the number of CPUs; 1 runs in this process)")
-    run.add_argument("--executor", choices=["local", "ray"], default="local",
-                     help="local process pool (default) or Ray")
+    run.add_argument("--executor", default="local", metavar="NAME",
+                     help="a registered executor (rsd.bench.EXECUTORS): local process pool (default) or ray")
     run.add_argument("--address", metavar="ADDR",
                      help="Ray cluster address (default: a local Ray instance on 127.0.0.1 only); "
                           "Ray has no authentication: use a cluster on a trusted network only")

@@ -19,9 +19,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
-from rsd._validate import RsdInputError, check_choice, check_range
+from rsd._registry import Registry
+from rsd._validate import RsdInputError, check_range
 
-__all__ = ["LOSS_NAMES", "PRESETS", "StudentConfig", "TrainConfig", "get_preset"]
+__all__ = ["LOSSES", "LOSS_NAMES", "PRESETS", "StudentConfig", "TrainConfig", "get_preset"]
 
 def _check_keys(cls: type, data: dict[str, Any], what: str, source: str | None) -> None:
     """Unknown keys of a settings dict are an error that names ``source`` and the known keys."""
@@ -32,9 +33,16 @@ def _check_keys(cls: type, data: dict[str, Any], what: str, source: str | None) 
         raise RsdInputError(f"{prefix}{what}: unknown keys {unknown}; known: {', '.join(sorted(known))}")
 
 
-#: Names of the training losses (:data:`rsd.student.losses.LOSSES` holds the functions, with the
-#: same names). Kept here so settings are validated without importing torch (``rsd`` starts fast).
-LOSS_NAMES = ("silog", "l1", "log_l1", "berhu")
+#: Registry of the training losses (``name -> loss(pred, label, valid)``). Its entries are lazy
+#: ``"module:attr"`` names, so settings are validated here without importing torch (``rsd`` starts
+#: fast); :mod:`rsd.student.losses` holds the functions.
+LOSSES: Registry[Any] = Registry("loss")
+LOSSES.register("silog", "rsd.student.losses:silog_loss", summary="scale-invariant log loss (BTS)")
+LOSSES.register("l1", "rsd.student.losses:l1_loss", summary="mean absolute depth error")
+LOSSES.register("log_l1", "rsd.student.losses:log_l1_loss", summary="mean absolute log-depth error")
+LOSSES.register("berhu", "rsd.student.losses:berhu_loss", summary="reverse Huber (Laina et al. 2016)")
+#: Names of the training losses, in registration order.
+LOSS_NAMES = LOSSES.names()
 
 
 @dataclass(frozen=True)
@@ -167,7 +175,7 @@ class TrainConfig:
         check_range(self.weight_decay, name="weight_decay", low=0.0)
         check_range(self.warmup_fraction, name="warmup_fraction", low=0.0, high=1.0, high_open=True)
         check_range(self.min_lr_ratio, name="min_lr_ratio", low=0.0, high=1.0)
-        check_choice(self.loss, LOSS_NAMES, name="loss")
+        LOSSES.check(self.loss, where="loss: ")
         check_range(self.flip_prob, name="flip_prob", low=0.0, high=1.0)
         check_range(self.grad_clip, name="grad_clip", low=0.0)
         if self.max_frames is not None:
@@ -199,20 +207,26 @@ class TrainConfig:
 
 
 #: name -> preset; see the module docstring for the table.
-PRESETS: dict[str, TrainConfig] = {
-    "quick": TrainConfig(),
-    "standard": TrainConfig(
+PRESETS: Registry[TrainConfig] = Registry("student preset")
+PRESETS.register("quick", TrainConfig(), summary="a CPU run in about a minute")
+PRESETS.register(
+    "standard",
+    TrainConfig(
         model=StudentConfig(input_height=192, input_width=640),
         epochs=30, batch_size=16, lr=1e-3, max_frames=None, keep_checkpoints=3,
     ),
-    "paper": TrainConfig(
+    summary="a CPU/GPU run from scratch, hours",
+)  # fmt: skip
+PRESETS.register(
+    "paper",
+    TrainConfig(
         model=StudentConfig(input_height=196, input_width=644),
         epochs=120, batch_size=32, lr=5e-6, max_frames=None, keep_checkpoints=3,
     ),
-}
+    summary="the paper's settings (Section 3.3)",
+)  # fmt: skip
 
 
 def get_preset(name: str) -> TrainConfig:
     """The preset registered as ``name``; an unknown name lists the known ones."""
-    check_choice(name, PRESETS, name="preset")
     return PRESETS[name]

@@ -13,8 +13,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from rsd._validate import check_choice
-from rsd.student.config import LOSS_NAMES
+from rsd.student.config import LOSSES
 
 __all__ = ["LOSSES", "LossFn", "berhu_loss", "get_loss", "l1_loss", "log_l1_loss", "silog_loss"]
 
@@ -72,18 +71,10 @@ def berhu_loss(pred: Tensor, label: Tensor, valid: Tensor) -> Tensor:
     return _per_image_mean(b, valid).mean()
 
 
-#: name -> loss; a new one needs an entry here and its name in :data:`rsd.student.config.LOSS_NAMES`.
-LOSSES: dict[str, LossFn] = {
-    "silog": silog_loss,
-    "l1": l1_loss,
-    "log_l1": log_l1_loss,
-    "berhu": berhu_loss,
-}
-if tuple(LOSSES) != LOSS_NAMES:  # pragma: no cover - a registration mistake, caught at import
-    raise ImportError(f"rsd.student.losses.LOSSES {tuple(LOSSES)} and config.LOSS_NAMES {LOSS_NAMES} differ")
-
-
 def get_loss(name: str) -> LossFn:
-    """The loss registered as ``name``; an unknown name lists the known ones."""
-    check_choice(name, LOSSES, name="loss")
-    return LOSSES[name]
+    """The loss registered as ``name`` in :data:`rsd.student.config.LOSSES`; an unknown name lists the known ones.
+
+    A new loss is ``LOSSES.register(name, fn)`` (or a lazy ``"module:attr"``).
+    """
+    fn: LossFn = LOSSES[name]
+    return fn

@@ -1,6 +1,7 @@
 """Depth teachers: emulators of metric and relative teachers, and real ones (files, transformers).
 
-Every teacher follows :class:`Teacher`; :func:`create` builds one by name, :func:`list` names them.
+Every teacher follows :class:`Teacher`; :func:`create` builds one by name, :func:`names` names them
+(the registry :data:`TEACHERS`).
 See ``docs/noise.md``.
 """
 
@@ -13,7 +14,7 @@ from rsd.teachers.metric import (
     emulate_metric,
 )
 from rsd.teachers.outliers import OUTLIER_MODELS, select_outliers
-from rsd.teachers.registry import create, describe, has, list, register
+from rsd.teachers.registry import TEACHERS, create, describe, has, names, register
 from rsd.teachers.relative import (
     RELATIVE_PRESETS,
     RelativeTeacherEmulator,
@@ -25,6 +26,7 @@ __all__ = [
     "METRIC_PRESETS",
     "OUTLIER_MODELS",
     "RELATIVE_PRESETS",
+    "TEACHERS",
     "AffineMap",
     "FilesTeacher",
     "MetricTeacherEmulator",
@@ -40,7 +42,7 @@ __all__ = [
     "emulate_metric",
     "emulate_relative",
     "has",
-    "list",
+    "names",
     "register",
     "select_outliers",
 ]

@@ -17,7 +17,6 @@ from PIL import Image
 
 from rsd._validate import RsdInputError, check_choice
 from rsd.teachers.base import TeacherFrame, TeacherOutput
-from rsd.teachers.registry import register
 
 __all__ = ["FilesTeacher", "PredictionResizedWarning", "resize_prediction"]
 
@@ -115,5 +114,3 @@ class FilesTeacher:
     def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
 
-
-register("files", FilesTeacher, description="predictions read from a folder (EXR, KITTI PNG, NPY) by frame name")

@@ -23,7 +23,6 @@ from PIL import Image
 
 from rsd._validate import RsdInputError, check_choice, check_range
 from rsd.teachers.base import TeacherFrame, TeacherOutput
-from rsd.teachers.registry import register
 
 __all__ = ["TransformersTeacher", "preprocess"]
 
@@ -167,6 +166,3 @@ class TransformersTeacher:
                                                info={"frame": frames[i].name, "model": self.model_name})
         return [r for r in results if r is not None]
 
-
-register("transformers", TransformersTeacher,
-         description="Depth Anything V1/V2 or any transformers depth-estimation model, local files only")

@@ -53,7 +53,6 @@ from scipy import ndimage
 from rsd._validate import RsdInputError, check_array, check_choice, check_range
 from rsd.teachers._fields import guided_filter, smooth_field
 from rsd.teachers.base import Kind, TeacherFrame, TeacherOutput, frame_seed_rng
-from rsd.teachers.registry import register
 
 __all__ = [
     "METRIC_PRESETS",
@@ -352,6 +351,3 @@ class MetricTeacherEmulator:
     def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
 
-
-register("metric-emulator", MetricTeacherEmulator,
-         description="metric teacher emulator: smooth errors, band bias, capped at 80 m (sky at the cap)")

@@ -1,52 +1,61 @@
-"""Teacher registry: ``create(name, **params)``, ``list()``, ``has(name)``, ``register(name, factory)``."""
+"""Teacher registry: :data:`TEACHERS` (:class:`rsd._registry.Registry`) and its functions.
+
+``create(name, **params)`` builds a teacher, ``names()`` lists them, ``has(name)`` checks one,
+``register(name, factory)`` adds one. The built-in teachers are lazy ``"module:attr"`` entries:
+this module imports none of the teacher modules (and they do not import it), so listing the
+names loads neither torch nor transformers.
+"""
 
 from __future__ import annotations
 
-import builtins
 from collections.abc import Callable
 from typing import Any
 
+from rsd._registry import Registry
 from rsd._validate import RsdInputError
 from rsd.teachers.base import Teacher
 
-__all__ = ["create", "has", "list", "register"]
+__all__ = ["TEACHERS", "create", "describe", "has", "names", "register"]
 
-_FACTORIES: dict[str, Callable[..., Teacher]] = {}
-_DESCRIPTIONS: dict[str, str] = {}
+#: Teacher factories by name (called as ``factory(**params)``).
+TEACHERS: Registry[Callable[..., Teacher]] = Registry("teacher")
+TEACHERS.register(
+    "files", "rsd.teachers.files:FilesTeacher",
+    summary="predictions read from a folder (EXR, KITTI PNG, NPY) by frame name",
+)  # fmt: skip
+TEACHERS.register(
+    "metric-emulator", "rsd.teachers.metric:MetricTeacherEmulator",
+    summary="metric teacher emulator: smooth errors, band bias, capped at 80 m (sky at the cap)",
+)  # fmt: skip
+TEACHERS.register(
+    "relative-emulator", "rsd.teachers.relative:RelativeTeacherEmulator",
+    summary="relative teacher emulator: affine-invariant, sharp, controlled outliers",
+)  # fmt: skip
+TEACHERS.register(
+    "transformers", "rsd.teachers.hf:TransformersTeacher",
+    summary="Depth Anything V1/V2 or any transformers depth-estimation model, local files only",
+)  # fmt: skip
 
 
-def register(name: str, factory: Callable[..., Teacher], *, description: str = "") -> None:
-    """Register a teacher factory under ``name`` (called as ``factory(**params)``)."""
-    if name in _FACTORIES:
-        raise RsdInputError(f"teacher {name!r} is already registered")
-    _FACTORIES[name] = factory
-    _DESCRIPTIONS[name] = description
+def register(name: str, factory: Callable[..., Teacher] | str, *, description: str = "") -> None:
+    """Register a teacher factory (or a lazy ``"module:attr"``) under ``name``."""
+    TEACHERS.register(name, factory, summary=description)
 
 
-def _ensure_builtin() -> None:
-    # The built-in teachers register themselves on import; importing here avoids a cycle.
-    import rsd.teachers.files
-    import rsd.teachers.hf
-    import rsd.teachers.metric
-    import rsd.teachers.relative  # noqa: F401
-
-
-def list() -> builtins.list[str]:
+def names() -> list[str]:
     """Names of the registered teachers, sorted."""
-    _ensure_builtin()
-    return sorted(_FACTORIES)
+    return sorted(TEACHERS)
 
 
 def describe() -> dict[str, str]:
-    """``name -> one-line description`` of every registered teacher."""
-    _ensure_builtin()
-    return {k: _DESCRIPTIONS[k] for k in sorted(_FACTORIES)}
+    """``name -> one-line description`` of every registered teacher, sorted by name."""
+    summaries = TEACHERS.describe()
+    return {k: summaries[k] for k in sorted(summaries)}
 
 
 def has(name: str) -> bool:
     """Whether ``name`` is a registered teacher."""
-    _ensure_builtin()
-    return name in _FACTORIES
+    return name in TEACHERS
 
 
 def create(name: str, **params: Any) -> Teacher:
@@ -57,10 +66,8 @@ def create(name: str, **params: Any) -> Teacher:
     RsdInputError
         Unknown name (the message lists the known ones) or bad parameters.
     """
-    _ensure_builtin()
-    if name not in _FACTORIES:
-        raise RsdInputError(f"teacher: unknown name {name!r}; known: {', '.join(sorted(_FACTORIES))}")
+    factory = TEACHERS[name]
     try:
-        return _FACTORIES[name](**params)
+        return factory(**params)
     except TypeError as exc:
         raise RsdInputError(f"teacher {name!r}: {exc}") from exc

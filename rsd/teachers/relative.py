@@ -37,7 +37,6 @@ from rsd.classes import SemanticClass
 from rsd.teachers._fields import smooth_field
 from rsd.teachers.base import AffineMap, Kind, TeacherFrame, TeacherOutput, frame_seed_rng
 from rsd.teachers.outliers import DEFAULT_SEMANTIC_CLASSES, OUTLIER_MODELS, select_outliers
-from rsd.teachers.registry import register
 
 __all__ = ["RELATIVE_PRESETS", "RelativeTeacherEmulator", "RelativeTeacherParams", "emulate_relative"]
 
@@ -290,6 +289,3 @@ class RelativeTeacherEmulator:
     def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
 
-
-register("relative-emulator", RelativeTeacherEmulator,
-         description="relative teacher emulator: affine-invariant, sharp, controlled outliers")

@@ -8,9 +8,9 @@ from rsd.teachers import Teacher
 
 
 def test_list_names_every_builtin_teacher() -> None:
-    assert teachers.list() == ["files", "metric-emulator", "relative-emulator", "transformers"]
-    assert all(teachers.has(n) for n in teachers.list()) and not teachers.has("nope")
-    assert set(teachers.describe()) == set(teachers.list())
+    assert teachers.names() == ["files", "metric-emulator", "relative-emulator", "transformers"]
+    assert all(teachers.has(n) for n in teachers.names()) and not teachers.has("nope")
+    assert set(teachers.describe()) == set(teachers.names())
 
 
 def test_unknown_name_lists_the_known_ones() -> None:
