@@ -30,16 +30,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rsd._validate import RsdInputError, check_array, check_range
+from rsd._validate import check_array
 from rsd.calib._scale_shift import ScaleShift
 from rsd.calib._warnings import CalibrationFallbackWarning, NonFiniteInputWarning
-from rsd.calib.estimators import _fit_checked, make_config, make_rng
+from rsd.calib.estimators import _fit_checked, make_rng
 from rsd.calib.methods import METHODS
-from rsd.calib.regions import DEFAULT_FIT_REGION, DEFAULT_METRIC_CAP, FIT_REGIONS
-from rsd.calib.spaces import DEFAULT_SPACE, SPACES
+from rsd.calib.options import CalibrationOptions
+from rsd.calib.regions import FIT_REGIONS
+from rsd.calib.spaces import SPACES
 from rsd.calib.support import SUPPORTS
 
 __all__ = ["CalibrationResult", "calibrate", "pseudo_label"]
+
+_DEFAULT_OPTIONS = CalibrationOptions()
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,22 +218,11 @@ def _apply_unchecked(
 def calibrate(
     metric_depth: ArrayLike,
     relative: ArrayLike,
+    options: CalibrationOptions | None = None,
     *,
-    method: str = "masked_ransac",
-    space: str = DEFAULT_SPACE,
-    fit_region: str = DEFAULT_FIT_REGION,
-    seed: int | np.random.Generator | None = 0,
     valid: ArrayLike | None = None,
     region: ArrayLike | None = None,
-    metric_cap: float = DEFAULT_METRIC_CAP,
-    clip_to_cap: bool = True,
-    threshold: float | None = None,
-    iterations: int = 1000,
-    sample_size: int = 50,
-    low: float = 10.0,
-    high: float = 90.0,
-    restrict_to_valid: bool = False,
-    **options: Any,
+    **overrides: Any,
 ) -> CalibrationResult:
     """Calibrate a relative depth map to metric scale and report how.
 
@@ -242,44 +234,26 @@ def calibrate(
         The relative teacher's output: affine in depth (``space="depth"``) or in inverse depth
         (``space="disparity"``, what Depth Anything and MiDaS produce). Both inputs are
         converted to float32, rsd's depth convention.
-    method : str, default "masked_ransac"
-        A name in :data:`METHODS` (estimator × support).
-    space : str, default :data:`DEFAULT_SPACE`
-        How the one relative map is interpreted: ``"depth"`` fits ``d ≈ s·rel + t`` (the paper's
-        Eq. 1 taken literally), ``"disparity"`` fits ``1/d ≈ s·rel + t`` and inverts (the model of
-        a teacher whose output is affine in inverse depth, as Depth Anything's is).
-    fit_region : str, default :data:`DEFAULT_FIT_REGION` (``"uncapped"``)
-        Which pixels the fit may use (:mod:`rsd.calib.regions`): ``"all"`` (every pixel both
-        teachers give a value for), ``"uncapped"`` (``all`` minus pixels where the metric teacher
-        is at ``metric_cap``: sky and far range; uses no ground truth) or ``"eval"`` (``all``
-        within ``region``; an oracle when ``region`` comes from ground truth). The support
-        percentiles are taken over the fit region.
-    seed : int or numpy.random.Generator, default 0
-        Randomness of sampling estimators. Same inputs and seed give identical output.
+    options : CalibrationOptions, optional
+        Method, fit space, fit region, thresholds, estimator options, ... (default:
+        ``CalibrationOptions()``, whose table of defaults is in :mod:`rsd.calib.options`).
     valid : array_like of shape (H, W), bool, optional
         Extra mask of pixels allowed in the fit (e.g. excluding known-bad classes), whatever the
         fit region.
     region : array_like of shape (H, W), bool, optional
         The mask of the ``eval`` fit region (required there, ignored otherwise).
-    metric_cap : float, default 80
-        The metric teacher's maximum depth, metres: ``uncapped`` drops ``metric >= metric_cap``.
-    clip_to_cap : bool, default True
-        Calibrated depths above ``metric_cap`` become ``metric_cap`` (counted in ``n_clipped``):
-        a pseudo-label has the metric teacher's range. Without it a disparity fit turns sky
-        (disparity ~0) into depths of 10⁵ m that a student would learn; the evaluation clips
-        predictions to 80 m anyway, so pseudo-label metrics do not change.
-    threshold : float, optional
-        Inlier threshold in the space's unit; default 0.1 m (depth) or 0.1 1/m (disparity),
-        see :mod:`rsd.calib.spaces`.
-    iterations, sample_size : int, default 1000 and 50
-        Consensus estimators' hypotheses and points per sample (the paper's settings).
-    low, high : float, default 10 and 90
-        Percentiles of the ``percentile`` support.
-    restrict_to_valid : bool, default False
-        If True, the output is 0 wherever the fit inputs were invalid (e.g. where the metric
-        teacher has no value); by default every pixel with a finite relative value is calibrated.
-    **options
-        Further estimator options (see :class:`rsd.calib.estimators.FitConfig`).
+    **overrides
+        Any option by name, on top of ``options``: ``method`` (a name in :data:`METHODS`,
+        default ``"masked_ransac"``), ``space`` (``"depth"`` fits ``d ≈ s·rel + t``, the paper's
+        Eq. 1 taken literally; ``"disparity"``, the default, fits ``1/d ≈ s·rel + t`` and
+        inverts), ``fit_region`` (``"all"``, ``"uncapped"`` — the default: ``all`` minus pixels
+        where the metric teacher is at ``metric_cap`` — or ``"eval"``: ``all`` within ``region``,
+        an oracle when ``region`` comes from ground truth; the support percentiles are taken over
+        the fit region), ``seed``, ``metric_cap``, ``clip_to_cap`` (calibrated depths above
+        ``metric_cap`` become ``metric_cap``: without it a disparity fit turns sky into depths of
+        10⁵ m that a student would learn), ``threshold`` (in the space's unit, see
+        :mod:`rsd.calib.spaces`), ``low``/``high``, ``restrict_to_valid`` and the estimator
+        options of :class:`rsd.calib.estimators.FitConfig` (``iterations``, ``sample_size``, ...).
 
     Returns
     -------
@@ -298,6 +272,10 @@ def calibrate(
         The fit failed; the metric teacher's map is returned.
     """
     t_start = time.perf_counter()
+    opts = options if options is not None else _DEFAULT_OPTIONS
+    if overrides:
+        opts = CalibrationOptions.from_mapping(overrides, base=opts)
+    method, space, fit_region = opts.method, opts.space, opts.fit_region
     meth = METHODS[method]
     fit_space = SPACES[space]
     metric = check_array(metric_depth, name="metric_depth", ndim=2, dtype_kind="fiu")
@@ -311,14 +289,10 @@ def calibrate(
     region_mask = None
     if region is not None and fit_region == "eval":
         region_mask = check_array(region, name="region", shape=metric.shape, dtype_kind="b")
-    check_range(metric_cap, name="metric_cap", low=0.0, low_open=True)
-    thr = fit_space.default_threshold if threshold is None else float(threshold)
-    cfg = make_config(iterations=iterations, sample_size=sample_size, threshold=thr, **options)
-    rng = make_rng(seed)
-    check_range(low, name="low", low=0.0, high=100.0)
-    check_range(high, name="high", low=0.0, high=100.0)
-    if low > high:
-        raise RsdInputError(f"low, high: expected low <= high, got {low!r} > {high!r}")
+    metric_cap, low, high = opts.metric_cap, opts.low, opts.high
+    thr = opts.inlier_threshold
+    cfg = opts.fit_config
+    rng = make_rng(opts.seed)
 
     n_pixels = metric.size
     finite_m = np.isfinite(metric)
@@ -389,12 +363,12 @@ def calibrate(
 
     depth, n_nonpositive, n_overflow = _apply(fit, rel, fit_space.inverse)
     n_clipped = 0
-    if clip_to_cap:  # nothing above the metric teacher's range (disparity fits of sky give 1e5 m)
+    if opts.clip_to_cap:  # nothing above the metric teacher's range (disparity fits of sky give 1e5 m)
         above = depth > np.float32(metric_cap)
         n_clipped = int(np.count_nonzero(above))
         if n_clipped:
             np.putmask(depth, above, np.float32(metric_cap))
-    if restrict_to_valid:
+    if opts.restrict_to_valid:
         np.putmask(depth, ~valid_mask, 0.0)
     t3 = time.perf_counter()
     return CalibrationResult(
@@ -408,12 +382,8 @@ def calibrate(
 def pseudo_label(
     metric_depth: ArrayLike,
     relative: ArrayLike,
-    *,
-    method: str = "masked_ransac",
-    space: str = DEFAULT_SPACE,
-    fit_region: str = DEFAULT_FIT_REGION,
-    seed: int | np.random.Generator | None = 0,
-    **options: Any,
+    options: CalibrationOptions | None = None,
+    **overrides: Any,
 ) -> NDArray[np.float32]:
     """Metric pseudo-label from a metric and a relative teacher: ``calibrate(...).depth``.
 
@@ -421,16 +391,12 @@ def pseudo_label(
     ----------
     metric_depth : array_like of shape (H, W), float, metres, 0 = invalid
     relative : array_like of shape (H, W), float, unitless
-    method : str, default "masked_ransac"
-        A name in :data:`METHODS`.
-    space : str, default :data:`DEFAULT_SPACE`
-        ``"depth"`` or ``"disparity"`` (see :func:`calibrate`).
-    fit_region : str, default ``"uncapped"``
-        ``"all"``, ``"uncapped"`` or ``"eval"`` (see :func:`calibrate`).
-    seed : int or numpy.random.Generator, default 0
-    **options
-        Any keyword of :func:`calibrate` (``threshold``, ``valid``, ``region``, ``metric_cap``, ``iterations``,
-        ``sample_size``, ``low``, ``high``, ``restrict_to_valid``, estimator options).
+    options : CalibrationOptions, optional
+        See :func:`calibrate`.
+    **overrides
+        Any keyword of :func:`calibrate` (``method``, ``space``, ``fit_region``, ``seed``,
+        ``threshold``, ``valid``, ``region``, ``metric_cap``, ``iterations``, ``sample_size``,
+        ``low``, ``high``, ``restrict_to_valid``, estimator options).
 
     Returns
     -------
@@ -446,6 +412,4 @@ def pseudo_label(
     >>> bool(np.allclose(depth, metric, atol=1e-4))
     True
     """
-    return calibrate(
-        metric_depth, relative, method=method, space=space, fit_region=fit_region, seed=seed, **options
-    ).depth
+    return calibrate(metric_depth, relative, options, **overrides).depth

@@ -29,7 +29,18 @@ from numpy.typing import ArrayLike, NDArray
 from rsd._validate import RsdInputError, check_array, check_range
 from rsd.calib._registry import Registry
 
-__all__ = ["SUPPORTS", "SupportStrategy", "percentiles", "select_support", "valid_depth_mask"]
+__all__ = [
+    "DEFAULT_PERCENTILES",
+    "SUPPORTS",
+    "SupportStrategy",
+    "check_percentiles",
+    "percentiles",
+    "select_support",
+    "valid_depth_mask",
+]
+
+#: The ``percentile`` support's ``(low, high)`` when none are given: the paper's p10/p90 (Eq. 2).
+DEFAULT_PERCENTILES = (10.0, 90.0)
 
 SupportFn = Callable[[NDArray[np.floating], NDArray[np.bool_], float, float], NDArray[np.bool_]]
 
@@ -211,6 +222,14 @@ SUPPORTS.register(
 )
 
 
+def check_percentiles(low: float, high: float) -> None:
+    """Raise unless ``0 <= low <= high <= 100`` (the support's percentiles)."""
+    check_range(low, name="low", low=0.0, high=100.0)
+    check_range(high, name="high", low=0.0, high=100.0)
+    if low > high:
+        raise RsdInputError(f"low, high: expected low <= high, got {low!r} > {high!r}")
+
+
 def valid_depth_mask(depth: NDArray[Any]) -> NDArray[np.bool_]:
     """Pixels with a usable depth: finite and > 0 (0 means "no value" in rsd)."""
     with np.errstate(invalid="ignore"):
@@ -224,8 +243,8 @@ def select_support(
     valid: ArrayLike | None = None,
     *,
     strategy: str = "percentile",
-    low: float = 10.0,
-    high: float = 90.0,
+    low: float = DEFAULT_PERCENTILES[0],
+    high: float = DEFAULT_PERCENTILES[1],
 ) -> NDArray[np.bool_]:
     """Select the support pixels a calibration is fitted on.
 
@@ -255,10 +274,7 @@ def select_support(
     """
     strat = SUPPORTS[strategy]
     depth = check_array(metric_depth, name="metric_depth", ndim=2, dtype_kind="fiu")
-    check_range(low, name="low", low=0.0, high=100.0)
-    check_range(high, name="high", low=0.0, high=100.0)
-    if low > high:
-        raise RsdInputError(f"low, high: expected low <= high, got {low!r} > {high!r}")
+    check_percentiles(low, high)
     if depth.dtype.kind != "f":
         depth = depth.astype(np.float64)
     mask = valid_depth_mask(depth)
