@@ -1,4 +1,4 @@
-"""Throughput of the batched torch calibration (rsd.calib.batched) in frames/s (a script, not a test).
+"""Throughput of the batched torch calibration (rsd.calib.torch) in frames/s (a script, not a test).
 
 Synthetic KITTI-sized road frames (375×1242, tests/factories.py ``make_calibration_frame``: 15 %
 biased regions, 3 % noise) are calibrated with the paper's settings (1000 hypotheses, 50-point
@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 import rsd  # noqa: E402
 from rsd.calib import calibrate  # noqa: E402
-from rsd.calib.batched import calibrate_batch  # noqa: E402
+from rsd.calib.torch import calibrate_batch  # noqa: E402
 from tests.factories import make_calibration_frame  # noqa: E402
 
 

@@ -626,7 +626,7 @@ def make_results_store(  # type: ignore[no-untyped-def]
     return root
 
 
-# --- batched calibration (rsd.calib.batched): frames whose outliers are far from the line --------
+# --- batched calibration (rsd.calib.torch): frames whose outliers are far from the line --------
 
 
 def make_separated_outlier_frame(

@@ -58,6 +58,7 @@ class FitRegion:
     select : callable
         ``select(metric_depth, valid, metric_cap, region) -> mask``: ``valid`` (H, W) bool is
         "both teachers give a value" (and the caller's extra mask); returns a subset of it.
+        Elementwise only (``&``, ``<``), so the torch engine applies it to (B, H, W) tensors too.
     oracle : bool
         True when the region uses ground truth (``eval``).
     summary : str

@@ -33,9 +33,14 @@ __all__ = [
     "DEFAULT_PERCENTILES",
     "SUPPORTS",
     "SupportStrategy",
+    "bracket_indices",
     "check_percentiles",
+    "float_bounds",
+    "lerp_percentile",
+    "percentile_ranks",
     "percentiles",
     "select_support",
+    "subsample_step",
     "valid_depth_mask",
 ]
 
@@ -93,6 +98,48 @@ def _partition_ranks(values: NDArray[np.floating], ranks: list[int]) -> dict[int
     return out
 
 
+def percentile_ranks(n: int, qs: tuple[float, ...]) -> tuple[list[float], list[list[int]]]:
+    """Positions ``q/100·(n-1)`` of percentiles ``qs`` of ``n`` values, and the two ranks each needs.
+
+    Shared by the numpy and the torch engine: ``numpy.percentile``'s "linear" definition.
+    """
+    pos = [q / 100.0 * (n - 1) for q in qs]
+    groups = [[int(np.floor(p)), min(int(np.floor(p)) + 1, n - 1)] for p in pos]
+    return pos, groups
+
+
+def lerp_percentile(a: float, b: float, position: float) -> float:
+    """The percentile at ``position`` between order statistics ``a`` (rank ``floor``) and ``b``.
+
+    numpy's ``_lerp``: ``a + (b - a)·t``, computed from ``b`` when ``t >= 0.5`` for monotonic
+    rounding; exactly ``a`` when ``a == b``.
+    """
+    if a == b:
+        return a
+    t = position - int(np.floor(position))
+    return b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t
+
+
+def subsample_step(n: int) -> int | None:
+    """Stride of the subsample that brackets order statistics of ``n`` values; ``None``: partition all."""
+    return None if n <= 4 * _SUBSAMPLE else n // _SUBSAMPLE
+
+
+def bracket_indices(n: int, m: int, ranks: list[int]) -> tuple[int, int] | None:
+    """Indices ``[lo, hi]`` into a sorted subsample of size ``m`` that bracket ``ranks`` of ``n`` values.
+
+    The bracket is ``_SIGMAS`` binomial standard deviations wide on each side (a miss only costs
+    time: the caller checks the counts); ``None`` when it would reach past the subsample's ends.
+    """
+    k0, k1 = min(ranks), max(ranks)
+    q0, q1 = (k0 + 0.5) / n, (k1 + 0.5) / n
+    lo_i = int(np.floor(q0 * m - _SIGMAS * np.sqrt(m * q0 * (1 - q0)) - 2))
+    hi_i = int(np.ceil(q1 * m + _SIGMAS * np.sqrt(m * q1 * (1 - q1)) + 2))
+    if lo_i < 0 or hi_i >= m:
+        return None
+    return lo_i, hi_i
+
+
 def _order_statistics(values: NDArray[np.floating], groups: list[list[int]]) -> dict[int, float]:
     """Exact ``k``-th smallest values (0-based) of a 1-D array, for each ``k`` in each group.
 
@@ -103,22 +150,21 @@ def _order_statistics(values: NDArray[np.floating], groups: list[list[int]]) -> 
     or a bracket at the array's end) the whole array is partitioned for those ranks.
     """
     n = values.shape[0]
-    if n <= 4 * _SUBSAMPLE:
+    step = subsample_step(n)
+    if step is None:
         return _partition_ranks(values, [k for g in groups for k in g])
-    step = n // _SUBSAMPLE
     sub = np.sort(values[::step])
     m = sub.shape[0]
     out: dict[int, float] = {}
     # brackets: [lo, hi, ranks]; overlapping ones are merged so that each value is in one bracket
     brackets: list[list[Any]] = []
     for group in sorted(groups):
-        k0, k1 = min(group), max(group)
-        q0, q1 = (k0 + 0.5) / n, (k1 + 0.5) / n
-        lo_i = int(np.floor(q0 * m - _SIGMAS * np.sqrt(m * q0 * (1 - q0)) - 2))
-        hi_i = int(np.ceil(q1 * m + _SIGMAS * np.sqrt(m * q1 * (1 - q1)) + 2))
-        if lo_i < 0 or hi_i >= m:
+        found = bracket_indices(n, m, group)
+        if found is None:
             out.update(_partition_ranks(values, group))
-        elif brackets and sub[lo_i] <= brackets[-1][1]:
+            continue
+        lo_i, hi_i = found
+        if brackets and sub[lo_i] <= brackets[-1][1]:
             brackets[-1][1] = max(brackets[-1][1], sub[hi_i])
             brackets[-1][2] = brackets[-1][2] + list(group)
         else:
@@ -136,8 +182,8 @@ def _order_statistics(values: NDArray[np.floating], groups: list[list[int]]) -> 
         inside_mask ^= below_mask  # lo <= v <= hi
         inside = np.compress(inside_mask, values)
         if below <= min(ranks) and max(ranks) < below + inside.shape[0]:
-            found = _partition_ranks(inside, [k - below for k in ranks])
-            out.update({k: found[k - below] for k in ranks})
+            found_ranks = _partition_ranks(inside, [k - below for k in ranks])
+            out.update({k: found_ranks[k - below] for k in ranks})
         else:
             out.update(_partition_ranks(values, ranks))
     return out
@@ -157,23 +203,12 @@ def percentiles(values: ArrayLike, qs: tuple[float, ...]) -> NDArray[np.float64]
         Computed from the float64 values of the order statistics.
     """
     v = np.asarray(values)
-    n = v.shape[0]
-    pos = [q / 100.0 * (n - 1) for q in qs]
-    groups = [[int(np.floor(p)), min(int(np.floor(p)) + 1, n - 1)] for p in pos]
+    pos, groups = percentile_ranks(v.shape[0], qs)
     stats = _order_statistics(v, groups)
-    out = np.empty(len(qs), dtype=np.float64)
-    for i, p in enumerate(pos):
-        k = int(np.floor(p))
-        a, b = stats[k], stats[min(k + 1, n - 1)]
-        t = p - k
-        # numpy's _lerp: a + (b - a)·t, computed from b when t >= 0.5 for monotonic rounding
-        out[i] = b - (b - a) * (1 - t) if t >= 0.5 else a + (b - a) * t
-        if a == b:
-            out[i] = a
-    return out
+    return np.array([lerp_percentile(stats[g[0]], stats[g[1]], p) for p, g in zip(pos, groups)], dtype=np.float64)
 
 
-def _float_bounds(p_low: float, p_high: float, dtype: np.dtype[Any]) -> tuple[Any, Any]:
+def float_bounds(p_low: float, p_high: float, dtype: np.dtype[Any]) -> tuple[Any, Any]:
     """Bounds in ``dtype`` with ``d <= lo ⇔ d <= p_low`` and ``d >= hi ⇔ d >= p_high`` for ``d`` of ``dtype``.
 
     Comparing a float32 image with a float64 scalar would upcast the whole image; rounding the
@@ -203,7 +238,7 @@ def _select_percentile(
     if values.size == 0:
         return np.zeros_like(valid)
     p_low, p_high = percentiles(values, (low, high))
-    lo, hi = _float_bounds(float(p_low), float(p_high), depth.dtype)
+    lo, hi = float_bounds(float(p_low), float(p_high), depth.dtype)
     mask = depth <= lo
     mask |= depth >= hi
     if not everything:

@@ -11,7 +11,7 @@ import torch
 
 from rsd._validate import RsdInputError
 from rsd.calib import CalibrationFallbackWarning, UnknownNameError, calibrate
-from rsd.calib.batched import BATCHED_METHODS, calibrate_batch, to_numpy
+from rsd.calib.torch import BATCHED_METHODS, calibrate_batch, to_numpy
 from tests.factories import make_calibration_frame, make_separated_outlier_frame
 
 CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
