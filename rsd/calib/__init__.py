@@ -4,11 +4,15 @@ Public API
 ----------
 fit_scale_shift(x, y, *, estimator="ransac", ...) -> ScaleShift
 select_support(metric_depth, valid=None, *, strategy="percentile", low=10, high=90) -> bool (H, W)
-calibrate(metric_depth, relative, *, method="masked_ransac", space=DEFAULT_SPACE,
-          fit_region="uncapped", ...) -> CalibrationResult
-pseudo_label(metric_depth, relative, *, method="masked_ransac", ...) -> (H, W) float32
-METHODS, ESTIMATORS, SUPPORTS, SPACES, FIT_REGIONS   registries (name → entry; unknown names list the known)
+calibrate(metric_depth, relative, options=None, *, valid=None, region=None, **overrides)
+    -> CalibrationResult            (options: CalibrationOptions; overrides: method="mse", threshold=0.05, ...)
+pseudo_label(metric_depth, relative, options=None, **overrides) -> (H, W) float32
+CalibrationOptions(...), CalibrationOptions.from_mapping(m, source=..., table=...)
+    the frozen, validated options; the one owner of every default (rsd.calib.options)
+METHODS, ESTIMATORS, SUPPORTS, SPACES, FIT_REGIONS   registries (rsd._registry.Registry: name → entry;
+    unknown names list the known ones)
 
+The batched torch engine is :mod:`rsd.calib.torch` (not imported here: ``rsd.calib`` stays torch-free).
 See docs/calibration.md.
 """
 
@@ -21,6 +25,7 @@ from rsd.calib._warnings import (
 )
 from rsd.calib.estimators import ESTIMATORS, Estimator, FitConfig, fit_scale_shift
 from rsd.calib.methods import METHODS, Method
+from rsd.calib.options import CalibrationOptions
 from rsd.calib.pseudo import CalibrationResult, calibrate, pseudo_label
 from rsd.calib.regions import DEFAULT_FIT_REGION, FIT_REGIONS, FitRegion, fit_region_mask
 from rsd.calib.spaces import DEFAULT_SPACE, SPACES, FitSpace
@@ -36,6 +41,7 @@ __all__ = [
     "SUPPORTS",
     "CalibrationError",
     "CalibrationFallbackWarning",
+    "CalibrationOptions",
     "CalibrationResult",
     "CalibrationWarning",
     "Estimator",

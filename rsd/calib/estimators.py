@@ -452,9 +452,9 @@ def fit_scale_shift(
     y: ArrayLike,
     *,
     estimator: str = "ransac",
-    iterations: int = 1000,
-    sample_size: int = 50,
-    threshold: float = 0.1,
+    iterations: int = FitConfig.iterations,
+    sample_size: int = FitConfig.sample_size,
+    threshold: float = FitConfig.threshold,
     seed: int | np.random.Generator | None = 0,
     **options: Any,
 ) -> ScaleShift:

@@ -13,12 +13,12 @@ from rsd import __version__
 from rsd._progress import progress
 from rsd._validate import RsdInputError
 from rsd.calib import (
-    DEFAULT_FIT_REGION,
     DEFAULT_SPACE,
     FIT_REGIONS,
     METHODS,
     SPACES,
     CalibrationFallbackWarning,
+    CalibrationOptions,
     calibrate,
 )
 from rsd.commands._common import add_command, add_out
@@ -34,6 +34,9 @@ _FORMATS = [ext.lstrip(".") for ext in DEPTH_FORMATS]
 #: A fit below this inlier fraction is flagged as suspect (the relative map hardly fits the metric one).
 MIN_INLIER_FRACTION = 0.10
 
+
+#: The defaults the flags show (one place owns them: :mod:`rsd.calib.options`).
+_D = CalibrationOptions()
 
 def register(subparsers: Any) -> None:
     p = add_command(
@@ -60,8 +63,8 @@ def register(subparsers: Any) -> None:
         help="relative teacher output: a file, or a folder with the same frame names",
     )
     p.add_argument(
-        "--method", choices=list(METHODS.names()), default="masked_ransac", metavar="METHOD",
-        help="calibration method; one of: " + ", ".join(METHODS.names()) + " (default: masked_ransac)",
+        "--method", choices=list(METHODS.names()), default=_D.method, metavar="METHOD",
+        help="calibration method; one of: " + ", ".join(METHODS.names()) + f" (default: {_D.method})",
     )
     p.add_argument(
         "--space", choices=list(SPACES.names()), default=None,
@@ -70,20 +73,20 @@ def register(subparsers: Any) -> None:
         "a --space that contradicts the declaration is refused",
     )
     p.add_argument(
-        "--fit-region", choices=[r for r in FIT_REGIONS if not FIT_REGIONS[r].oracle], default=DEFAULT_FIT_REGION,
+        "--fit-region", choices=[r for r in FIT_REGIONS if not FIT_REGIONS[r].oracle], default=_D.fit_region,
         help="pixels a fit may use: uncapped (default: drop pixels where the metric teacher is at "
         "--metric-cap, i.e. sky and far range), all (every pixel both teachers give a value for, the "
         "paper's literal Ω); the support percentiles are taken over the region",
     )
     p.add_argument(
-        "--metric-cap", type=float, default=80.0, metavar="M",
-        help="the metric teacher's maximum depth in metres, for --fit-region uncapped (default: 80)",
+        "--metric-cap", type=float, default=_D.metric_cap, metavar="M",
+        help=f"the metric teacher's maximum depth in metres, for --fit-region uncapped (default: {_D.metric_cap:g})",
     )
     p.add_argument(
         "--ignore-declared-space", action="store_true",
         help="fit in --space although the relative input declares another space (warns)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the sampling estimators (default: 0)")
+    p.add_argument("--seed", type=int, default=_D.seed, help=f"seed of the sampling estimators (default: {_D.seed})")
     add_out(p, help="output file (format from its extension) or, for folders, output folder (default for "
             "a teacher run folder DRIVE/teachers/NAME/RUN: DRIVE/labels/METHOD, where 'rsd train --labels "
             "METHOD' reads)")
@@ -95,10 +98,13 @@ def register(subparsers: Any) -> None:
         "--threshold", type=float, default=None, metavar="T",
         help="inlier threshold in the space's unit (default: 0.1 m in depth, 0.1 1/m in disparity: the paper's 0.1, under which RANSAC ≈ least squares; 0.001-0.01 1/m for a robust fit)",
     )
-    p.add_argument("--iterations", type=int, default=1000, metavar="N", help="RANSAC hypotheses (default: 1000)")
-    p.add_argument("--sample-size", type=int, default=50, metavar="S", help="points per hypothesis (default: 50)")
-    p.add_argument("--low", type=float, default=10.0, help="percentile support: lower percentile (default: 10)")
-    p.add_argument("--high", type=float, default=90.0, help="percentile support: upper percentile (default: 90)")
+    p.add_argument("--iterations", type=int, default=_D.fit.iterations, metavar="N",
+                   help=f"RANSAC hypotheses (default: {_D.fit.iterations})")
+    p.add_argument("--sample-size", type=int, default=_D.fit.sample_size, metavar="S",
+                   help=f"points per hypothesis (default: {_D.fit.sample_size})")
+    p.add_argument("--low", type=float, default=_D.low, help=f"percentile support: lower percentile (default: {_D.low:g})")
+    p.add_argument("--high", type=float, default=_D.high,
+                   help=f"percentile support: upper percentile (default: {_D.high:g})")
     p.add_argument(
         "--png-overflow", choices=["clip", "raise"], default="clip",
         help="PNG output: depths above 255.996 m are clipped with a warning, or fail (default: clip)",
@@ -189,7 +195,11 @@ def run(args: argparse.Namespace) -> int:
         "high": args.high,
         "fit_region": args.fit_region,
         "metric_cap": args.metric_cap,
+        "method": args.method,
+        "space": args.space,
+        "seed": args.seed,
     }
+    opts = CalibrationOptions.from_mapping(options)  # every flag checked before the first frame
     items = pairs.pairs
     iterator = progress(items, desc="calibrate", total=len(items)) if pairs.folder else iter(items)
     fallbacks: list[str] = []
@@ -207,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
             )
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CalibrationFallbackWarning)
-            result = calibrate(metric, relative, method=args.method, space=args.space, seed=args.seed, **options)
+            result = calibrate(metric, relative, opts)
         for w in caught:  # fallbacks are summarised below; pass any other warning on
             if not issubclass(w.category, CalibrationFallbackWarning):
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)

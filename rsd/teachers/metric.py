@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from rsd._validate import RsdInputError, check_array, check_choice, check_range
+from rsd._validate import RsdInputError, check_array, check_choice, check_range, did_you_mean
 from rsd.teachers._fields import guided_filter, smooth_field
 from rsd.teachers.base import Kind, TeacherFrame, TeacherOutput, frame_seed_rng
 
@@ -328,14 +328,18 @@ class MetricTeacherEmulator:
     name = "metric-emulator"
     #: Frame inputs the teacher reads.
     needs: tuple[str, ...] = ("depth",)
+    #: The settings its keyword overrides are fields of (suites check their keys and types).
+    params_type = MetricTeacherParams
     kind: Kind = "metric"
 
     def __init__(self, preset: str = "default", **overrides: Any) -> None:
         check_choice(preset, METRIC_PRESETS, name="metric teacher preset")
-        known = {f.name for f in fields(MetricTeacherParams)}
-        unknown = sorted(set(overrides) - known)
+        known = sorted(f.name for f in fields(MetricTeacherParams))
+        unknown = sorted(set(overrides) - set(known))
         if unknown:
-            raise RsdInputError(f"metric-emulator: unknown parameter(s) {unknown}; known: {', '.join(sorted(known))}")
+            raise RsdInputError(
+                f"metric-emulator: unknown parameter(s) {unknown}{did_you_mean(unknown[0], known)}; known: {', '.join(known)}"
+            )
         self.preset = preset
         self.settings = replace(METRIC_PRESETS[preset], **overrides)
 

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from rsd._validate import RsdInputError, check_array, check_choice, check_range
+from rsd._validate import RsdInputError, check_array, check_choice, check_range, did_you_mean
 from rsd.classes import SemanticClass
 from rsd.teachers._fields import smooth_field
 from rsd.teachers.base import AffineMap, Kind, TeacherFrame, TeacherOutput, frame_seed_rng
@@ -264,14 +264,18 @@ class RelativeTeacherEmulator:
     name = "relative-emulator"
     #: Frame inputs the teacher reads.
     needs: tuple[str, ...] = ("depth", "semantics")
+    #: The settings its keyword overrides are fields of (suites check their keys and types).
+    params_type = RelativeTeacherParams
     kind: Kind = "relative"
 
     def __init__(self, preset: str = "default", **overrides: Any) -> None:
         check_choice(preset, RELATIVE_PRESETS, name="relative teacher preset")
-        known = {f.name for f in fields(RelativeTeacherParams)}
-        unknown = sorted(set(overrides) - known)
+        known = sorted(f.name for f in fields(RelativeTeacherParams))
+        unknown = sorted(set(overrides) - set(known))
         if unknown:
-            raise RsdInputError(f"relative-emulator: unknown parameter(s) {unknown}; known: {', '.join(sorted(known))}")
+            raise RsdInputError(
+                f"relative-emulator: unknown parameter(s) {unknown}{did_you_mean(unknown[0], known)}; known: {', '.join(known)}"
+            )
         self.preset = preset
         self.settings = replace(RELATIVE_PRESETS[preset], **overrides)
 
