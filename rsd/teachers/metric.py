@@ -50,10 +50,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from rsd._validate import RsdInputError, check_array, check_choice, check_range
+from rsd._validate import RsdInputError, check_array, check_choice, check_range, did_you_mean
 from rsd.teachers._fields import guided_filter, smooth_field
 from rsd.teachers.base import Kind, TeacherFrame, TeacherOutput, frame_seed_rng
-from rsd.teachers.registry import register
 
 __all__ = [
     "METRIC_PRESETS",
@@ -329,14 +328,18 @@ class MetricTeacherEmulator:
     name = "metric-emulator"
     #: Frame inputs the teacher reads.
     needs: tuple[str, ...] = ("depth",)
+    #: The settings its keyword overrides are fields of (suites check their keys and types).
+    params_type = MetricTeacherParams
     kind: Kind = "metric"
 
     def __init__(self, preset: str = "default", **overrides: Any) -> None:
         check_choice(preset, METRIC_PRESETS, name="metric teacher preset")
-        known = {f.name for f in fields(MetricTeacherParams)}
-        unknown = sorted(set(overrides) - known)
+        known = sorted(f.name for f in fields(MetricTeacherParams))
+        unknown = sorted(set(overrides) - set(known))
         if unknown:
-            raise RsdInputError(f"metric-emulator: unknown parameter(s) {unknown}; known: {', '.join(sorted(known))}")
+            raise RsdInputError(
+                f"metric-emulator: unknown parameter(s) {unknown}{did_you_mean(unknown[0], known)}; known: {', '.join(known)}"
+            )
         self.preset = preset
         self.settings = replace(METRIC_PRESETS[preset], **overrides)
 
@@ -352,6 +355,3 @@ class MetricTeacherEmulator:
     def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
 
-
-register("metric-emulator", MetricTeacherEmulator,
-         description="metric teacher emulator: smooth errors, band bias, capped at 80 m (sky at the cap)")

@@ -20,7 +20,7 @@ def test_ids_have_one_format() -> None:
     assert names.frame_id("urban", 3, 12) == "urban/s3/f000012"
     assert names.student_id("masked_ransac", "depth", "tiny") == "masked_ransac/depth/tiny"
     assert names.student_id("baseline", "-", "quick", dataset="kitti") == "kitti:baseline/-/quick"
-    with pytest.raises(RsdInputError, match="dataset: unknown value 'vkitti'; known: synthetic, kitti"):
+    with pytest.raises(RsdInputError, match=r"dataset: unknown value 'vkitti' \(did you mean 'kitti'\?\); known: synthetic, kitti"):
         names.student_id("baseline", "-", "quick", dataset="vkitti")
 
 
