@@ -162,7 +162,6 @@ def test_killed_runner_leaves_no_workers(tmp_path: Path) -> None:
     assert len(workers) >= 2, "the pool should have started"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    time.sleep(1.0)
 
     def alive(pid: str) -> bool:
         try:
@@ -171,4 +170,9 @@ def test_killed_runner_leaves_no_workers(tmp_path: Path) -> None:
             return False
         return state != "Z"
 
+    # A worker still starting up (spawn imports take seconds on a loaded machine) exits as soon as
+    # its initializer sees the runner gone; none may outlive that.
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(alive(w) for w in workers):
+        time.sleep(0.2)
     assert not [w for w in workers if alive(w)]

@@ -75,7 +75,7 @@ def test_to_arrow_holds_the_tables_rows(tmp_path: Path) -> None:
         table = res.to_arrow("calibrations")
         assert table.column_names == cols and table.num_rows == len(rows) > 0
         assert table.to_pylist()[0] == dict(zip(cols, rows[0]))
-        with pytest.raises(RsdInputError, match="table: unknown value 'calibration'; known: artifacts"):
+        with pytest.raises(RsdInputError, match=r"table: unknown value 'calibration' \(did you mean 'calibrations'\?\); known: artifacts"):
             res.to_arrow("calibration")
 
 
