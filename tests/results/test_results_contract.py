@@ -20,7 +20,7 @@ def test_ids_have_one_format() -> None:
     assert names.frame_id("urban", 3, 12) == "urban/s3/f000012"
     assert names.student_id("masked_ransac", "depth", "tiny") == "masked_ransac/depth/tiny"
     assert names.student_id("baseline", "-", "quick", dataset="kitti") == "kitti:baseline/-/quick"
-    with pytest.raises(RsdInputError, match="dataset: unknown value 'vkitti'; known: synthetic, kitti"):
+    with pytest.raises(RsdInputError, match=r"dataset: unknown value 'vkitti' \(did you mean 'kitti'\?\); known: synthetic, kitti"):
         names.student_id("baseline", "-", "quick", dataset="vkitti")
 
 
@@ -75,7 +75,7 @@ def test_to_arrow_holds_the_tables_rows(tmp_path: Path) -> None:
         table = res.to_arrow("calibrations")
         assert table.column_names == cols and table.num_rows == len(rows) > 0
         assert table.to_pylist()[0] == dict(zip(cols, rows[0]))
-        with pytest.raises(RsdInputError, match="table: unknown value 'calibration'; known: artifacts"):
+        with pytest.raises(RsdInputError, match=r"table: unknown value 'calibration' \(did you mean 'calibrations'\?\); known: artifacts"):
             res.to_arrow("calibration")
 
 
