@@ -448,30 +448,27 @@ class Results:
 
     # -- whole tables -----------------------------------------------------------------------
     def table(self, name: str) -> tuple[list[str], list[tuple[Any, ...]]]:
-        """``(column names, rows)`` of one table, rows in insertion order."""
-        check_choice(name, sorted(t for t in self.tables if not t.startswith("sqlite_")), name="table")
-        return self.columns(name), list(self._conn.execute(f"SELECT * FROM {name} ORDER BY rowid"))
+        """``(column names, rows)`` of one table, columns in schema order, rows in insertion order.
 
-    def to_pandas(self, name: str) -> Any:
-        """One table as a :class:`pandas.DataFrame` (columns in schema order).
+        :meth:`to_pandas` and :meth:`to_arrow` give the same as a DataFrame or an Arrow table.
 
         Raises
         ------
         RsdInputError
-            pandas is not installed, or there is no table ``name``.
+            There is no table ``name`` (the message lists the tables), or the library that
+            :meth:`to_pandas` / :meth:`to_arrow` needs is not installed.
         """
+        check_choice(name, sorted(t for t in self.tables if not t.startswith("sqlite_")), name="table")
+        return self.columns(name), list(self._conn.execute(f"SELECT * FROM {name} ORDER BY rowid"))
+
+    def to_pandas(self, name: str) -> Any:
+        """One table as a :class:`pandas.DataFrame` (needs pandas); see :meth:`table`."""
         pd = _optional("pandas", "to_pandas()")
         cols, rows = self.table(name)
         return pd.DataFrame.from_records(rows, columns=cols)
 
     def to_arrow(self, name: str) -> Any:
-        """One table as a :class:`pyarrow.Table` (columns in schema order).
-
-        Raises
-        ------
-        RsdInputError
-            pyarrow is not installed, or there is no table ``name``.
-        """
+        """One table as a :class:`pyarrow.Table` (needs pyarrow); see :meth:`table`."""
         pa = _optional("pyarrow", "to_arrow()")
         cols, rows = self.table(name)
         return pa.table({c: [r[i] for r in rows] for i, c in enumerate(cols)})
