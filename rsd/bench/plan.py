@@ -47,7 +47,7 @@ __all__ = ["STAGE_VERSIONS", "Plan", "build_plan", "preview_frames"]
 #: Code version of each stage's outputs; bump one when its outputs change for the same inputs.
 STAGE_VERSIONS: dict[str, str] = {
     "render": "1",
-    "sensors": "1",
+    "sensors": "2",
     "teachers": "3",
     "pseudo_labels": "3",
     "evaluation": "2",

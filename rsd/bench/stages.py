@@ -147,7 +147,7 @@ def scan_lidar(ctx: StageContext) -> Rows:
     counts, the artefact rates (:func:`rsd.sensors.artefact_rates`: bleeding, through glass,
     dropouts) and the edge errors against the exact depth (:func:`rsd.sensors.edge_errors`).
     """
-    from rsd.sensors import LidarParams, edge_errors, frame_rng, scan_annotated, scan_frame
+    from rsd.sensors import LidarParams, drive_sweeps, edge_errors, frame_rng, scan_annotated, scan_frame
 
     p = ctx.params
     drive = _drive(ctx.input("render"))
@@ -166,10 +166,11 @@ def scan_lidar(ctx: StageContext) -> Rows:
                 drive.ray_caster(i), drive.camera, poses[i], drive.cam_from_lidar,
                 rng=frame_rng(p["seed"], i), params=params, exact_depth=exact, rounding=rounding,
             )  # fmt: skip
-        else:
+        else:  # +-window sweeps along the drive's trajectory, rendered frames or not
+            caster_at, built = drive_sweeps(drive, len(poses))
             scan = scan_annotated(
-                drive.ray_caster, drive.camera, poses, drive.cam_from_lidar, i, seed=p["seed"],
-                window=window, params=params, exact_depth=exact, rounding=rounding,
+                caster_at, drive.camera, poses, drive.cam_from_lidar, i, seed=p["seed"],
+                window=window, params=params, exact_depth=exact, rounding=rounding, built=built,
             )  # fmt: skip
         _save(ctx.out / f"lidar_{mode}.npy", scan.depth.astype(np.float32))
         _save(ctx.out / f"parallax_{mode}.npy", scan.parallax)

@@ -6,8 +6,8 @@ estimate, like KITTI's annotated depth maps. Both are projected at KITTI's nativ
 resampled to the output image. See ``docs/noise.md``.
 """
 
-from rsd.sensors.annotated import CLEANING_RULES, consistency_filter, scan_annotated
-from rsd.sensors.drive import scan_drive, scan_drive_frame
+from rsd.sensors.annotated import CLEANING_RULES, SWEEP_RULES, consistency_filter, extend_poses, scan_annotated
+from rsd.sensors.drive import drive_sweeps, scan_drive, scan_drive_frame
 from rsd.sensors.lidar import (
     KITTI_DENSITY,
     LIDAR_PRESETS,
@@ -30,6 +30,7 @@ from rsd.sensors.pattern import (
 from rsd.sensors.projection import (
     RESAMPLE_RULES,
     crop_density,
+    depth_spread,
     edge_errors,
     parallax_mask,
     pixel_of,
@@ -45,6 +46,7 @@ __all__ = [
     "LIDAR_PRESETS",
     "RESAMPLE_RULES",
     "STATUS_CODES",
+    "SWEEP_RULES",
     "LidarParams",
     "LidarScan",
     "ScanPattern",
@@ -53,8 +55,11 @@ __all__ = [
     "azimuth_step_at",
     "camera_depth_at",
     "consistency_filter",
+    "drive_sweeps",
     "crop_density",
+    "depth_spread",
     "edge_errors",
+    "extend_poses",
     "frame_rng",
     "hdl64e_elevations",
     "hdl64e_pattern",

@@ -7,16 +7,21 @@ removes moving-object smears, the points seen behind foreground edges and those 
 projection puts on the wrong side of an edge; frames without 5 neighbours on each side (the first
 and last of a drive) get no annotated map. rsd follows that procedure:
 
-1. sweeps of frames ``index − window … index + window`` (within the drive) are traced in the scene
-   *at their own time* (moving objects smear, as in KITTI) and mapped into the current camera via
-   ``cam_i_from_world · world_from_cam_j · cam_from_lidar``;
+1. sweeps of frames ``index − window … index + window`` are traced in the scene *at their own time*
+   (moving objects smear, as in KITTI) and mapped into the current camera via
+   ``cam_i_from_world · world_from_cam_j · cam_from_lidar``. With ``sweeps="trajectory"`` (default)
+   a sweep is taken at every frame of the window whether or not the drive rendered it, as KITTI's
+   car scanned whether or not a camera frame was kept: poses beyond the rendered ones continue the
+   drive at its frame spacing (:func:`extend_poses`), ``caster_at(j)`` is the scene at frame ``j``'s
+   time and ``built(j)`` says whether the pose lies on the scene's built road (a sweep from off it
+   is not taken, and the window is *incomplete*); ``sweeps="drive"`` takes only the rendered frames;
 2. all points are projected at the native resolution with the nearest point winning per pixel
    (KITTI's rounding);
 3. ``cleaning="stereo"`` (default): a pixel is kept when it agrees with the emulated stereo
    disparity of the frame (:mod:`rsd.sensors.stereo`); ``cleaning="local"``: rsd's former
    local-quantile test on the accumulated map itself (:func:`consistency_filter`);
-4. ``incomplete="drop"`` gives a frame with fewer than ``window`` neighbours on a side an empty
-   map, as KITTI; ``"keep"`` (default, for short drives) accumulates the neighbours it has;
+4. ``incomplete="drop"`` gives a frame whose window lacks a sweep an empty map, as KITTI does for
+   frames without 5 neighbours on each side; ``"keep"`` (default) accumulates the sweeps it has;
 5. the cleaned map is resampled to the output camera (``params.resample``).
 
 Each sweep uses the generator :func:`rsd.sensors.lidar.frame_rng` ``(seed, j)``, so the sweep of
@@ -48,14 +53,50 @@ from rsd.sensors.lidar import (
     trace_sweep,
 )
 from rsd.sensors.pattern import hdl64e_pattern
-from rsd.sensors.projection import Rounding, crop_density, project_points
+from rsd.sensors.projection import Rounding, crop_density, depth_spread, project_points
 from rsd.sensors.stereo import StereoCheck, stereo_consistent, stereo_disparity
 
 Cleaning = Literal["stereo", "local"]
 Incomplete = Literal["keep", "drop"]
+Sweeps = Literal["trajectory", "drive"]
+PixelWinner = Literal["recent", "nearest"]
 CLEANING_RULES: tuple[str, ...] = ("stereo", "local")
+SWEEP_RULES: tuple[str, ...] = ("trajectory", "drive")
 
-__all__ = ["CLEANING_RULES", "consistency_filter", "scan_annotated"]
+__all__ = ["CLEANING_RULES", "SWEEP_RULES", "consistency_filter", "extend_poses", "scan_annotated"]
+
+
+def extend_poses(world_from_cam: Sequence[NDArray[np.floating]]) -> Callable[[int], NDArray[np.float64] | None]:
+    """The camera pose of any frame of a drive driven at constant motion between frames.
+
+    Parameters
+    ----------
+    world_from_cam : sequence of ndarray of shape (4, 4)
+        Poses of frames ``0 … n − 1``.
+
+    Returns
+    -------
+    pose_at : callable
+        ``pose_at(j)``: the given pose for ``0 ≤ j < n``; before frame 0 the first pose moved back by
+        the first step (``p0 · (p0⁻¹ p1)^j``), after frame ``n − 1`` the last pose moved on by the
+        last step (``p[n−1] · (p[n−2]⁻¹ p[n−1])^(j−n+1)``): the drive's frame spacing, exact for
+        rsd's scenes (constant ego speed). ``None`` when the drive has one frame (no motion known).
+    """
+    poses = [np.asarray(p, dtype=np.float64) for p in world_from_cam]
+    n = len(poses)
+    first = np.linalg.inv(poses[0]) @ poses[1] if n > 1 else None
+    last = np.linalg.inv(poses[-2]) @ poses[-1] if n > 1 else None
+
+    def pose_at(j: int) -> NDArray[np.float64] | None:
+        if 0 <= j < n:
+            return poses[j]
+        if first is None or last is None:
+            return None
+        if j < 0:
+            return poses[0] @ np.linalg.matrix_power(first, j)
+        return poses[-1] @ np.linalg.matrix_power(last, j - n + 1)
+
+    return pose_at
 
 
 def consistency_filter(
@@ -136,6 +177,10 @@ def scan_annotated(
     cleaning: Cleaning = "stereo",
     stereo: StereoCheck | None = None,
     incomplete: Incomplete = "keep",
+    sweeps: Sweeps = "trajectory",
+    built: Callable[[int], bool] | None = None,
+    agreement_rel_tol: float = 0.03,
+    pixel_winner: PixelWinner = "recent",
     filter_radius: int = 2,
     filter_rel_tol: float = 0.1,
     filter_min_support: int = 2,
@@ -148,12 +193,13 @@ def scan_annotated(
     Parameters
     ----------
     caster_at : callable
-        ``caster_at(j)`` returns the scene at frame ``j`` (a :class:`RayCaster`).
+        ``caster_at(j)`` returns the scene at frame ``j`` (a :class:`RayCaster`), for every ``j`` of
+        the window with ``sweeps="trajectory"`` (rendered or not), else for the drive's frames.
     camera : Camera
         The output camera (the map is built at :func:`rsd.sensors.lidar.native_camera` and
         resampled to it).
     world_from_cam : sequence of ndarray of shape (4, 4)
-        Camera pose of every frame of the drive.
+        Camera pose of every rendered frame of the drive (extended by :func:`extend_poses`).
     cam_from_lidar : ndarray of shape (4, 4)
     index : int
         The current frame.
@@ -172,8 +218,21 @@ def scan_annotated(
     stereo : StereoCheck, optional
         Settings of the stereo check (defaults: :class:`StereoCheck`).
     incomplete : {"keep", "drop"}
-        A frame with fewer than ``window`` neighbours on a side: accumulate what there is, or
-        give it an empty map (KITTI drops such frames).
+        A frame whose window lacks a sweep: accumulate what there is, or give it an empty map
+        (KITTI drops such frames).
+    sweeps : {"trajectory", "drive"}
+        Take a sweep at every frame of the window along the drive's trajectory (``built(j)``
+        permitting), or only at the rendered frames ``0 … n − 1``.
+    built : callable, optional
+        ``built(j)``: whether frame ``j``'s pose lies on the scene's built road
+        (:func:`rsd.sensors.drive.drive_sweeps`); every pose counts when omitted.
+    agreement_rel_tol : float
+        Sweep agreement: a pixel is kept only when the points the sweeps put on it lie within
+        this fraction of the nearest one (``(z_max − z_min) / z_min``, :func:`depth_spread`);
+        ``inf`` disables it.
+    pixel_winner : {"recent", "nearest"}
+        Which point a pixel keeps: the one of the sweep nearest in time to frame ``index``
+        (nearest in depth among those), or the nearest in depth of all sweeps.
     filter_radius, filter_rel_tol, filter_min_support, filter_quantile
         :func:`consistency_filter` settings (``cleaning="local"``).
     parallax_rel_tol, parallax_abs_tol : float
@@ -191,6 +250,9 @@ def scan_annotated(
     check_range(window, name="window", low=0)
     check_choice(cleaning, CLEANING_RULES, name="cleaning")
     check_choice(incomplete, ("keep", "drop"), name="incomplete")
+    check_choice(sweeps, SWEEP_RULES, name="sweeps")
+    check_choice(pixel_winner, ("recent", "nearest"), name="pixel_winner")
+    check_range(agreement_rel_tol, name="agreement_rel_tol", low=0.0)
     params = params or LidarParams()
     stereo = stereo or StereoCheck()
     c_l = np.asarray(cam_from_lidar, dtype=np.float64)
@@ -199,17 +261,23 @@ def scan_annotated(
     pattern = hdl64e_pattern(
         native, azimuth_step_deg=params.azimuth_step_deg, margin_deg=params.margin_deg, layout=params.layout
     )
-    complete = index - window >= 0 and index + window <= n - 1
-    frames = list(range(max(0, index - window), min(n, index + window + 1)))
+    pose_at = extend_poses(poses) if sweeps == "trajectory" else lambda j: poses[j] if 0 <= j < n else None
+    wanted = range(index - window, index + window + 1)
+    frames = [j for j in wanted if pose_at(j) is not None and (built is None or built(j))]
+    complete = len(frames) == len(wanted)
     if incomplete == "drop" and not complete:
         frames = []
     cam_i_from_world = np.linalg.inv(poses[index])
     pts_cam, pts_lidar, beams, azs, offsets, statuses, glass = [], [], [], [], [], [], []
     lidar_from_cam = np.linalg.inv(c_l)
     for j in frames:
-        points, beam, az_i, status, through = trace_sweep(caster_at(j), poses[j] @ c_l, pattern, params, frame_rng(seed, j))
+        world_from_cam_j = pose_at(j)
+        assert world_from_cam_j is not None  # frames holds only the frames with a pose
+        points, beam, az_i, status, through = trace_sweep(
+            caster_at(j), world_from_cam_j @ c_l, pattern, params, frame_rng(seed, j)
+        )
         glass.append(through)
-        cam_i_from_lidar_j = cam_i_from_world @ poses[j] @ c_l
+        cam_i_from_lidar_j = cam_i_from_world @ world_from_cam_j @ c_l
         p_cam = _to_cam(cam_i_from_lidar_j, points)
         pts_cam.append(p_cam)
         pts_lidar.append(_to_cam(lidar_from_cam, p_cam))
@@ -218,7 +286,9 @@ def scan_annotated(
         offsets.append(np.full(len(points), j - index))
         statuses.append(status)
     all_cam = np.concatenate(pts_cam) if pts_cam else np.zeros((0, 3))
-    accumulated, winner = project_points(all_cam, native, rounding=rounding)
+    sweep_order = np.abs(np.concatenate(offsets)) if offsets and pixel_winner == "recent" else None
+    accumulated, winner = project_points(all_cam, native, rounding=rounding, priority=sweep_order)
+    agree = depth_spread(all_cam, native, rounding=rounding) <= agreement_rel_tol
     cleaning_facts: dict[str, Any]
     if cleaning == "stereo":
         source = exact_depth if exact_depth is not None else _exact_image(caster_at(index), native, poses[index])
@@ -236,6 +306,8 @@ def scan_annotated(
                 "quantile": filter_quantile,
             }
         }  # fmt: skip
+    disagree = (accumulated > 0) & keep & ~agree
+    keep &= agree
     native_depth = np.where(keep, accumulated, 0.0).astype(np.float32)
     native_glass = _pixels_of(winner, np.concatenate(glass) if glass else np.zeros(0, bool)) & keep
     depth, flags, facts = _to_output(native_depth, {"through_glass": native_glass}, camera, params)
@@ -263,11 +335,15 @@ def scan_annotated(
             **facts,
             "frames": [j - index for j in frames],
             "window": window,
+            "sweeps": sweeps,
             "complete_window": complete,
             "dropped_incomplete": incomplete == "drop" and not complete,
             "cleaning": cleaning,
             "accumulated_pixels": int(np.count_nonzero(accumulated > 0)),
             "filtered_out_pixels": int(np.count_nonzero((accumulated > 0) & ~keep)),
+            "agreement_rel_tol": agreement_rel_tol,
+            "pixel_winner": pixel_winner,
+            "disagreeing_pixels": int(np.count_nonzero(disagree)),
             "density_garg_before_filter": crop_density(accumulated, "garg"),
             **cleaning_facts,
         },

@@ -19,12 +19,12 @@ from numpy.typing import NDArray
 from rsd._validate import check_choice
 from rsd.camera import Camera
 from rsd.render.raycast import RayCaster
-from rsd.sensors.annotated import Incomplete, scan_annotated
+from rsd.sensors.annotated import Incomplete, Sweeps, scan_annotated
 from rsd.sensors.lidar import LidarParams, LidarScan, frame_rng, scan_frame
 from rsd.sensors.projection import Rounding
 from rsd.sensors.stereo import StereoCheck
 
-__all__ = ["DriveLike", "scan_drive", "scan_drive_frame"]
+__all__ = ["DriveLike", "drive_sweeps", "scan_drive", "scan_drive_frame"]
 
 
 class DriveLike(Protocol):
@@ -43,6 +43,49 @@ class DriveLike(Protocol):
     def ray_caster(self, frame: int | str) -> RayCaster: ...
 
 
+def drive_sweeps(drive: DriveLike, frames: int | None = None) -> tuple[Callable[[int], RayCaster], Callable[[int], bool]]:
+    """The scene at any frame of ``drive``, rendered or not, and whether a frame's pose is on its road.
+
+    Parameters
+    ----------
+    drive : DriveLike
+    frames : int, optional
+        Frames of the drive (default: ``len(drive.frame_names)``).
+
+    Returns
+    -------
+    caster_at : callable
+        ``caster_at(j)``: ``drive.ray_caster(j)`` for a frame of the drive; for any other ``j``, a
+        Mitsuba drive's scene moved to frame ``j``'s time (its vehicles where they are then, the
+        same Mitsuba scene), or the nearest frame's caster for a caster without time (a static
+        analytic scene).
+    built : callable
+        ``built(j)``: whether frame ``j``'s camera lies on the scene's built road,
+        ``Scene.extent[0] ≤ x ≤ Scene.extent[1]`` (x along the drive); always True for a
+        caster without a scene.
+    """
+    from rsd.render.casters import MitsubaRayCaster
+
+    n = len(drive.frame_names) if frames is None else int(frames)
+
+    def caster_at(j: int) -> RayCaster:
+        if 0 <= j < n:
+            return drive.ray_caster(j)
+        base = drive.ray_caster(min(max(j, 0), n - 1))
+        if isinstance(base, MitsubaRayCaster):
+            return MitsubaRayCaster(base.scene, j, mitsuba_scene=base.mitsuba)
+        return base
+
+    def built(j: int) -> bool:
+        base = drive.ray_caster(min(max(j, 0), n - 1))
+        if not isinstance(base, MitsubaRayCaster):
+            return True
+        x0, x1 = base.scene.extent
+        return bool(x0 <= base.scene.world_from_cam(j)[0, 3] <= x1)
+
+    return caster_at, built
+
+
 def scan_drive_frame(
     drive: DriveLike,
     index: int,
@@ -54,20 +97,23 @@ def scan_drive_frame(
     rounding: Rounding = "kitti",
     stereo: StereoCheck | None = None,
     incomplete: Incomplete = "keep",
+    sweeps: Sweeps = "trajectory",
 ) -> LidarScan:
     """Scan frame ``index`` of ``drive`` in ``mode`` (``raw``: :func:`scan_frame` with
-    :func:`frame_rng` ``(seed, index)``; ``annotated``: :func:`scan_annotated` with ``stereo`` and
-    ``incomplete``), using the drive's exact depth for the parallax test (and as the source of the
-    annotated mode's stereo estimate)."""
+    :func:`frame_rng` ``(seed, index)``; ``annotated``: :func:`scan_annotated` with ``stereo``,
+    ``incomplete`` and ``sweeps``, the sweeps along the drive's trajectory from
+    :func:`drive_sweeps`), using the drive's exact depth for the parallax test (and as the source of
+    the annotated mode's stereo estimate)."""
     check_choice(mode, ("raw", "annotated"), name="mode")
     exact = drive.read_depth(index)
     if mode == "raw":
         return scan_frame(drive.ray_caster(index), drive.camera, drive.world_from_cam(index), drive.cam_from_lidar,
                           rng=frame_rng(seed, index), params=params, exact_depth=exact, rounding=rounding)
     poses = [drive.world_from_cam(i) for i in range(len(drive.frame_names))]
-    return scan_annotated(drive.ray_caster, drive.camera, poses, drive.cam_from_lidar, index, seed=seed,
+    caster_at, built = drive_sweeps(drive, len(poses))
+    return scan_annotated(caster_at, drive.camera, poses, drive.cam_from_lidar, index, seed=seed,
                           window=window, params=params, exact_depth=exact, rounding=rounding, stereo=stereo,
-                          incomplete=incomplete)
+                          incomplete=incomplete, sweeps=sweeps, built=built)
 
 
 def scan_drive(

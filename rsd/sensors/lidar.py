@@ -112,7 +112,8 @@ class LidarParams:
     dark_drop, dark_albedo : float
         Extra drop probability on black surfaces, falling linearly to 0 at ``dark_albedo`` (0.6, 0.08).
     grazing_drop, grazing_start_deg : float
-        Extra drop probability at 90° incidence, rising linearly from ``grazing_start_deg`` (0.8, 80).
+        Extra drop probability at 90° incidence, rising linearly from ``grazing_start_deg`` (0.8, 87:
+        the road from 1.73 m is lost beyond ≈ 33 m, see docs/noise.md "Grazing returns").
     native_width, native_height : int
         Camera resolution the scan is projected at before it is resampled to the output image,
         pixels (1242, 375: KITTI's; 0, 0 = the output camera's own resolution).
@@ -137,7 +138,7 @@ class LidarParams:
     dark_drop: float = 0.6
     dark_albedo: float = 0.08
     grazing_drop: float = 0.8
-    grazing_start_deg: float = 80.0
+    grazing_start_deg: float = 87.0
     native_width: int = KITTI_WIDTH
     native_height: int = KITTI_HEIGHT
     resample: Resample = "nearest"
@@ -319,8 +320,11 @@ class LidarScan:
 
 
 def frame_rng(seed: int, frame_index: int) -> np.random.Generator:
-    """The generator of frame ``frame_index`` of a drive scanned with ``seed`` (order-independent)."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(frame_index), 0x11DA6]))
+    """The generator of frame ``frame_index`` of a drive scanned with ``seed`` (order-independent);
+    a negative index (a sweep before the drive's first frame, :func:`rsd.sensors.scan_annotated`)
+    has its own stream."""
+    j = int(frame_index)
+    return np.random.default_rng(np.random.SeedSequence([int(seed), abs(j), 0x11DA6] + ([1] if j < 0 else [])))
 
 
 def _beam_offsets(params: LidarParams, n_beams: int) -> NDArray[np.float64]:

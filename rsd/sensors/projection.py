@@ -47,6 +47,7 @@ from rsd.metrics import crop_mask
 __all__ = [
     "RESAMPLE_RULES",
     "crop_density",
+    "depth_spread",
     "edge_errors",
     "parallax_mask",
     "pixel_of",
@@ -85,12 +86,62 @@ def pixel_of(x: NDArray[np.float64], rounding: Rounding = "kitti") -> NDArray[np
     return out.astype(np.int64)
 
 
+def _pixel_index(
+    points_cam: NDArray[np.floating], camera: Camera, rounding: Rounding, min_depth: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """Flat pixel index of the points that land in the image, their indices, and every point's z."""
+    pts = check_array(points_cam, name="points_cam", ndim=2, shape=(None, 3), dtype_kind="fiu")
+    h, w = camera.shape
+    if len(pts) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    x, y, z = camera.project(pts.astype(np.float64))
+    u = pixel_of(x, rounding)
+    v = pixel_of(y, rounding)
+    idx = np.flatnonzero((z > min_depth) & (u >= 0) & (u < w) & (v >= 0) & (v < h))
+    return v[idx] * w + u[idx], idx, z
+
+
+def depth_spread(
+    points_cam: NDArray[np.floating],
+    camera: Camera,
+    *,
+    rounding: Rounding = "kitti",
+    min_depth: float = 0.0,
+) -> NDArray[np.float32]:
+    """How much the points that land on a pixel disagree: ``(z_max − z_min) / z_min`` per pixel.
+
+    Parameters
+    ----------
+    points_cam : ndarray of shape (N, 3)
+        Camera-frame points, metres (as :func:`project_points`).
+    camera : Camera
+    rounding : {"kitti", "exact"}
+    min_depth : float
+
+    Returns
+    -------
+    spread : ndarray of shape (H, W), float32
+        Relative depth spread (0 where a pixel has one point or none).
+    """
+    h, w = camera.shape
+    flat, idx, z = _pixel_index(points_cam, camera, rounding, min_depth)
+    lo = np.full(h * w, np.inf)
+    hi = np.zeros(h * w)
+    np.minimum.at(lo, flat, z[idx])
+    np.maximum.at(hi, flat, z[idx])
+    has = np.isfinite(lo)
+    out = np.zeros(h * w, dtype=np.float32)
+    out[has] = (hi[has] - lo[has]) / lo[has]
+    return out.reshape(h, w)
+
+
 def project_points(
     points_cam: NDArray[np.floating],
     camera: Camera,
     *,
     rounding: Rounding = "kitti",
     min_depth: float = 0.0,
+    priority: NDArray[np.integer] | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
     """Project camera-frame points into a sparse depth map; the nearest point wins per pixel.
 
@@ -103,6 +154,9 @@ def project_points(
         Pixel rule (module docstring).
     min_depth : float
         Points with ``z <= min_depth`` (behind or at the camera) are dropped, metres.
+    priority : ndarray of shape (N,), int, optional
+        Where given, the point of lowest priority wins a pixel and depth breaks ties (the
+        annotated mode's sweep order); by default the nearest point wins.
 
     Returns
     -------
@@ -110,23 +164,15 @@ def project_points(
     winner : ndarray of shape (H, W), int64
         Index into ``points_cam`` of the point stored at each pixel, −1 where none.
     """
-    pts = check_array(points_cam, name="points_cam", ndim=2, shape=(None, 3), dtype_kind="fiu")
     h, w = camera.shape
     depth = np.zeros((h, w), dtype=np.float32)
     winner = np.full((h, w), -1, dtype=np.int64)
-    if len(pts) == 0:
-        return depth, winner
-    x, y, z = camera.project(pts.astype(np.float64))
-    front = z > min_depth
-    u = pixel_of(x, rounding)
-    v = pixel_of(y, rounding)
-    keep = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    idx = np.flatnonzero(keep)
+    flat, idx, z = _pixel_index(points_cam, camera, rounding, min_depth)
     if len(idx) == 0:
         return depth, winner
-    flat = v[idx] * w + u[idx]
     # Sort by pixel, then by depth: the first entry of each pixel's run is its nearest point.
-    order = np.lexsort((z[idx], flat))
+    keys = (z[idx], flat) if priority is None else (z[idx], np.asarray(priority)[idx], flat)
+    order = np.lexsort(keys)
     flat_sorted = flat[order]
     first = np.ones(len(order), dtype=bool)
     first[1:] = flat_sorted[1:] != flat_sorted[:-1]
