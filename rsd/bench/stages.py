@@ -147,7 +147,14 @@ def scan_lidar(ctx: StageContext) -> Rows:
     counts, the artefact rates (:func:`rsd.sensors.artefact_rates`: bleeding, through glass,
     dropouts) and the edge errors against the exact depth (:func:`rsd.sensors.edge_errors`).
     """
-    from rsd.sensors import LidarParams, drive_sweeps, edge_errors, frame_rng, scan_annotated, scan_frame
+    from rsd.sensors import (
+        LidarParams,
+        drive_sweeps,
+        edge_errors,
+        frame_rng,
+        scan_annotated,
+        scan_frame,
+    )
 
     p = ctx.params
     drive = _drive(ctx.input("render"))

@@ -6,7 +6,13 @@ estimate, like KITTI's annotated depth maps. Both are projected at KITTI's nativ
 resampled to the output image. See ``docs/noise.md``.
 """
 
-from rsd.sensors.annotated import CLEANING_RULES, SWEEP_RULES, consistency_filter, extend_poses, scan_annotated
+from rsd.sensors.annotated import (
+    CLEANING_RULES,
+    SWEEP_RULES,
+    consistency_filter,
+    extend_poses,
+    scan_annotated,
+)
 from rsd.sensors.drive import drive_sweeps, scan_drive, scan_drive_frame
 from rsd.sensors.lidar import (
     KITTI_DENSITY,
@@ -55,9 +61,9 @@ __all__ = [
     "azimuth_step_at",
     "camera_depth_at",
     "consistency_filter",
-    "drive_sweeps",
     "crop_density",
     "depth_spread",
+    "drive_sweeps",
     "edge_errors",
     "extend_poses",
     "frame_rng",

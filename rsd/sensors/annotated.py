@@ -151,6 +151,41 @@ def consistency_filter(
     return keep
 
 
+def local_agreement(
+    depth: NDArray[np.floating],
+    *,
+    rows: int = 1,
+    cols: int = 2,
+    rel_tol: float = 0.1,
+) -> NDArray[np.bool_]:
+    """Pixels of a sparse depth map whose neighbours all lie within ``rel_tol`` of the nearest.
+
+    A pixel is kept when the valid pixels of the ``(2·rows + 1) × (2·cols + 1)`` window around it
+    (itself included) satisfy ``(z_max − z_min) ≤ rel_tol · z_min``: a depth discontinuity inside
+    the window removes the points on both of its sides.
+
+    Parameters
+    ----------
+    depth : ndarray of shape (H, W), metres, 0 = none.
+    rows, cols : int
+        Window half-height and half-width, pixels.
+    rel_tol : float
+        Allowed relative spread (``inf`` keeps every point).
+
+    Returns
+    -------
+    keep : ndarray of shape (H, W), bool (False where ``depth`` is 0).
+    """
+    from scipy import ndimage
+
+    d = np.asarray(depth, dtype=np.float64)
+    valid = d > 0
+    size = (2 * rows + 1, 2 * cols + 1)
+    hi = ndimage.maximum_filter(np.where(valid, d, -np.inf), size=size, mode="constant", cval=-np.inf)
+    lo = ndimage.minimum_filter(np.where(valid, d, np.inf), size=size, mode="constant", cval=np.inf)
+    return valid & (hi - lo <= rel_tol * lo)
+
+
 def _stereo_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 0x57E4E0]))
 
@@ -181,6 +216,9 @@ def scan_annotated(
     built: Callable[[int], bool] | None = None,
     agreement_rel_tol: float = 0.03,
     pixel_winner: PixelWinner = "recent",
+    local_rows: int = 1,
+    local_cols: int = 2,
+    local_rel_tol: float = 0.05,
     filter_radius: int = 2,
     filter_rel_tol: float = 0.1,
     filter_min_support: int = 2,
@@ -233,6 +271,10 @@ def scan_annotated(
     pixel_winner : {"recent", "nearest"}
         Which point a pixel keeps: the one of the sweep nearest in time to frame ``index``
         (nearest in depth among those), or the nearest in depth of all sweeps.
+    local_rows, local_cols, local_rel_tol
+        Local agreement after the stereo check (:func:`local_agreement`): a point is kept when
+        the accumulated points within ``local_rows`` rows and ``local_cols`` columns lie within
+        ``local_rel_tol`` of the nearest of them (``inf`` disables it).
     filter_radius, filter_rel_tol, filter_min_support, filter_quantile
         :func:`consistency_filter` settings (``cleaning="local"``).
     parallax_rel_tol, parallax_abs_tol : float
@@ -308,6 +350,13 @@ def scan_annotated(
         }  # fmt: skip
     disagree = (accumulated > 0) & keep & ~agree
     keep &= agree
+    if np.isfinite(local_rel_tol):
+        local = local_agreement(np.where(keep, accumulated, 0.0), rows=local_rows, cols=local_cols,
+                                rel_tol=local_rel_tol)
+    else:
+        local = keep
+    at_edges = keep & ~local
+    keep &= local
     native_depth = np.where(keep, accumulated, 0.0).astype(np.float32)
     native_glass = _pixels_of(winner, np.concatenate(glass) if glass else np.zeros(0, bool)) & keep
     depth, flags, facts = _to_output(native_depth, {"through_glass": native_glass}, camera, params)
@@ -344,6 +393,8 @@ def scan_annotated(
             "agreement_rel_tol": agreement_rel_tol,
             "pixel_winner": pixel_winner,
             "disagreeing_pixels": int(np.count_nonzero(disagree)),
+            "local": {"rows": local_rows, "cols": local_cols, "rel_tol": local_rel_tol},
+            "local_edge_pixels": int(np.count_nonzero(at_edges)),
             "density_garg_before_filter": crop_density(accumulated, "garg"),
             **cleaning_facts,
         },

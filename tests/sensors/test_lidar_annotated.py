@@ -53,9 +53,10 @@ def test_annotated_accumulates_neighbours_and_the_stereo_check_cleans_the_edge(b
     own = scan.frame_offset == 0
     assert np.allclose(scan.points_lidar[own], raw.points_lidar, atol=1e-5)
     # Without cleaning, 11 nearest-wins sweeps are dirtier at the box edge than one sweep; the
-    # stereo check makes the annotated map cleaner there than the raw one.
+    # stereo check and the sweeps' agreement make the annotated map cleaner there than the raw one.
     uncleaned = scan_annotated(lambda j: caster, cam, POSES, cam_from_lidar_kitti(), 5, seed=1, params=COARSE,
-                               exact_depth=exact, cleaning="local", filter_rel_tol=np.inf, filter_min_support=0)
+                               exact_depth=exact, cleaning="local", filter_rel_tol=np.inf, filter_min_support=0,
+                               agreement_rel_tol=np.inf, local_rel_tol=np.inf, pixel_winner="nearest")
     raw_share, raw_n = edge_errors(raw.depth, exact)
     ann_share, ann_n = edge_errors(scan.depth, exact)
     unc_share, _ = edge_errors(uncleaned.depth, exact)
@@ -65,22 +66,22 @@ def test_annotated_accumulates_neighbours_and_the_stereo_check_cleans_the_edge(b
     assert np.count_nonzero(scan.parallax) < 0.5 * np.count_nonzero(uncleaned.parallax)
 
 
-def test_annotated_window_clipped_or_dropped_at_the_drive_start() -> None:
+def test_annotated_window_clipped_or_dropped_at_the_drive_start_with_rendered_sweeps_only() -> None:
     cam = Camera.kitti(310, 94)
     params = LidarParams(azimuth_step_deg=0.5)
     exact1, _ = render_depth_semantics(step_caster(), cam, POSES[1])
     exact3, _ = render_depth_semantics(step_caster(), cam, POSES[3])
     kept = scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 1, seed=0, window=3,
-                          params=params, exact_depth=exact1)
+                          params=params, exact_depth=exact1, sweeps="drive")
     assert kept.extra["frames"] == [-1, 0, 1, 2, 3] and not kept.extra["complete_window"]
     assert kept.density > 0
     # KITTI gives frames without `window` neighbours on each side no annotated map.
     dropped = scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 1, seed=0, window=3,
-                             params=params, exact_depth=exact1, incomplete="drop")
+                             params=params, exact_depth=exact1, incomplete="drop", sweeps="drive")
     assert dropped.extra["dropped_incomplete"] and dropped.extra["frames"] == []
     assert dropped.n_points == 0 and not np.any(dropped.depth) and dropped.density == 0.0
     full = scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 3, seed=0, window=3,
-                          params=params, exact_depth=exact3, incomplete="drop")
+                          params=params, exact_depth=exact3, incomplete="drop", sweeps="drive")
     assert full.extra["complete_window"] and full.density > 0
     with pytest.raises(RsdInputError, match="cleaning"):
         scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 3, seed=0,

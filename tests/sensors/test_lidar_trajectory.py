@@ -150,3 +150,24 @@ def test_highway_raw_density_is_kittis() -> None:
     meta = scan.metadata()
     assert _within(meta["density_full"], KITTI_DENSITY["raw"]["full"])
     assert _within(meta["density_garg"], KITTI_DENSITY["raw"]["garg"])
+
+
+# Measured before the local agreement (1242x375: raw 0.32, annotated 0.34 of the points near a
+# > 2 m jump more than 1 m off; 416x128: 0.10 and 0.11): the highway's far road and terrain.
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [(1242, 375), (416, 128)])
+def test_highway_annotated_is_cleaner_than_raw_near_jumps(size: tuple[int, int]) -> None:
+    from rsd.sensors import edge_errors
+
+    camera = Camera.kitti(*size)
+    drive = _SceneDrive("highway", seed=0, frames=11, camera=camera)
+    caster_at, built = drive_sweeps(drive)  # type: ignore[arg-type]
+    poses = [drive.world_from_cam(j) for j in range(11)]
+    exact = drive.exact(5, camera)
+    raw = scan_frame(drive.ray_caster(5), camera, poses[5], drive.cam_from_lidar, rng=frame_rng(0, 5), exact_depth=exact)
+    ann = scan_annotated(caster_at, camera, poses, drive.cam_from_lidar, 5, seed=0, built=built, exact_depth=exact)
+    raw_share, raw_n = edge_errors(raw.depth, exact)
+    ann_share, ann_n = edge_errors(ann.depth, exact)
+    assert raw_n > 100 and ann_n > raw_n
+    assert ann_share < 0.7 * raw_share
+    assert ann.extra["local_edge_pixels"] > 0

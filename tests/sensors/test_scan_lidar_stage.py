@@ -36,5 +36,6 @@ def test_scan_lidar_writes_the_artefact_rates_per_mode(tmp_path: Path, monkeypat
         assert set(entry["artefacts"]) == {"bleeding", "through_glass", "dropouts"}
         assert entry["artefacts"]["bleeding"] == pytest.approx(entry["parallax_pixels"] / entry["pixels"])
         assert 0 <= entry["edge_errors"]["share"] <= 1 and entry["edge_errors"]["points"] >= 0
-    assert meta["annotated"]["frames"] == [-1, 0, 1]  # the 3-frame drive clips the +-5 window
+    # The 3-frame drive's +-5 window is taken along its trajectory, past the frames it rendered.
+    assert meta["annotated"]["frames"] == list(range(-5, 6))
     assert meta["annotated"]["density_full"] > meta["raw"]["density_full"]
