@@ -92,8 +92,8 @@ def _within(value: float, target: float, rel: float = 0.3) -> bool:
     return (1 - rel) * target <= value <= (1 + rel) * target
 
 
-# Measured on the analytic street (seed 0), 1 m between frames: full 0.170, Garg 0.285-0.286 at
-# every size; edge errors 14 % / 9 % / 4 % against raw 28 % / 23 % / 18 % (docs/noise.md).
+# Measured on the analytic street (seed 0), 1 m between frames: full 0.167-0.168, Garg 0.280-0.282
+# at every size; edge errors 3.1 % / 1.7 % / 1.3 % against raw 29 % / 24 % / 17 % (docs/noise.md).
 @pytest.mark.slow
 @pytest.mark.parametrize("size", [(1242, 375), (621, 188), (416, 128)])
 def test_annotated_density_is_kittis_and_cleaner_than_raw_at_jumps(size: tuple[int, int]) -> None:
