@@ -151,8 +151,8 @@ def _within(value: float, target: float, rel: float = 0.3) -> bool:
     return (1 - rel) * target <= value <= (1 + rel) * target
 
 
-# Measured on the analytic street (seed 0) at the default (KITTI) settings: full 0.040-0.043,
-# Garg 0.066-0.072 at every size (docs/noise.md); KITTI's: 0.045 and 0.074 (KITTI_DENSITY).
+# Measured on the analytic street (seed 0) at the default (KITTI) settings: full 0.040-0.044,
+# Garg 0.066-0.073 at every size (docs/noise.md); KITTI's: 0.045 and 0.074 (KITTI_DENSITY).
 @pytest.mark.parametrize("size", [(1242, 375), (621, 188), (416, 128)])
 def test_raw_density_is_kittis_at_every_resolution(street: AnalyticCaster, size: tuple[int, int]) -> None:
     # Exact depth is ray cast at the pixels that got a point (no full render needed).
