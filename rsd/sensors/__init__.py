@@ -11,6 +11,7 @@ from rsd.sensors.annotated import (
     SWEEP_RULES,
     consistency_filter,
     extend_poses,
+    local_agreement,
     scan_annotated,
 )
 from rsd.sensors.drive import drive_sweeps, scan_drive, scan_drive_frame
@@ -69,6 +70,7 @@ __all__ = [
     "frame_rng",
     "hdl64e_elevations",
     "hdl64e_pattern",
+    "local_agreement",
     "native_camera",
     "parallax_mask",
     "pixel_of",

@@ -15,11 +15,16 @@ and last of a drive) get no annotated map. rsd follows that procedure:
    drive at its frame spacing (:func:`extend_poses`), ``caster_at(j)`` is the scene at frame ``j``'s
    time and ``built(j)`` says whether the pose lies on the scene's built road (a sweep from off it
    is not taken, and the window is *incomplete*); ``sweeps="drive"`` takes only the rendered frames;
-2. all points are projected at the native resolution with the nearest point winning per pixel
-   (KITTI's rounding);
+2. all points are projected at the native resolution (KITTI's rounding); per pixel the point of
+   the sweep nearest in time wins (``pixel_winner="recent"``, depth breaking ties; ``"nearest"``:
+   the nearest point of all sweeps), and a pixel whose points spread more than
+   ``agreement_rel_tol`` in depth (:func:`rsd.sensors.projection.depth_spread`) is dropped;
 3. ``cleaning="stereo"`` (default): a pixel is kept when it agrees with the emulated stereo
    disparity of the frame (:mod:`rsd.sensors.stereo`); ``cleaning="local"``: rsd's former
-   local-quantile test on the accumulated map itself (:func:`consistency_filter`);
+   local-quantile test on the accumulated map itself (:func:`consistency_filter`); then the
+   local agreement (:func:`local_agreement`): the points within ``local_rows`` × ``local_cols``
+   must lie within ``local_rel_tol`` of the nearest (depth jumps and far, steep surfaces, where a
+   disparity test cannot tell two depths apart and KITTI's rounding moves points by metres);
 4. ``incomplete="drop"`` gives a frame whose window lacks a sweep an empty map, as KITTI does for
    frames without 5 neighbours on each side; ``"keep"`` (default) accumulates the sweeps it has;
 5. the cleaned map is resampled to the output camera (``params.resample``).
@@ -63,7 +68,7 @@ PixelWinner = Literal["recent", "nearest"]
 CLEANING_RULES: tuple[str, ...] = ("stereo", "local")
 SWEEP_RULES: tuple[str, ...] = ("trajectory", "drive")
 
-__all__ = ["CLEANING_RULES", "SWEEP_RULES", "consistency_filter", "extend_poses", "scan_annotated"]
+__all__ = ["CLEANING_RULES", "SWEEP_RULES", "consistency_filter", "extend_poses", "local_agreement", "scan_annotated"]
 
 
 def extend_poses(world_from_cam: Sequence[NDArray[np.floating]]) -> Callable[[int], NDArray[np.float64] | None]:

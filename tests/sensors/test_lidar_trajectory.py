@@ -14,6 +14,7 @@ from rsd.sensors import (
     drive_sweeps,
     extend_poses,
     frame_rng,
+    local_agreement,
     scan_annotated,
     scan_frame,
 )
@@ -45,6 +46,19 @@ def test_depth_spread_is_the_relative_range_of_a_pixels_points() -> None:
     spread = depth_spread(pts, cam, rounding="exact")
     assert spread[1, 1] == pytest.approx(0.2)
     assert spread[3, 3] == 0.0 and np.count_nonzero(spread) == 1
+
+
+def test_local_agreement_drops_both_sides_of_a_jump_and_keeps_a_gentle_slope() -> None:
+    depth = np.zeros((7, 12), dtype=np.float32)
+    depth[:, :6] = 10.0  # a wall at 10 m ...
+    depth[:, 6:] = 20.0  # ... in front of one at 20 m: a jump between columns 5 and 6
+    depth[3, 1] = 0.0  # a hole is no point
+    keep = local_agreement(depth, rows=1, cols=2, rel_tol=0.05)
+    assert not keep[:, 4:8].any()  # within 2 columns of the jump, on both sides
+    assert keep[:, :4].sum() == 7 * 4 - 1 and keep[:, 8:].all()
+    slope = np.tile(np.linspace(10.0, 10.6, 12, dtype=np.float32), (7, 1))  # 0.5 % a column
+    assert local_agreement(slope, rows=1, cols=2, rel_tol=0.05).all()
+    assert not local_agreement(np.zeros((3, 3)), rel_tol=0.05).any()
 
 
 @pytest.fixture(scope="module")
