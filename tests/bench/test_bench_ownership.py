@@ -96,7 +96,7 @@ def test_suite_limits_are_checked_before_planning(tiny_suite: Suite, monkeypatch
         run_suite(huge, tmp_path / "results")  # refused in milliseconds, not after GBs of planning
     assert not (tmp_path / "results").exists()
     data = tiny_suite.to_dict()
-    data["student"]["params"] = {"epochs": 1e9}
+    data["student"]["params"] = {"epochs": 1_000_000_000}  # an int: a float epoch count is a type error at load
     with pytest.raises(RsdLimitError, match=r"student\.params\.epochs.*RSD_MAX_EPOCHS"):
         check_suite_limits(suite_from_dict(data))
     monkeypatch.setenv("RSD_MAX_EPOCHS", "2000000000")  # raised deliberately
