@@ -1,7 +1,7 @@
 """rsd's one registry type: an ordered name → object mapping with lazy ``"module:attr"`` entries.
 
 Every pluggable set of rsd is a :class:`Registry`: calibration estimators, support strategies, fit
-spaces, fit regions and methods (:mod:`rsd.calib`), evaluation crops (:data:`rsd.metrics.CROPS`),
+spaces, fit regions and methods (:mod:`rsd.calib`), evaluation crops (:data:`rsd.crops.CROPS`),
 teachers (:data:`rsd.teachers.TEACHERS`), student losses and presets, bench executors.
 
 * ``REG.register(name, item)`` adds an object; ``REG.register(name, "package.module:attr")``
