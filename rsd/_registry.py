@@ -76,6 +76,14 @@ class Registry(Mapping[str, T], Generic[T]):
         self._items: dict[str, Any] = {}
         self._summaries: dict[str, str] = {}
 
+    @classmethod
+    def of(cls, kind: str, items: Mapping[str, T]) -> Registry[T]:
+        """A registry holding ``items`` (plain values, never lazy), in their order."""
+        reg: Registry[T] = cls(kind)
+        for name, item in items.items():
+            reg.register(name, item, lazy=False)
+        return reg
+
     def register(self, name: str, item: T | str, *, summary: str = "", lazy: bool | None = None) -> T | str:
         """Register ``item`` under ``name``; a name may be registered only once.
 

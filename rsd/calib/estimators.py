@@ -25,6 +25,9 @@ Failure policy: API misuse (wrong shapes or dtypes, unknown names, options out o
 ``x``, non-finite values, no consensus) return a falsy :class:`ScaleShift` with a ``reason``.
 
 New estimators plug in with ``ESTIMATORS.register(name, Estimator(...))``.
+
+(One file over 400 lines on purpose: the six estimators share ``FitConfig`` and the consensus
+core, each is a few dozen lines, and the table above documents them together.)
 """
 
 from __future__ import annotations

@@ -70,7 +70,7 @@ def student_input_size(size: tuple[int, int]) -> tuple[int, int]:
 
 def run(args: argparse.Namespace) -> int:
     from rsd.student.config import get_preset
-    from rsd.student.labels import drive_samples
+    from rsd.student.targets import drive_samples
     from rsd.student.training import train
 
     overrides = {

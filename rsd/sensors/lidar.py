@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_array, check_choice, check_range
 from rsd.camera import KITTI_HEIGHT, KITTI_WIDTH, Camera
 from rsd.classes import SemanticClass
@@ -188,7 +189,7 @@ class LidarParams:
 
 
 #: Named sensor settings (:meth:`LidarParams.preset`); each maps to the fields it changes.
-LIDAR_PRESETS: dict[str, dict[str, Any]] = {
+LIDAR_PRESETS: Registry[dict[str, Any]] = Registry.of("LiDAR preset", {
     # KITTI's HDL-64E: 10 Hz, two laser blocks, projected at 1242x375 (the defaults).
     "kitti": {},
     "hdl64e-5hz": {"azimuth_step_deg": azimuth_step_at(5.0)},
@@ -196,7 +197,7 @@ LIDAR_PRESETS: dict[str, dict[str, Any]] = {
     "uniform-beams": {"layout": "uniform"},
     # rsd's former default: 0.08 deg, projected at the output image's own resolution.
     "dense-legacy": {"azimuth_step_deg": 0.08, "native_width": 0, "native_height": 0},
-}
+})
 
 
 #: KITTI's LiDAR ground-truth densities (fraction of pixels with a depth) at 1242×375, for the

@@ -4,7 +4,7 @@ Public API
 ----------
 StudentConfig, StudentNet, build_student(config, *, seed)        the network (config.py, model.py)
 TrainConfig, PRESETS, get_preset(name)                           settings (config.py)
-StudentSample, StudentDataset, FolderSamples, drive_samples(...) data (data.py, labels.py)
+StudentSample, StudentDataset, FolderSamples, drive_samples(...) data (data.py, targets.py)
 LOSSES, get_loss(name)                                           losses (losses.py)
 train(source, run_dir, *, config, resume, ...) -> TrainResult    training (training.py)
 load_student(path) -> StudentNet                                 checkpoints (checkpoint.py)
@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from rsd.student.checkpoint import CHECKPOINT_FORMAT, load_checkpoint, load_student
-    from rsd.student.config import PRESETS, StudentConfig, TrainConfig, get_preset
+    from rsd.student.config import LOSSES, PRESETS, StudentConfig, TrainConfig, get_preset
     from rsd.student.data import (
         FolderSamples,
         SampleSource,
@@ -38,8 +38,7 @@ if TYPE_CHECKING:
         evaluate_run,
         iter_run_predictions,
     )
-    from rsd.student.labels import drive_samples, resolve_label_folder
-    from rsd.student.losses import LOSSES, get_loss
+    from rsd.student.losses import get_loss
     from rsd.student.model import (
         StudentNet,
         architecture_fingerprint,
@@ -47,6 +46,7 @@ if TYPE_CHECKING:
         count_parameters,
     )
     from rsd.student.prediction import predict
+    from rsd.student.targets import drive_samples, resolve_label_folder
     from rsd.student.training import TrainResult, train
 
 #: Public name -> the submodule defining it.
@@ -68,9 +68,9 @@ _WHERE: dict[str, str] = {
     "evaluate": "evaluation",
     "evaluate_run": "evaluation",
     "iter_run_predictions": "evaluation",
-    "drive_samples": "labels",
-    "resolve_label_folder": "labels",
-    "LOSSES": "losses",
+    "drive_samples": "targets",
+    "resolve_label_folder": "targets",
+    "LOSSES": "config",
     "get_loss": "losses",
     "StudentNet": "model",
     "architecture_fingerprint": "model",

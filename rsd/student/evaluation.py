@@ -22,8 +22,8 @@ from rsd import io, metrics
 from rsd._validate import RsdInputError, check_choice
 from rsd.student.checkpoint import load_student, resolve_model_file
 from rsd.student.data import StudentSample
-from rsd.student.labels import drive_frame_names
 from rsd.student.prediction import predict
+from rsd.student.targets import drive_frame_names
 
 __all__ = [
     "GT_SOURCES",

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_array, check_choice, check_range, did_you_mean
 from rsd.teachers._fields import guided_filter, smooth_field
 from rsd.teachers.base import Kind, TeacherFrame, TeacherOutput, frame_seed_rng
@@ -173,7 +174,7 @@ class MetricTeacherParams:
 #: Named parameter sets. ``kitti-vkitti2`` is identified by ``bench/validate_paper.py`` against the
 #: paper's Table 2 (fit set: the baseline row T_met and the MSE row on fitting scenes; the other
 #: rows held out); docs/validation.md records the fit, the held-out verdict and its limits.
-METRIC_PRESETS: dict[str, MetricTeacherParams] = {
+METRIC_PRESETS: Registry[MetricTeacherParams] = Registry.of("metric teacher preset", {
     "default": MetricTeacherParams(),
     # Family ``scale-field`` of bench/validate_paper.py, fitted on the fit set (baseline + MSE
     # rows, fitting scenes): a log-normal per-image scale (median +13 %, spread 5.3 %), a
@@ -194,7 +195,7 @@ METRIC_PRESETS: dict[str, MetricTeacherParams] = {
         artefact_radius_px=30.0,
         artefact_sigma=1.2760,
     ),
-}
+})
 
 
 def _softplus(x: NDArray[np.float64], width: float) -> NDArray[np.float64]:

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_array, check_choice, check_range, did_you_mean
 from rsd.classes import SemanticClass
 from rsd.teachers._fields import smooth_field
@@ -133,14 +134,14 @@ class RelativeTeacherParams:
 #: ``depth-anything-v2-large``: fitted by ``bench/fit_relative_teacher.py`` so that, aligned by
 #: least squares in disparity space, its quality resembles Depth Anything V2 Large's zero-shot KITTI
 #: figures (AbsRel 0.074, d1 0.946, from its paper); docs/noise.md records the fit.
-RELATIVE_PRESETS: dict[str, RelativeTeacherParams] = {
+RELATIVE_PRESETS: Registry[RelativeTeacherParams] = Registry.of("relative teacher preset", {
     "default": RelativeTeacherParams(),
     "exact": RelativeTeacherParams(noise_sigma=0.0),
     "depth-anything-v2-large": RelativeTeacherParams(
         space="disparity", noise_sigma=0.0024, warp_gamma=0.1, field_sigma=0.03, field_scale_px=150.0,
         offset_sigma=0.0879,
     ),
-}
+})
 
 
 def _window_extremes(g: NDArray[np.float64], valid: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

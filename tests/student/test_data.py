@@ -10,7 +10,7 @@ from rsd._validate import RsdInputError
 from rsd.io import write_depth
 from rsd.student import FolderSamples, StudentDataset, StudentSample, check_sample, drive_samples
 from rsd.student.data import resize_label
-from rsd.student.labels import resolve_label_folder
+from rsd.student.targets import resolve_label_folder
 from tests.student.conftest import write_drive
 
 

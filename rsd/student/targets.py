@@ -1,4 +1,7 @@
-"""Where a rendered drive's training labels live: ``--labels`` names, resolved to folders.
+"""Training targets: where a rendered drive's depth targets live (``--labels`` names, resolved to folders).
+
+Not to be confused with the semantic label images of :func:`rsd.io.read_labels` (class ids).
+
 
 ========================  ===========================================================
 ``--labels``              folder (inside the drive unless a path is given)
