@@ -3,20 +3,21 @@
 The layers, lowest first (a unit is a top-level module or a subpackage of ``rsd``)::
 
     0  rsd (the package's __init__: the version), _validate, data (package data: suites, recipes)
-    1  _limits, _progress, io, camera, classes, crops        (foundation: no science, no I/O policy)
-    2  scene            (recipes are rsd.scene.recipe: recipe -> scene is inside one package)
-    3  render
-    4  sensors, teachers
-    5  calib
-    6  metrics
-    7  datasets         (KITTI, VKITTI2 and rendered-drive readers: use render and sensors)
-    8  student
-    9  provenance, testing   (environment facts; synthetic fixtures for tests and bench/ scripts)
-    10 results          (the store contract: schema, names, writer, reader)
-    11 bench, report    (producer and reader of the store: neither imports the other)
-    12 commands
-    13 cli
-    14 __main__         (``python -m rsd``)
+    1  _registry, _options   (the one registry type; typed options from mappings)
+    2  _limits, _progress, io, camera, classes, crops        (foundation: no science, no I/O policy)
+    3  scene            (recipes are rsd.scene.recipe: recipe -> scene is inside one package)
+    4  render
+    5  sensors, teachers
+    6  calib
+    7  metrics
+    8  datasets         (KITTI, VKITTI2 and rendered-drive readers: use render and sensors)
+    9  student
+    10 provenance, testing   (environment facts; synthetic fixtures for tests and bench/ scripts)
+    11 results          (the store contract: schema, names, writer, reader)
+    12 bench, report    (producer and reader of the store: neither imports the other)
+    13 commands
+    14 cli
+    15 __main__         (``python -m rsd``)
 
 This is the data flow recipe → scene → render → sensors/teachers → calib → metrics → student →
 bench → results → report → commands → cli, read as import rules: ``results`` sits below both
@@ -43,6 +44,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "rsd"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("rsd", "_validate", "data"),
+    ("_registry", "_options"),
     ("_limits", "_progress", "io", "camera", "classes", "crops"),
     ("scene",),
     ("render",),
@@ -136,12 +138,12 @@ def _package(tmp_path: Path, files: dict[str, str]) -> Path:
     ("files", "expected"),
     [
         # upward, even lazily inside a function
-        ({"bench/runner.py": "def f():\n    from rsd.commands.info import collect\n"}, "layer 12 commands is above layer 11 bench"),
+        ({"bench/runner.py": "def f():\n    from rsd.commands.info import collect\n"}, "layer 13 commands is above layer 12 bench"),
         # siblings
         ({"report/build.py": "from rsd.bench.kitti import KITTI\n"}, "report and bench are siblings"),
         ({"bench/runner.py": "import rsd.report\n"}, "bench and report are siblings"),
         # relative import resolved to its unit
-        ({"sensors/projection.py": "from ..metrics import crop_mask\n"}, "layer 6 metrics is above layer 4 sensors"),
+        ({"sensors/projection.py": "from ..metrics import crop_mask\n"}, "layer 7 metrics is above layer 5 sensors"),
         # a new unit must be placed
         ({"newthing.py": "import numpy\n"}, "unit 'newthing' is in no layer"),
     ],

@@ -79,3 +79,29 @@ def test_unknown_loss_suggests_the_close_one() -> None:
 
     with pytest.raises(RsdInputError, match=r"loss: unknown loss 'silg' \(did you mean 'silog'\?\)"):
         TrainConfig(loss="silg")
+
+
+def test_suite_and_recipe_lookups_say_did_you_mean() -> None:
+    from rsd.bench.suite import suite_path
+    from rsd.scene import load_recipe
+
+    with pytest.raises(RsdInputError, match=r"unknown suite 'quik' \(did you mean 'quick'\?\); known: .*quick"):
+        suite_path("quik")
+    with pytest.raises(RsdInputError, match=r"recipe: unknown name 'urbn' \(did you mean 'urban'\?\); known: .*urban"):
+        load_recipe("urbn")
+
+
+def test_calibrate_keywords_and_options_are_one_thing() -> None:
+    import numpy as np
+
+    from rsd.calib import CalibrationOptions, calibrate
+
+    metric = np.linspace(2.0, 60.0, 40 * 50, dtype=np.float32).reshape(40, 50)
+    relative = 1.0 / metric * 3.0 + 0.01
+    a = calibrate(metric, relative, method="masked_mse", threshold=0.05, iterations=10)
+    b = calibrate(metric, relative, CalibrationOptions(method="masked_mse", threshold=0.05).updated(iterations=10))
+    assert np.array_equal(a.depth, b.depth) and a.threshold == b.threshold == 0.05
+    with pytest.raises(RsdInputError, match=r"field 'treshold': unknown calibration option \(did you mean 'threshold'\?\)"):
+        calibrate(metric, relative, treshold=0.1)
+    with pytest.raises(RsdInputError, match=r"field 'iterations': expected an int, got float"):
+        calibrate(metric, relative, iterations=2.5)

@@ -168,6 +168,12 @@ class CalibrationOptions:
             what="calibration option",
         )  # fmt: skip
 
+    @classmethod
+    def resolve(cls, options: CalibrationOptions | None, overrides: Mapping[str, Any]) -> CalibrationOptions:
+        """``options`` (default: the defaults) with keyword ``overrides``: what the engines take."""
+        start = options if options is not None else _DEFAULTS
+        return cls.from_mapping(overrides, base=start) if overrides else start
+
     def updated(self, **overrides: Any) -> CalibrationOptions:
         """A copy with flat ``overrides`` (estimator options go into :attr:`fit`), validated."""
         fit_keys = _FIT_KEYS.intersection(overrides)

@@ -42,8 +42,6 @@ from rsd.calib.support import SUPPORTS
 
 __all__ = ["CalibrationResult", "calibrate", "pseudo_label"]
 
-_DEFAULT_OPTIONS = CalibrationOptions()
-
 
 @dataclass(frozen=True, eq=False)
 class CalibrationResult:
@@ -272,9 +270,7 @@ def calibrate(
         The fit failed; the metric teacher's map is returned.
     """
     t_start = time.perf_counter()
-    opts = options if options is not None else _DEFAULT_OPTIONS
-    if overrides:
-        opts = CalibrationOptions.from_mapping(overrides, base=opts)
+    opts = CalibrationOptions.resolve(options, overrides)
     method, space, fit_region = opts.method, opts.space, opts.fit_region
     meth = METHODS[method]
     fit_space = SPACES[space]

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, get_type_hints
 
+from rsd._registry import unknown_name_message
 from rsd._validate import RsdInputError
 
 if sys.version_info >= (3, 11):
@@ -272,7 +273,7 @@ def resolve_recipe_path(name_or_path: str | Path) -> Path:
         return path
     candidate = RECIPE_DIR / f"{text}.toml"
     if not candidate.is_file():
-        raise RsdInputError(f"recipe: unknown name {text!r}; known: {', '.join(list_recipes())} (or a .toml path)")
+        raise RsdInputError(f"recipe: {unknown_name_message('name', text, list_recipes())} (or a .toml path)")
     return candidate
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from rsd._registry import unknown_name_message
 from rsd._validate import RsdInputError
 from rsd.bench.suite.parse import suite_from_dict
 from rsd.bench.suite.spec import Suite
@@ -37,7 +38,7 @@ def suite_path(name_or_path: str | Path, *, folder: Path | None = None) -> Path:
     named = folder / f"{name_or_path}.toml"
     if not named.is_file():
         raise RsdInputError(
-            f"unknown suite {str(name_or_path)!r}; known: {', '.join(list_suites(folder))} "
+            f"{unknown_name_message('suite', str(name_or_path), list_suites(folder))} "
             f"(in {folder}), or give a path to a .toml file"
         )
     return named

@@ -35,8 +35,6 @@ BATCHED_METHODS = tuple(
     if m.estimator in TORCH_ESTIMATORS and m.support in TORCH_SUPPORTS
 )
 
-_DEFAULT_OPTIONS = CalibrationOptions()
-
 
 def _as_batch(value: Any, *, name: str, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """A (B, H, W) tensor on ``device`` from a tensor, an array or a sequence of (H, W) maps."""
@@ -109,9 +107,7 @@ def calibrate_batch(
         Shapes, dtypes, an unknown or unsupported method or space, options out of range.
     """
     t_start = time.perf_counter()
-    opts = options if options is not None else _DEFAULT_OPTIONS
-    if overrides:
-        opts = CalibrationOptions.from_mapping(overrides, base=opts)
+    opts = CalibrationOptions.resolve(options, overrides)
     method, space, fit_region = opts.method, opts.space, opts.fit_region
     meth = METHODS[method]
     if method not in BATCHED_METHODS:
