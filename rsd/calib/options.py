@@ -172,7 +172,16 @@ class CalibrationOptions:
     def resolve(cls, options: CalibrationOptions | None, overrides: Mapping[str, Any]) -> CalibrationOptions:
         """``options`` (default: the defaults) with keyword ``overrides``: what the engines take."""
         start = options if options is not None else _DEFAULTS
-        return cls.from_mapping(overrides, base=start) if overrides else start
+        if not overrides:
+            return start
+        # Per-frame callers pass the same keywords again and again: the validated result is
+        # cached by value *and type* (so ``clip_to_cap=1`` never reuses ``clip_to_cap=True``).
+        key = (start, tuple(sorted((k, type(v), v) for k, v in overrides.items())))
+        try:
+            hash(key)
+        except TypeError:  # a list value (a TOML schedule): validate every time
+            return cls.from_mapping(overrides, base=start)
+        return _resolve_cached(key)
 
     def updated(self, **overrides: Any) -> CalibrationOptions:
         """A copy with flat ``overrides`` (estimator options go into :attr:`fit`), validated."""
@@ -212,4 +221,10 @@ def _flat_types() -> dict[str, Any]:
 
 
 _DEFAULTS = CalibrationOptions()
+
+
+@functools.lru_cache(maxsize=256)
+def _resolve_cached(key: tuple[CalibrationOptions, tuple[tuple[str, type, Any], ...]]) -> CalibrationOptions:
+    start, items = key
+    return CalibrationOptions.from_mapping({k: v for k, _, v in items}, base=start)
 
