@@ -7,18 +7,24 @@ render         drive (recipe, seed)                     —
 sensors        frame                                    the drive's render
 teachers       frame (metric); frame × outlier setting  the drive's render
                (relative: one map, whatever the space)
-pseudo_labels  frame × setting × method × space × fit   both teachers of the frame (+ the render
-               region (baseline: one region)            for the ``eval`` region)
-evaluation     frame × setting × method × space × fit   the label, the render, the LiDAR scans,
-               region; the teachers per frame (×        the relative teacher's outlier mask
-               setting)
+pseudo_labels  frame × outlier setting (fused: every    both teachers of the frame, the render,
+               method × space × fit region, each label  the LiDAR scans
+               scored in memory)
+evaluation     frame (the metric teacher)               the teacher's map, the render, the scans
 student        label source                             renders, train labels, test LiDAR scans
 =============  =======================================  ==========================================
 
+The fused ``pseudo_labels`` task (:func:`rsd.bench.stages.calibrate_frame`) loads the teachers,
+ground truths and region masks of its frame once, calibrates every method × space × fit region
+and scores each label (and the relative-teacher oracle) against every ground truth and region
+without writing it: it records the same ``calibrations`` and ``metrics`` rows as one task per
+label and one evaluation task per label did. Labels go to disk only where something reads them:
+the train frames of a student's label source and the preview frames' panels.
+
 A task's key hashes its stage, the stage's code version (:data:`STAGE_VERSIONS`, bumped when a
 stage's output changes), its parameters and its inputs' keys. So a task's key changes exactly
-when something it depends on changes: a new outlier rate adds relative-teacher, pseudo-label and
-evaluation tasks for that rate and leaves renders, LiDAR and the metric teacher alone.
+when something it depends on changes: a new outlier rate adds relative-teacher and pseudo-label
+tasks for that rate and leaves renders, LiDAR and the metric teacher alone.
 
 With a KITTI root (``build_plan(suite, kitti_root=...)``), a suite's ``[kitti]`` table adds
 teachers (prediction files), pseudo-label and evaluation tasks per real KITTI frame
@@ -36,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rsd.bench.stages import label_file
 from rsd.bench.suite import FrameRef, OutlierSetting, Suite
 from rsd.bench.tasks import Task, derive_seed, task_key
 
@@ -49,9 +56,9 @@ STAGE_VERSIONS: dict[str, str] = {
     "render": "1",
     "sensors": "1",
     "teachers": "3",
-    "pseudo_labels": "3",
+    "pseudo_labels": "4",
     "evaluation": "2",
-    "student": "1",
+    "student": "2",
     "report": "1",
 }
 
@@ -207,34 +214,14 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
             )
 
     headline_region = suite.calibration.fit_regions[0]
-    for f in frames:
-        for s in settings:
-            for method in suite.calibration.methods:
-                for space in suite.calibration.spaces:
-                    for region in suite.calibration.fit_regions:
-                        if method == "baseline" and region != headline_region:
-                            continue  # the metric teacher unchanged: no fit, no region
-                        params = {
-                            **_frame_params(f), "method": method, "space": space, "fit_region": region,
-                            "outlier_model": s.model, "outlier_rate": s.rate,
-                            "calib": dict(suite.calibration.params),
-                            "seed": derive_seed(suite.seed, "calib", f.frame_id, method, space),
-                            "crop": ev.crop,
-                            "preview": f.frame_id in previews and region == headline_region
-                            and (suite.artifacts.all_outliers or s.model == "none"),
-                        }
-                        inputs = {"metric": plan.metric[f.frame_id].key, "relative": plan.relative[(f.frame_id, s)].key}
-                        if region == "eval":  # the oracle region reads the ground truth
-                            inputs["render"] = plan.renders[(f.recipe, f.seed)].key
-                        plan.labels[(f.frame_id, s, method, space, region)] = plan.add(
-                            _task("pseudo_labels", f"{f.frame_id} {method} {space} {region} {s.label}",
-                                  "make_pseudo_label", params, inputs)
-                        )
-
+    fits = [(m, sp, r) for m in suite.calibration.methods for sp in suite.calibration.spaces
+            for r in suite.calibration.fit_regions
+            if m != "baseline" or r == headline_region]  # baseline: the metric teacher unchanged, one region
+    kept = _student_labels(suite)
     for f in frames:
         render = plan.renders[(f.recipe, f.seed)]
         base: dict[str, Any] = {"render": render.key}
-        if f.frame_id in plan.sensors:
+        if suite.sensors:
             base["sensors"] = plan.sensors[f.frame_id].key
         rows_of = {"frame_id": f.frame_id, "index": f.index}
         params = {**rows_of, **eval_params, "subject": "teacher_metric", "method": "-", "space": "-",
@@ -244,34 +231,42 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
                   {**base, "prediction": plan.metric[f.frame_id].key})
         )
         for s in settings:
-            relative = plan.relative[(f.frame_id, s)]
-            # The relative teacher through the inverse of its true map: what a perfect fit gives.
-            params = {**rows_of, **eval_at(s), "subject": "teacher_relative", "method": "oracle",
-                      "space": suite.relative_output, "fit_region": "-",
-                      "outlier_model": s.model, "outlier_rate": s.rate}
-            plan.add(
-                _task("evaluation", f"{f.frame_id} teacher_relative oracle {s.label}",
-                      "evaluate_prediction", params, {**base, "prediction": relative.key, "relative": relative.key})
+            # One fused task per frame and setting: every fit, its label scored in memory.
+            preview = f.frame_id in previews and (suite.artifacts.all_outliers or s.model == "none")
+            params = {
+                **rows_of, **eval_at(s), "outlier_model": s.model, "outlier_rate": s.rate,
+                "calib": dict(suite.calibration.params),
+                "fits": [[m, sp, r, derive_seed(suite.seed, "calib", f.frame_id, m, sp)] for m, sp, r in fits],
+                "keep": sorted([m, sp, r] for m, sp, r in fits if (f.frame_id, s, m, sp, r) in kept),
+                "previews": [[m, sp, r] for m, sp, r in fits if preview and r == headline_region],
+            }
+            task = plan.add(
+                _task("pseudo_labels", f"{f.frame_id} {len(fits)} fits {s.label}", "calibrate_frame", params,
+                      {**base, "metric": plan.metric[f.frame_id].key, "relative": plan.relative[(f.frame_id, s)].key})
             )
-            for method in suite.calibration.methods:
-                for space in suite.calibration.spaces:
-                    for region in suite.calibration.fit_regions:
-                        key = (f.frame_id, s, method, space, region)
-                        if key not in plan.labels:
-                            continue
-                        params = {**rows_of, **eval_at(s), "subject": "pseudo_label", "method": method,
-                                  "space": space, "fit_region": region if method != "baseline" else "-",
-                                  "outlier_model": s.model, "outlier_rate": s.rate}
-                        plan.add(
-                            _task("evaluation", f"{f.frame_id} {method} {space} {region} {s.label}",
-                                  "evaluate_prediction", params,
-                                  {**base, "prediction": plan.labels[key].key, "relative": relative.key})
-                        )
+            for m, sp, r in fits:
+                plan.labels[(f.frame_id, s, m, sp, r)] = task
 
     if suite.student is not None:
         _add_students(plan, eval_params)
     _add_kitti(plan, kitti_root)
     return plan
+
+
+def _student_labels(suite: Suite) -> set[tuple[str, OutlierSetting, str, str, str]]:
+    """The labels a student trains on, ``(frame_id, setting, method, space, region)``: the only
+    ones (with the previews) written to disk."""
+    st = suite.student
+    if st is None:
+        return set()
+    region = suite.calibration.fit_regions[0]
+    out = set()
+    for source in st.label_sources:
+        if source == "exact":
+            continue
+        space = st.space if source != "baseline" else suite.calibration.spaces[0]
+        out |= {(f.frame_id, st.outlier, source, space, region) for f in suite.frames() if f.split == "train"}
+    return out
 
 
 def _add_kitti(plan: Plan, kitti_root: str | Path | None) -> None:
@@ -322,6 +317,7 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
             lab_space = st.space if source != "baseline" else suite.calibration.spaces[0]
             region = suite.calibration.fit_regions[0]
             inputs["labels"] = tuple(plan.labels[(f.frame_id, setting, source, lab_space, region)].key for f in train)
+            params["label_file"] = label_file(source, lab_space, region)
         if plan.sensors:
             inputs["sensors"] = tuple(plan.sensors[f.frame_id].key for f in test)
         plan.students[source] = plan.add(

@@ -15,8 +15,11 @@ render          a rendered drive folder (``docs/dataset-layout.md``)
 sensors         ``lidar_<mode>.npy`` (float32 m, 0 = none), ``parallax_<mode>.npy``, ``lidar.json``
 teachers        metric: ``metric.npy``; relative (one map per frame and outlier setting):
                 ``relative.npy``, ``outliers.npy``, ``truth.json``
-pseudo_labels   ``label.npy`` (float32 m, 0 = invalid)
-student         ``run/`` (the student's run folder, checkpoints included)
+pseudo_labels   fused (:func:`calibrate_frame`): ``label_<method>_<space>_<region>.npy`` (float32 m,
+                0 = invalid) only for the labels a student trains on or a panel shows (:func:`label_file`);
+                KITTI (:func:`make_pseudo_label`): ``label.npy``
+student         ``run/`` (the student's run folder: ``model.pt``, its config and log; the training
+                states ``last.pt``/``best.pt`` are dropped once it is done)
 ==============  ================================================================================
 """
 
@@ -39,14 +42,18 @@ from rsd.bench.tasks import StageContext
 
 __all__ = [
     "SOURCE_FILE",
+    "calibrate_frame",
     "evaluate_prediction",
+    "label_file",
     "make_pseudo_label",
     "read_teacher_output",
     "render_drive",
     "run_metric_teacher",
     "run_relative_teacher",
     "scan_lidar",
+    "region_masks",
     "score_prediction",
+    "score_regions",
     "student_config",
     "student_row",
     "torch_threads",
@@ -272,18 +279,42 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
 
         drive = _drive(ctx.input("render"))
         extra["region"] = valid_mask(np.asarray(drive.read_depth(p["index"]), np.float32), crop=p.get("crop", "garg"))
+    result = _calibrate(metric, relative, method=p["method"], space=p["space"], region=region, seed=p["seed"],
+                        calib=p["calib"], extra=extra)
+    _save(ctx.out / "label.npy", result.depth.astype(np.float32))
+    row = _calibration_row(p, result, truth, method=p["method"], space=p["space"], region=region)
+    rows: Rows = {"calibrations": [row]}
+    if p["preview"]:
+        kind = f"pseudo_label:{p['method']}:{p['space']}"
+        rows["artifacts"] = [
+            _artifact(ctx, p["frame_id"], kind, "label.npy", (p["outlier_model"], p["outlier_rate"]))
+        ]
+    return rows
+
+
+def _calibrate(
+    metric: NDArray[np.float32], relative: NDArray[np.float32], *, method: str, space: str, region: str,
+    seed: int, calib: Mapping[str, Any], extra: Mapping[str, Any],
+) -> Any:
+    from rsd.calib import calibrate
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # fallbacks are recorded in the row instead
-        result = calibrate(metric, relative, method=p["method"], space=p["space"], fit_region=region,
-                           seed=p["seed"], **extra, **p["calib"])  # fmt: skip
-    _save(ctx.out / "label.npy", result.depth.astype(np.float32))
-    true_scale, true_shift = _true_map(truth, p["space"])
+        return calibrate(metric, relative, method=method, space=space, fit_region=region, seed=seed,
+                         **extra, **calib)  # fmt: skip
+
+
+def _calibration_row(
+    p: Mapping[str, Any], result: Any, truth: Mapping[str, Any], *, method: str, space: str, region: str
+) -> dict[str, Any]:
+    """The ``calibrations`` row of one fit (with its error against the teacher's true map)."""
+    true_scale, true_shift = _true_map(truth, space)
     scale_error = None
     if true_scale and result.scale is not None:
         scale_error = result.scale / true_scale - 1.0
-    row = {
-        "frame_id": p["frame_id"], "method": p["method"], "space": p["space"],
-        "fit_region": "-" if p["method"] == "baseline" else region,
+    return {
+        "frame_id": p["frame_id"], "method": method, "space": space,
+        "fit_region": "-" if method == "baseline" else region,
         "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         "status": "fallback" if result.fallback else "ok",
         "scale": result.scale, "shift": result.shift,
@@ -292,13 +323,64 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
         "n_invalidated": result.n_invalidated,
         "calib_ms": 1000.0 * result.timings.get("total", 0.0), "error": result.reason,
     }  # fmt: skip
-    rows: Rows = {"calibrations": [row]}
-    if p["preview"]:
-        kind = f"pseudo_label:{p['method']}:{p['space']}"
-        rows["artifacts"] = [
-            _artifact(ctx, p["frame_id"], kind, "label.npy", (p["outlier_model"], p["outlier_rate"]))
-        ]
-    return rows
+
+
+def label_file(method: str, space: str, region: str) -> str:
+    """The file name of one label in a fused pseudo-label task's cache entry."""
+    return f"label_{method}_{space}_{region}.npy"
+
+
+def calibrate_frame(ctx: StageContext) -> Rows:
+    """Every fit of one frame at one outlier setting, each label scored in memory (the fused task).
+
+    The teachers' maps, the ground truths and the region masks are read and built once; for each
+    ``[method, space, fit_region, seed]`` of ``params["fits"]`` the relative map is calibrated
+    (:func:`rsd.calib.calibrate`, a ``calibrations`` row) and the label is scored against every
+    ground truth and region (:func:`rsd.metrics.compute`, ``metrics`` rows), as are the relative
+    teacher through its true map (the oracle). The rows equal those of one
+    :func:`make_pseudo_label` and one :func:`evaluate_prediction` task per label: the label is the
+    same float32 array, kept in memory instead of written and read back. Only the labels in
+    ``params["keep"]`` (a student's train labels) and ``params["previews"]`` (panels, headline
+    fit region) are written, as float32 ``.npy`` (:func:`label_file`).
+    """
+    p = ctx.params
+    metric = read_teacher_output(ctx.input("metric"), "metric")
+    rel_dir = ctx.input("relative")
+    relative = read_teacher_output(rel_dir, "relative")
+    truth = json.loads((rel_dir / "truth.json").read_text(encoding="utf-8"))
+    drive = _drive(ctx.input("render"))
+    sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
+    gts = _ground_truths(ctx, drive, p["index"], p["gt"], sensors)
+    clean = ~_load(rel_dir / "outliers.npy") if p["outlier_model"] != "none" else None
+    regions = region_masks(gts, drive.read_semantics(p["index"]), params=p, clean=clean)
+    setting = (p["outlier_model"], p["outlier_rate"])
+    who = {"frame_id": p["frame_id"], "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"]}
+    metrics: list[dict[str, Any]] = []
+    if truth.get("scale") is not None:  # a teacher without a known true map has no oracle
+        oracle = {**who, "subject": "teacher_relative", "method": "oracle", "space": truth["space"], "fit_region": "-"}
+        metrics += score_regions(_oracle(relative, truth), gts, regions, identity=oracle, params=p)
+    keep = {tuple(k) for k in p["keep"]}
+    previews = {tuple(k) for k in p["previews"]}
+    extra: dict[str, Any] = {}
+    calibrations, artifacts = [], []
+    for method, space, region, seed in p["fits"]:
+        if region == "eval" and "region" not in extra:  # the oracle region: crop and valid exact depth
+            from rsd.metrics import valid_mask
+
+            exact = np.asarray(drive.read_depth(p["index"]), np.float32)
+            extra["region"] = valid_mask(exact, crop=p["crop"])
+        result = _calibrate(metric, relative, method=method, space=space, region=region, seed=seed,
+                            calib=p["calib"], extra=extra if region == "eval" else {})  # fmt: skip
+        calibrations.append(_calibration_row(p, result, truth, method=method, space=space, region=region))
+        identity = {**who, "subject": "pseudo_label", "method": method, "space": space,
+                    "fit_region": region if method != "baseline" else "-"}  # fmt: skip
+        metrics += score_regions(result.depth, gts, regions, identity=identity, params=p)
+        name = label_file(method, space, region)
+        if (method, space, region) in keep or (method, space, region) in previews:
+            _save(ctx.out / name, result.depth.astype(np.float32))
+        if (method, space, region) in previews:
+            artifacts.append(_artifact(ctx, p["frame_id"], f"pseudo_label:{method}:{space}", name, setting))
+    return {"calibrations": calibrations, "metrics": metrics, "artifacts": artifacts}
 
 
 # -- evaluation ------------------------------------------------------------------------------------
@@ -318,6 +400,56 @@ def _regions(
     return out
 
 
+Regions = dict[str, list[tuple[str, NDArray[np.bool_] | None]]]
+
+
+def region_masks(
+    gts: Mapping[str, NDArray[np.float32]],
+    semantics: NDArray[np.uint8],
+    *,
+    params: Mapping[str, Any],
+    clean: NDArray[np.bool_] | None = None,
+) -> Regions:
+    """The scored regions of each ground truth, ``{gt: [(region, mask or None), ...]}``: ``all``,
+    ``clean`` (with ``clean``), and for ``params["breakdown_gt"]`` the classes and distance bands."""
+    out = {}
+    for gt_name, gt in gts.items():
+        regions = _regions(gt, semantics, params["classes"], params["bands"], clean)
+        if gt_name not in params["breakdown_gt"]:
+            regions = regions[: 1 if clean is None else 2]
+        out[gt_name] = regions
+    return out
+
+
+def score_regions(
+    pred: NDArray[np.floating],
+    gts: Mapping[str, NDArray[np.float32]],
+    regions: Regions,
+    *,
+    identity: Mapping[str, Any],
+    params: Mapping[str, Any],
+) -> list[dict[str, Any]]:
+    """Metric rows of one prediction against the ground truths ``gts`` over their ``regions``
+    (:func:`region_masks`, built once per frame). Undefined metrics (no valid pixel) are NULL."""
+    from rsd.metrics import EmptyFrameWarning, compute
+
+    keep = set(params["metrics"])
+    rows = []
+    for gt_name, gt_regions in regions.items():
+        gt = gts[gt_name]
+        for region, mask in gt_regions:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", EmptyFrameWarning)
+                values = compute(pred, gt, crop=params["crop"], mask=mask)
+            for metric, value in values.items():
+                if metric not in keep:
+                    continue
+                v = float(value)
+                rows.append({**identity, "gt": gt_name, "region": region, "metric": metric,
+                             "value": None if math.isnan(v) else v})  # fmt: skip
+    return rows
+
+
 def score_prediction(
     pred: NDArray[np.floating],
     gts: Mapping[str, NDArray[np.float32]],
@@ -333,25 +465,8 @@ def score_prediction(
     outlier_rate. With ``clean`` (pixels that are not relative-teacher outliers), a ``clean`` region
     is scored for every ground truth. Undefined metrics (no valid pixel in a region) are NULL.
     """
-    from rsd.metrics import EmptyFrameWarning, compute
-
-    keep = set(params["metrics"])
-    rows = []
-    for gt_name, gt in gts.items():
-        regions = _regions(gt, semantics, params["classes"], params["bands"], clean)
-        if gt_name not in params["breakdown_gt"]:
-            regions = regions[: 1 if clean is None else 2]
-        for region, mask in regions:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", EmptyFrameWarning)
-                values = compute(pred, gt, crop=params["crop"], mask=mask)
-            for metric, value in values.items():
-                if metric not in keep:
-                    continue
-                v = float(value)
-                rows.append({**identity, "gt": gt_name, "region": region, "metric": metric,
-                             "value": None if math.isnan(v) else v})  # fmt: skip
-    return rows
+    regions = region_masks(gts, semantics, params=params, clean=clean)
+    return score_regions(pred, gts, regions, identity=identity, params=params)
 
 
 def _ground_truths(ctx: StageContext, drive: Any, index: int, names: Sequence[str], sensors: Sequence[Path]) -> dict[str, NDArray[np.float32]]:
@@ -424,7 +539,7 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
     samples = []
     for j, (recipe, seed, index, frame_id) in enumerate(p["train"]):
         drive = drives[(recipe, seed)]
-        label = drive.read_depth(index) if labels is None else _load(labels[j] / "label.npy")
+        label = drive.read_depth(index) if labels is None else _load(labels[j] / p.get("label_file", "label.npy"))
         samples.append(StudentSample(rgb=drive.read_rgb(index), label=np.asarray(label, np.float32), name=frame_id))
     start = time.perf_counter()
     result = train(
@@ -444,7 +559,16 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
             "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         }  # fmt: skip
         metrics += score_prediction(np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p)
+    _drop_train_states(ctx.out / "run")
     return {"students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)], "metrics": metrics}
+
+
+def _drop_train_states(run: Path) -> None:
+    """Delete a finished run's training states (``last.pt``, ``best.pt``: weights + optimizer, 3×
+    ``model.pt``): a done cache entry is never resumed, and the report reads ``model.pt`` only."""
+    if (run / "model.pt").is_file():
+        for name in ("last.pt", "best.pt"):
+            (run / name).unlink(missing_ok=True)
 
 
 def student_config(p: Mapping[str, Any]) -> Any:

@@ -45,7 +45,9 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
     summary = run_suite(tiny_suite, results, workers=1, report_out=tmp_path / "report")
     assert summary.status == "done", summary.format()
     assert summary.stages["render"].cached == 2 and summary.stages["sensors"].cached == 4
-    assert summary.stages["pseudo_labels"].computed == 48
+    # One fused task per frame and setting: every method x space, each label scored in memory.
+    assert summary.stages["pseudo_labels"].computed == 8
+    assert summary.stages["evaluation"].computed == 4  # the metric teacher, once per frame
     assert (tmp_path / "report" / "report.md").is_file() and (tmp_path / "report" / "report.html").is_file()
 
     frames, settings = tiny_suite.frames(), tiny_suite.outlier_settings()
@@ -78,11 +80,15 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
         f = frames[0]
         from rsd.bench.suite import OutlierSetting
 
-        label_task = plan.labels[(f.frame_id, OutlierSetting("none", 0.0), "mse", "depth", "uncapped")]
-        label = np.load(results / "cache" / "pseudo_labels" / label_task.key / "label.npy")
+        # A student's train label is on disk (the others stay in memory).
+        f = next(f for f in frames if f.split == "train")
+        label_task = plan.labels[(f.frame_id, OutlierSetting("none", 0.0), "masked_ransac", "depth", "uncapped")]
+        entry = results / "cache" / "pseudo_labels" / label_task.key
+        label = np.load(entry / "label_masked_ransac_depth_uncapped.npy")
+        assert not (entry / "label_mse_depth_uncapped.npy").exists()
         drive = RenderedDrive(results / "cache" / "render" / plan.renders[(f.recipe, f.seed)].key)
         expected = compute(label, drive.read_depth(f.index), crop="garg")["abs_rel"]
-        stored = q("SELECT value FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' AND method = 'mse' "
+        stored = q("SELECT value FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' AND method = 'masked_ransac' "
                    "AND space = 'depth' AND outlier_model = 'none' AND gt = 'exact' AND region = 'all' "
                    "AND metric = 'abs_rel'", (f.frame_id,))[0][0]
         assert stored == pytest.approx(expected, rel=1e-12)
@@ -120,7 +126,7 @@ def test_executors_agree(tmp_path: Path, tiny_suite: Suite, tiny_render_cache: P
             shutil.copytree(tiny_render_cache / stage, results / "cache" / stage)
         summary = run_suite(tiny_suite, results, workers=workers, executor=kind, report=False)
         assert summary.status == "done", summary.format()
-        assert summary.stages["evaluation"].computed == 60  # 4 frames x (metric + 2 settings x (oracle + 6 labels))
+        assert summary.stages["pseudo_labels"].computed == 8  # 4 frames x 2 settings, fused
         dumps[name] = dump(results)
     assert dumps["pool"] == dumps["inline"]
     assert dumps["ray"] == dumps["inline"]
@@ -159,7 +165,7 @@ def test_failing_frame_is_recorded_and_the_suite_goes_on(
     summary = run_suite(suite, results, workers=1, report=False)
     assert summary.status == "failed"
     assert summary.stages["teachers"].failed == 1
-    per_frame = len(suite.outlier_settings()) * 6  # settings x methods x spaces
+    per_frame = len(suite.outlier_settings())  # one fused task per setting
     assert summary.stages["pseudo_labels"].blocked == per_frame
     assert summary.stages["pseudo_labels"].computed == 3 * per_frame
     with ResultsStore(results) as store:
@@ -185,9 +191,9 @@ def test_changing_one_rate_recomputes_only_its_tasks(tmp_path: Path, tiny_suite:
     with pytest.raises(ResultsOwnedError, match=r"earlier configuration of suite 'tiny'.*--replace"):
         run_suite(changed, results, workers=1, report=False)  # refused: it would delete results
     summary = run_suite(changed, results, workers=1, report=False, replace=True)
-    per_frame = 6
+    per_frame = 1  # one fused task per frame and setting (every method x space, scored in memory)
     outputs = 1  # one relative map per frame and setting, whatever the number of fit spaces
-    assert summary.pruned == 4 * outputs + 4 * per_frame * 2 + 4 * outputs  # relative, labels + evals, oracles
+    assert summary.pruned == 4 * outputs + 4 * per_frame  # the old rate's relative teachers and fused tasks
     assert summary.stages["render"].computed == summary.stages["sensors"].computed == 0
     assert summary.stages["teachers"].computed == 4 * outputs  # the new rate's relative teachers per frame
     assert summary.stages["pseudo_labels"].computed == 4 * per_frame
@@ -273,5 +279,7 @@ def test_status_and_export_commands(tmp_path: Path, tiny_suite: Suite, tiny_cach
     assert main(["results", "export", str(results), "--format", "csv", "--out", str(out)]) == 0
     assert (out / "metrics.csv").read_text().splitlines()[0].startswith("frame_id,subject,method")
     assert main(["bench", "status", str(results)]) == 0
-    manifest = json.loads(next((results / "cache" / "pseudo_labels").glob("*/manifest.json")).read_text())
-    assert manifest["stage"] == "pseudo_labels" and "label.npy" in manifest["files"]
+    # Without a student, only the preview frame's headline labels are written (3 methods x 2 spaces).
+    manifests = [json.loads(m.read_text()) for m in (results / "cache" / "pseudo_labels").glob("*/manifest.json")]
+    assert {m["stage"] for m in manifests} == {"pseudo_labels"}
+    assert sum(name.startswith("label_") for m in manifests for name in m["files"]) == 6
