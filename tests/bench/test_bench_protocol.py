@@ -36,10 +36,13 @@ def test_fit_regions_multiply_the_fits_but_not_the_baseline(tiny_suite: Suite) -
     regions = {key[4] for key in plan.labels}
     assert regions == {"uncapped", "all", "eval"}
     assert {key[4] for key in plan.labels if key[2] == "baseline"} == {"uncapped"}
-    evals = [t for t in plan.labels.values() if t.params["fit_region"] == "eval"]
-    assert evals and all("render" in t.inputs for t in evals)  # the oracle region reads ground truth
+    evals = {t.key: t for k, t in plan.labels.items() if k[4] == "eval"}
+    assert evals and all("render" in t.inputs for t in evals.values())  # the oracle region reads ground truth
     n_fits = len(suite.frames()) * len(suite.outlier_settings()) * len(suite.calibration.spaces)
     assert len(plan.labels) == n_fits * (1 + 2 * 3)  # baseline once, mse and masked_ransac per region
+    fused = {t.key: t for t in plan.labels.values()}
+    assert len(fused) == len(suite.frames()) * len(suite.outlier_settings())  # one task holds them all
+    assert all(len(t.params["fits"]) == len(suite.calibration.spaces) * 7 for t in fused.values())
 
 
 def test_default_fit_region_is_uncapped(tiny_suite: Suite) -> None:

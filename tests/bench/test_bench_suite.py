@@ -40,9 +40,15 @@ def test_committed_suites_load_and_plan() -> None:
     assert suite.relative_output == "disparity"  # one relative map per frame and setting
     assert plan.count() == {
         "render": sum(len(d.seeds) for d in suite.drives), "sensors": n_frames, "teachers": n_frames * (1 + n_settings),
-        "pseudo_labels": n_frames * n_settings * n_combos,
-        "evaluation": n_frames * (1 + n_settings + n_settings * n_combos), "student": 3,
+        "pseudo_labels": n_frames * n_settings,  # fused: every method x space x region of a frame and setting
+        "evaluation": n_frames, "student": 3,  # the metric teacher; labels and oracles are scored in the fused task
     }
+    fused = [t for t in plan.tasks if t.stage == "pseudo_labels"]
+    assert {len(t.params["fits"]) for t in fused} == {n_combos}
+    # Unfused, a frame had sensors, teachers (1 + n_settings), the metric teacher's evaluation, and per
+    # setting an oracle evaluation and a calibration and an evaluation task per label: >= 10x more.
+    unfused = 3 + n_settings * (2 * n_combos + 2)
+    assert unfused / ((len(plan.tasks) - plan.count()["render"] - 3) / n_frames) >= 10
 
 
 def test_relative_output_is_one_declared_space_for_every_fit() -> None:
@@ -52,7 +58,7 @@ def test_relative_output_is_one_declared_space_for_every_fit() -> None:
                 if t.stage == "teachers" and "relative" in t.label}
     assert set(relative.values()) == {"disparity"}
     labels = [t for t in plan.tasks if t.stage == "pseudo_labels"]
-    assert {t.params["space"] for t in labels} == set(suite.calibration.spaces)
+    assert {fit[1] for t in labels for fit in t.params["fits"]} == set(suite.calibration.spaces)
     data = suite.to_dict()
     data["teachers"]["relative_output"] = "depth"  # the depth-affine hypothesis
     hypothesis = build_plan(suite_from_dict(data))
@@ -153,7 +159,7 @@ def test_changing_a_rate_changes_only_what_depends_on_it() -> None:
     new = {t.key: t for t in after.tasks}
     kept = {t.stage for k, t in new.items() if k in old}
     changed = [t for k, t in new.items() if k not in old]
-    assert {t.stage for t in changed} == {"teachers", "pseudo_labels", "evaluation"}
+    assert {t.stage for t in changed} == {"teachers", "pseudo_labels"}
     assert all("0.4" in t.label for t in changed)  # only the new rate's tasks
     assert {"render", "sensors", "student"} <= kept
     assert all(t.key in old for t in after.tasks if t.stage == "teachers" and "metric" in t.label)

@@ -1,0 +1,101 @@
+"""The fused pseudo-label task records the rows the unfused path (one calibration task and one
+evaluation task per label, the label written to disk and read back) records."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from rsd.bench.plan import build_plan
+from rsd.bench.runner import run_suite
+from rsd.bench.stages import evaluate_prediction, make_pseudo_label
+from rsd.bench.store import ResultsStore
+from rsd.bench.suite import Suite, suite_from_dict
+from rsd.bench.tasks import StageContext, Task, TaskSpec
+
+_TIMES = ("calib_ms",)
+
+
+def _fit_regions_suite(tiny_suite: Suite) -> Suite:
+    data = tiny_suite.to_dict()
+    del data["student"]
+    data["calibration"]["fit_regions"] = ["uncapped", "eval"]  # the oracle region reads the render
+    return suite_from_dict(data, source="tiny, two fit regions")
+
+
+def _unfused_rows(task: Task, dirs: dict[str, Any], fit: list[Any], out: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The calibration row and metric rows of one fit the way the unfused runner made them."""
+    method, space, region, seed = fit
+    p = task.params
+    label_params = {
+        "frame_id": p["frame_id"], "index": p["index"], "method": method, "space": space, "fit_region": region,
+        "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"], "calib": p["calib"],
+        "seed": seed, "crop": p["crop"], "preview": False,
+    }  # fmt: skip
+    label_dirs = {k: dirs[k] for k in ("metric", "relative", "render")}
+    out.mkdir()
+    spec = TaskSpec(Task("k", "pseudo_labels", "", "", label_params), "", "", label_dirs)
+    (cal,) = make_pseudo_label(StageContext(spec, out))["calibrations"]
+    eval_params = {
+        **{k: p[k] for k in ("frame_id", "index", "gt", "metrics", "crop", "classes", "bands", "breakdown_gt",
+                            "outlier_model", "outlier_rate")},
+        "subject": "pseudo_label", "method": method, "space": space,
+        "fit_region": region if method != "baseline" else "-",
+    }  # fmt: skip
+    eval_dirs = {"render": dirs["render"], "sensors": dirs["sensors"], "prediction": str(out), "relative": dirs["relative"]}
+    spec = TaskSpec(Task("k", "evaluation", "", "", eval_params), "", "", eval_dirs)
+    return cal, evaluate_prediction(StageContext(spec, out))["metrics"]
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return bool(a == b)
+
+
+def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
+    suite = _fit_regions_suite(tiny_suite)
+    results = tmp_path / "results"
+    summary = run_suite(suite, results, workers=1, report=False)
+    assert summary.status == "done", summary.format()
+    plan = build_plan(suite)
+    fused = [t for t in plan.tasks if t.stage == "pseudo_labels"]
+    n_settings = len(suite.outlier_settings())
+    assert len(fused) == len(suite.frames()) * n_settings  # one task per frame and setting
+    cache = results / "cache"
+    stage_of = {t.key: t.stage for t in plan.tasks}
+    with ResultsStore(results) as store:
+        cols_c = [r[1] for r in store.query("PRAGMA table_info(calibrations)")]
+        cols_m = [r[1] for r in store.query("PRAGMA table_info(metrics)")]
+        checked = 0
+        for task in fused:
+            dirs = {name: str(cache / stage_of[key] / key) for name, key in task.inputs.items()}
+            for i, fit in enumerate(task.params["fits"]):
+                method, space, region, _ = fit
+                cal, metrics = _unfused_rows(task, dirs, fit, tmp_path / f"{task.key}-{i}")
+                stored = store.query(
+                    "SELECT * FROM calibrations WHERE frame_id = ? AND method = ? AND space = ? AND fit_region = ? "
+                    "AND outlier_model = ? AND outlier_rate = ?",
+                    (cal["frame_id"], method, space, cal["fit_region"], cal["outlier_model"], cal["outlier_rate"]),
+                )
+                assert len(stored) == 1
+                row = dict(zip(cols_c, stored[0]))
+                assert all(_same(row[k], v) for k, v in cal.items() if k not in _TIMES), (row, cal)
+                got = {
+                    (r["gt"], r["region"], r["metric"]): r["value"]
+                    for r in (dict(zip(cols_m, x)) for x in store.query(
+                        "SELECT * FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' AND method = ? "
+                        "AND space = ? AND fit_region = ? AND outlier_model = ? AND outlier_rate = ?",
+                        (cal["frame_id"], method, space, cal["fit_region"], cal["outlier_model"], cal["outlier_rate"]),
+                    ))
+                }  # fmt: skip
+                want = {(r["gt"], r["region"], r["metric"]): r["value"] for r in metrics}
+                assert got == want  # bit-identical: the label is the same float32 array
+                checked += 1
+        assert checked == len(fused) * len(fused[0].params["fits"])
+        # The oracle rows too: one set per frame and setting.
+        n_oracle = store.query("SELECT COUNT(DISTINCT frame_id || outlier_model || outlier_rate) FROM metrics "
+                               "WHERE subject = 'teacher_relative'")[0][0]
+        assert n_oracle == len(fused)
+
