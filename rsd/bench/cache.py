@@ -3,7 +3,8 @@
 A task's key is a hash of its stage, the stage's code version and its inputs (see
 :func:`rsd.bench.tasks.task_key`), so an entry never goes stale: a change to anything a task
 depends on gives it a new key. An entry holds the task's output files, its result rows
-(``rows.json``) and a ``manifest.json`` listing every file with its size and SHA-256; the manifest
+(``rows.json.gz``: gzip-compressed JSON, a tenth of the plain size for the thousands of metric rows
+of a fused pseudo-label task; entries written before hold a plain ``rows.json``) and a ``manifest.json`` listing every file with its size and SHA-256; the manifest
 is written last and the folder appears by one ``rename``, so an entry is complete or absent.
 :meth:`StageCache.verify` re-checks sizes and checksums, which catches a truncated or altered file
 (a corrupt EXR, say) so the entry is recomputed instead of read.
@@ -15,6 +16,7 @@ survives a kill: the next attempt continues from the files already there.
 from __future__ import annotations
 
 import fcntl
+import gzip
 import hashlib
 import json
 import os
@@ -31,7 +33,8 @@ from rsd._validate import RsdInputError
 __all__ = ["MANIFEST", "ROWS", "StageCache"]
 
 MANIFEST = "manifest.json"
-ROWS = "rows.json"
+ROWS = "rows.json.gz"
+_PLAIN_ROWS = "rows.json"  # entries written before the rows were compressed
 _TMP_PREFIX = ".tmp-"
 
 
@@ -100,7 +103,11 @@ class StageCache:
         """The result rows stored with a (verified) entry."""
         path = self.entry(stage, key) / ROWS
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            if path.is_file():
+                data = json.loads(gzip.decompress(path.read_bytes()).decode("utf-8"))
+            else:
+                path = path.with_name(_PLAIN_ROWS)
+                data = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise RsdInputError(f"{path}: unreadable cached rows ({exc})") from exc
         return dict(data)
@@ -171,8 +178,9 @@ class StageCache:
         os.replace(final, work)
 
     def _seal(self, work: Path, stage: str, key: str, rows: dict[str, list[dict[str, Any]]], info: dict[str, Any]) -> None:
-        rows_path = work / ROWS
-        rows_path.write_text(json.dumps(rows, sort_keys=True), encoding="utf-8")
+        blob = json.dumps(rows, sort_keys=True).encode("utf-8")
+        (work / ROWS).write_bytes(gzip.compress(blob, compresslevel=6, mtime=0))  # mtime 0: same rows, same bytes
+        (work / _PLAIN_ROWS).unlink(missing_ok=True)  # a resumed entry's older plain rows
         files = {}
         for path in sorted(work.rglob("*")):
             if path.is_file() and path.name != MANIFEST:

@@ -30,7 +30,7 @@ def test_build_once_then_reuse(tmp_path: Path) -> None:
     rows2, computed2 = cache.build("render", "k1", _writer(calls))
     assert not computed2 and rows2 == rows and len(calls) == 1
     entry = cache.entry("render", "k1")
-    assert sorted(p.name for p in entry.iterdir()) == ["a.npy", "manifest.json", "rows.json", "sub"]
+    assert sorted(p.name for p in entry.iterdir()) == ["a.npy", "manifest.json", "rows.json.gz", "sub"]
     assert not [p for p in (tmp_path / "render").iterdir() if p.name.startswith(".tmp-")]
 
 
@@ -77,7 +77,7 @@ def test_resumable_build_keeps_partial_work_and_good_files(tmp_path: Path) -> No
     (cache.entry("render", "k") / "f1").write_text("XX")  # corrupt one frame of the finished entry
     fresh = StageCache(tmp_path)
     fresh.build("render", "k", compute, resumable=True)
-    assert seen[2] == ["f0", "rows.json"]  # the good frame was kept, the bad one removed
+    assert seen[2] == ["f0", "rows.json.gz"]  # the good frame was kept, the bad one removed
     assert (cache.entry("render", "k") / "f1").read_text() == "f1"
 
 
@@ -89,3 +89,25 @@ def test_keys_and_seeds_are_content_derived() -> None:
     assert a != task_key("teachers", "1", {"frame": "f", "rate": 0.1}, {"render": "r2"})  # an input
     assert derive_seed(0, "x", "f1") == derive_seed(0, "x", "f1") != derive_seed(0, "x", "f2")
     assert 0 <= derive_seed(1, 2, 3) < 2**31
+
+
+def test_rows_are_compressed_and_old_plain_rows_still_read(tmp_path: Path) -> None:
+    import gzip
+    import hashlib
+    import json
+
+    cache = StageCache(tmp_path)
+    rows = {"metrics": [{"frame_id": "urban/s0/f000000", "metric": "abs_rel", "value": i / 7} for i in range(500)]}
+    cache.build("evaluation", "k", lambda out: rows)
+    entry = cache.entry("evaluation", "k")
+    plain = json.dumps(rows, sort_keys=True).encode()
+    packed = (entry / "rows.json.gz").read_bytes()
+    assert json.loads(gzip.decompress(packed)) == rows and len(packed) < len(plain) / 5
+    # An entry sealed before the rows were compressed holds rows.json: still valid, still read.
+    (entry / "rows.json.gz").unlink()
+    (entry / "rows.json").write_bytes(plain)
+    manifest = json.loads((entry / "manifest.json").read_text())
+    manifest["files"] = {"rows.json": {"size": len(plain), "sha256": hashlib.sha256(plain).hexdigest()}}
+    (entry / "manifest.json").write_text(json.dumps(manifest))
+    old = StageCache(tmp_path)
+    assert old.verify("evaluation", "k") and old.build("evaluation", "k", lambda out: {}) == (rows, False)
