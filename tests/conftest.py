@@ -6,3 +6,4 @@ import os
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("RSD_PROGRESS", "0")
+os.environ.setdefault("RSD_BENCH_COSTS", "0")  # test runs must not calibrate this machine's cost estimates

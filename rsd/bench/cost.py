@@ -1,51 +1,381 @@
-"""A rough cost estimate of a suite's plan, from per-stage cost constants (``rsd bench list``).
+"""Cost estimates of a suite's plan (``rsd bench list --count``), calibrated from measured runs.
 
-The constants are CPU seconds per task measured on the quick suite (``bench/perf_bench.py``, see
-``docs/bench.md``), scaled linearly with the pixel count (rendering also with the samples per
-pixel; LiDAR with the number of sweeps, not the pixels; students with epochs × training frames ×
-input pixels). They are estimates: the real cost depends on the scenes, the methods, the machine
-and what else runs on it.
+The model
+---------
+Each stage's CPU seconds are a **shape** (what the plan asks for) times a **rate**:
+
+=============  ==================================================================================
+stage          shape (at 416×128; ``×px``: scaled by the frame's pixel count)
+=============  ==================================================================================
+render         per drive (scene set-up) + per frame × (frame + per-spp · spp) ×px
+sensors        per frame × LiDAR sweeps of the suite's modes (raw: 1, annotated: 2·window + 1)
+teachers       per task ×px
+pseudo_labels  fused: per fit (calibration) + per scored prediction (the labels and the oracle) ×px
+evaluation     per task (the metric teacher scored) ×px
+student        per epoch · training frame × the student's input pixels
+report         per run
+=============  ==================================================================================
+
+:data:`COST_CONSTANTS` holds the documented rates (CPU seconds on the 2-core reference machine,
+``bench/perf_bench.py``); :data:`DISK_CONSTANTS` the bytes each stage's cache entries take. The
+wall time on ``workers`` cores is the parallel stages' CPU over the workers, plus the students
+(at most two at once), the report and the runner's per-task overhead.
+
+Measurements
+------------
+Every completed ``rsd bench run`` appends to a small JSON file (:func:`costs_file`: ``$RSD_BENCH_COSTS``,
+else ``$XDG_CACHE_HOME/rsd/bench_costs.json``, else ``~/.cache/rsd/bench_costs.json``; set
+``RSD_BENCH_COSTS=0`` to neither read nor write it) the machine (host, CPU count), and per stage the
+measured CPU seconds and cache bytes beside what the constants predicted for the tasks that ran,
+and, for a run that computed everything (cold), its wall time beside the model's wall time from
+the measured CPU. An estimate then multiplies each stage's constant by the measured/predicted ratio
+of the last runs on *this* machine (:data:`HISTORY` of them; stages no run measured keep their
+constant) and the wall time by the measured/modelled ratio of the last cold runs. The file also
+caches each planned suite's shape (by suite hash and stage versions), so ``rsd bench list --count``
+need not plan the suites again.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+import os
+import socket
+import time
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
 
-from rsd.bench.plan import Plan
+from rsd.bench.plan import STAGE_VERSIONS, Plan
 
-__all__ = ["COST_CONSTANTS", "CostEstimate", "estimate_cost"]
+__all__ = [
+    "COST_CONSTANTS",
+    "DISK_CONSTANTS",
+    "HISTORY",
+    "CostEstimate",
+    "Measurements",
+    "PlanShape",
+    "costs_file",
+    "estimate_cost",
+    "load_measurements",
+    "plan_shape",
+    "record_run",
+    "suite_shape",
+]
 
 _REF_PIXELS = 416 * 128
 
 #: CPU seconds at 416×128: render per drive (scene set-up) and per frame (+ per spp); LiDAR per
-#: sweep; teachers, pseudo-labels and evaluation per task; student per epoch·frame; the report.
+#: sweep; teachers per task; pseudo-labels per fit and per scored prediction; the metric teacher's
+#: evaluation per task; student per epoch·frame; the report per run; the runner per task.
 COST_CONSTANTS: dict[str, float] = {
     "render_drive": 1.2,
     "render_frame": 0.5,
     "render_per_spp": 0.05,
     "sweep": 0.3,
     "teachers": 0.02,
-    "pseudo_labels": 0.012,
+    "fit": 0.012,
+    "score": 0.007,
     "evaluation": 0.007,
     "student": 0.14,
     "report": 9.0,
     "overhead": 0.004,  # per task, in the runner's main process (store write, cache checks)
 }
 
+#: Bytes at 416×128 (quick's cache): a rendered frame, a LiDAR mode's maps of a frame, a teacher
+#: task's maps, a label written to disk (float32), the rows of one scored prediction in the cache
+#: (compressed) and in the results store (SQLite), a student's run folder, the report.
+DISK_CONSTANTS: dict[str, float] = {
+    "render_frame": 180e3,
+    "sensors_mode": 290e3,
+    "teachers": 270e3,
+    "label": 4.0 * _REF_PIXELS,
+    "rows_per_score": 3e3,
+    "student": 5.6e6,
+    "report": 7e6,
+    "store_per_score": 30e3,
+}
+
+#: Measured runs kept in the file, and used per stage for a rate.
+HISTORY = 8
+
+_STAGE_ORDER = ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report", "store")
+
 
 @dataclass(frozen=True)
+class PlanShape:
+    """What a plan asks for, in the units of the cost model (see the module docstring)."""
+
+    suite: str
+    pixels: int
+    spp: int
+    n_frames: int
+    counts: dict[str, int]
+    n_fits: int = 0  # calibrations over all fused pseudo-label tasks
+    n_scored: int = 0  # predictions scored in them (labels and oracles)
+    n_labels: int = 0  # labels written to disk (students' train labels, previews)
+    sweeps: int = 0  # LiDAR sweeps per frame
+    n_modes: int = 0
+    student_units: float = 0.0  # epochs × training frames × input pixels / 416·128, summed
+    n_students: int = 0
+
+    @property
+    def n_tasks(self) -> int:
+        return sum(self.counts.values())
+
+
+def plan_shape(plan: Plan) -> PlanShape:
+    """The :class:`PlanShape` of ``plan``."""
+    suite = plan.suite
+    counts = plan.count()
+    fused = [t for t in plan.tasks if t.stage == "pseudo_labels" and "fits" in t.params]
+    window = int(suite.sensor_params.get("window", 5))
+    units, n_students = 0.0, 0
+    if suite.student is not None:
+        from rsd.student.config import get_preset
+
+        cfg = get_preset(suite.student.preset).with_overrides(**suite.student.params)
+        n_train = sum(1 for f in suite.frames() if f.split == "train")
+        if cfg.max_frames is not None:
+            n_train = min(n_train, cfg.max_frames)
+        px = cfg.model.input_height * cfg.model.input_width / _REF_PIXELS
+        n_students = len(suite.student.label_sources)
+        units = n_students * cfg.epochs * n_train * px
+    return PlanShape(
+        suite=suite.name, pixels=suite.width * suite.height, spp=suite.spp, n_frames=len(suite.frames()),
+        counts=counts, n_fits=sum(len(t.params["fits"]) for t in fused),
+        n_scored=sum(len(t.params["fits"]) + 1 for t in fused),
+        n_labels=sum(len({tuple(k) for k in t.params["keep"]} | {tuple(k) for k in t.params["previews"]})
+                     for t in fused),
+        sweeps=sum(1 if m == "raw" else 2 * window + 1 for m in suite.sensors), n_modes=len(suite.sensors),
+        student_units=units, n_students=n_students,
+    )  # fmt: skip
+
+
+def _model_cpu(shape: PlanShape) -> dict[str, float]:
+    """CPU seconds per stage from :data:`COST_CONSTANTS` (the whole plan)."""
+    c = COST_CONSTANTS
+    scale = shape.pixels / _REF_PIXELS
+    n = shape.counts
+    out = {
+        "render": n.get("render", 0) * c["render_drive"]
+        + shape.n_frames * (c["render_frame"] + c["render_per_spp"] * shape.spp) * scale,
+        "sensors": n.get("sensors", 0) * c["sweep"] * shape.sweeps,
+        "teachers": n.get("teachers", 0) * c["teachers"] * scale,
+        "pseudo_labels": (shape.n_fits * c["fit"] + shape.n_scored * c["score"]) * scale,
+        "evaluation": n.get("evaluation", 0) * c["evaluation"] * scale,
+        "report": c["report"],
+    }
+    if shape.n_students:
+        out["student"] = shape.student_units * c["student"]
+    return out
+
+
+def _model_disk(shape: PlanShape) -> dict[str, float]:
+    """Bytes per stage from :data:`DISK_CONSTANTS` (the whole plan)."""
+    d = DISK_CONSTANTS
+    scale = shape.pixels / _REF_PIXELS
+    n = shape.counts
+    out = {
+        "render": shape.n_frames * d["render_frame"] * scale,
+        "sensors": n.get("sensors", 0) * shape.n_modes * d["sensors_mode"] * scale,
+        "teachers": n.get("teachers", 0) * d["teachers"] * scale,
+        "pseudo_labels": shape.n_labels * d["label"] * scale + shape.n_scored * d["rows_per_score"],
+        "evaluation": n.get("evaluation", 0) * d["rows_per_score"],
+        "report": d["report"],
+        "store": (shape.n_scored + n.get("evaluation", 0)) * d["store_per_score"],
+    }
+    if shape.n_students:
+        out["student"] = shape.n_students * d["student"]
+    return out
+
+
+def _wall(cpu: Mapping[str, float], n_tasks: int, workers: int) -> float:
+    serial = ("student", "report")
+    parallel = sum(v for k, v in cpu.items() if k not in serial)
+    return (
+        parallel / workers + cpu.get("student", 0.0) / min(workers, 2) + cpu.get("report", 0.0)
+        + n_tasks * COST_CONSTANTS["overhead"]
+    )  # fmt: skip
+
+
+# -- measurements ----------------------------------------------------------------------------------
+def costs_file() -> Path | None:
+    """Where measured runs are kept (see the module docstring); ``None`` when disabled."""
+    given = os.environ.get("RSD_BENCH_COSTS")
+    if given is not None:
+        return None if given in ("", "0") else Path(given).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "rsd" / "bench_costs.json"
+
+
+def machine() -> dict[str, Any]:
+    """The facts a measurement is tied to: host name and CPU count."""
+    return {"host": socket.gethostname(), "cpus": os.cpu_count() or 1}
+
+
+@dataclass
+class Measurements:
+    """The measured runs of this machine and the cached plan shapes (the costs file's content)."""
+
+    path: Path | None
+    runs: list[dict[str, Any]] = field(default_factory=list)
+    shapes: dict[str, dict[str, Any]] = field(default_factory=dict)
+    other_runs: list[dict[str, Any]] = field(default_factory=list)  # other machines' runs (kept, unused)
+
+    def rate(self, stage: str, kind: str = "cpu") -> float | None:
+        """Measured/predicted ratio of ``stage`` over the last runs that computed it, or None."""
+        got = [r["stages"][stage] for r in self.runs[-HISTORY:] if stage in r.get("stages", {})]
+        measured = sum(s.get(kind, 0.0) for s in got)
+        model = sum(s.get(f"model_{kind}", 0.0) for s in got)
+        return measured / model if got and model > 0 and measured > 0 else None
+
+    def wall_factor(self) -> float | None:
+        """Measured/modelled wall time of the last cold runs, or None."""
+        cold = [r for r in self.runs[-HISTORY:] if r.get("model_wall_s")]
+        if not cold:
+            return None
+        return sum(r["wall_s"] for r in cold) / sum(r["model_wall_s"] for r in cold)
+
+    def save(self) -> None:
+        if self.path is None:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        shapes = dict(list(self.shapes.items())[-64:])
+        data = {"version": 1, "runs": (self.other_runs + self.runs)[-4 * HISTORY :], "shapes": shapes}
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding="utf-8")
+        os.replace(tmp, self.path)
+
+
+def load_measurements(path: Path | None = None) -> Measurements:
+    """The costs file's runs of this machine (an unreadable or missing file gives none)."""
+    path = costs_file() if path is None else path
+    if path is None or not path.is_file():
+        return Measurements(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        runs = [r for r in data.get("runs", []) if isinstance(r, dict)]
+        shapes = dict(data.get("shapes", {}))
+    except (OSError, ValueError, AttributeError):
+        return Measurements(path)
+    here = machine()
+    mine = [r for r in runs if r.get("machine") == here]
+    return Measurements(path, mine, shapes, [r for r in runs if r.get("machine") != here])
+
+
+def suite_shape(path: Path, measurements: Measurements) -> PlanShape:
+    """The :class:`PlanShape` of the suite file ``path``: from the costs file when this file's bytes
+    were planned before with the same stage versions, else loaded and planned now (and remembered
+    on :meth:`Measurements.save`). A hit reads no suite module: ``rsd bench list --count`` stays
+    well under a second."""
+    versions = ",".join(f"{k}={v}" for k, v in sorted(STAGE_VERSIONS.items()))
+    key = f"{path.stem}:{hashlib.sha256(path.read_bytes()).hexdigest()[:20]}:{versions}"
+    stored = measurements.shapes.get(key)
+    if stored is not None:
+        try:
+            return PlanShape(**stored)
+        except TypeError:  # written by another version of this module
+            pass
+    from rsd.bench.plan import build_plan
+    from rsd.bench.suite import load_suite
+
+    shape = plan_shape(build_plan(load_suite(path)))
+    measurements.shapes[key] = asdict(shape)
+    return shape
+
+
+def _entry_bytes(folder: Path) -> int:
+    """Bytes on disk (allocated blocks) of a folder's files, or of one file."""
+    if folder.is_file():
+        return os.stat(folder).st_blocks * 512
+    total = 0
+    for root, _, files in os.walk(folder):
+        for name in files:
+            try:
+                total += os.stat(os.path.join(root, name)).st_blocks * 512
+            except OSError:
+                pass
+    return total
+
+
+def record_run(plan: Plan, summary: Any, cache: Any, *, workers: int) -> Path | None:
+    """Append a finished run's per-stage measurements to the costs file; returns its path.
+
+    ``summary`` is the run's :class:`~rsd.bench.runner.RunSummary`, ``cache`` its
+    :class:`~rsd.bench.cache.StageCache`. Only stages with computed tasks give CPU rates; the
+    cache bytes of every stage are measured (on disk, whoever computed them); a run that computed
+    every task records its wall time against the model's. Nothing is recorded when the file is
+    disabled or the run did not finish; a write error is ignored (the costs are a convenience).
+    """
+    path = costs_file()
+    if path is None or summary.status != "done":
+        return None
+    shape = plan_shape(plan)
+    model_cpu, model_disk = _model_cpu(shape), _model_disk(shape)
+    by_stage: dict[str, list[Any]] = {}
+    for t in plan.tasks:
+        by_stage.setdefault(t.stage, []).append(t)
+    stages: dict[str, dict[str, float]] = {}
+    cold = True
+    for name, st in summary.stages.items():
+        if name not in model_cpu or st.total == 0:
+            continue
+        entry: dict[str, float] = {"tasks": float(st.computed)}
+        if st.computed:
+            entry["cpu"] = st.cpu_s
+            entry["model_cpu"] = model_cpu[name] * st.computed / st.total
+        if st.computed < st.total:
+            cold = False
+        if name == "report":
+            if summary.report_dir is not None:
+                entry["disk"] = float(_entry_bytes(Path(summary.report_dir)))
+                entry["model_disk"] = model_disk["report"]
+        else:
+            entry["disk"] = float(sum(_entry_bytes(cache.entry(name, t.key)) for t in by_stage.get(name, [])))
+            entry["model_disk"] = model_disk[name]
+        stages[name] = entry
+    store = sum(_entry_bytes(p) for p in Path(summary.results_dir).glob("results.sqlite*"))
+    stages["store"] = {"disk": float(store), "model_disk": model_disk["store"]}
+    run: dict[str, Any] = {
+        "machine": machine(), "suite": plan.suite.name, "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "workers": workers, "frames": shape.n_frames, "tasks": shape.n_tasks, "wall_s": summary.wall_s,
+        "stages": stages,
+    }  # fmt: skip
+    if cold:
+        measured = {k: v["cpu"] for k, v in stages.items() if "cpu" in v}
+        run["model_wall_s"] = _wall(measured, shape.n_tasks, workers)
+    try:
+        measurements = load_measurements(path)
+        measurements.runs.append(run)
+        measurements.save()
+    except OSError:
+        return None
+    return path
+
+
+# -- estimates -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
 class CostEstimate:
-    """Estimated CPU seconds per stage and wall seconds on ``workers`` cores."""
+    """Estimated CPU seconds and cache bytes per stage, and wall seconds on ``workers`` cores."""
 
     cpu_s: dict[str, float]
     workers: int
+    n_tasks: int = 0
+    disk_bytes: dict[str, float] = field(default_factory=dict)
+    n_frames: int = 1
+    measured: tuple[str, ...] = ()  # stages whose rate comes from measured runs
+    wall_factor: float = 1.0
 
     @property
     def wall_s(self) -> float:
-        serial_stages = ("student", "report", "overhead")
-        parallel = sum(v for k, v in self.cpu_s.items() if k not in serial_stages)
-        students = self.cpu_s.get("student", 0.0) / min(self.workers, 2)
-        return parallel / self.workers + students + self.cpu_s.get("report", 0.0) + self.cpu_s.get("overhead", 0.0)
+        return _wall(self.cpu_s, self.n_tasks, self.workers) * self.wall_factor
+
+    @property
+    def disk_per_frame(self) -> float:
+        """Bytes of the results directory per frame (cache entries and report)."""
+        return sum(self.disk_bytes.values()) / max(self.n_frames, 1)
 
     def describe(self) -> str:
         return f"~{_fmt(self.wall_s)} (est.)"
@@ -59,33 +389,38 @@ def _fmt(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def estimate_cost(plan: Plan, *, workers: int = 2) -> CostEstimate:
-    """Estimate the cost of running ``plan`` from an empty cache on ``workers`` cores."""
-    suite = plan.suite
-    scale = suite.width * suite.height / _REF_PIXELS
-    c = COST_CONSTANTS
-    n_frames = len(suite.frames())
-    counts = plan.count()
-    n_drives = counts.get("render", 0)
-    window = int(suite.sensor_params.get("window", 5))
-    sweeps = sum(1 if m == "raw" else 2 * window + 1 for m in suite.sensors)
-    cpu = {
-        "render": n_drives * c["render_drive"]
-        + n_frames * (c["render_frame"] + c["render_per_spp"] * suite.spp) * scale,
-        "sensors": counts.get("sensors", 0) * c["sweep"] * sweeps,
-        "teachers": counts.get("teachers", 0) * c["teachers"] * scale,
-        "pseudo_labels": counts.get("pseudo_labels", 0) * c["pseudo_labels"] * scale,
-        "evaluation": counts.get("evaluation", 0) * c["evaluation"] * scale,
-        "report": c["report"],
-        "overhead": len(plan.tasks) * c["overhead"],
-    }
-    if suite.student is not None:
-        from rsd.student.config import get_preset
+def fmt_bytes(n: float) -> str:
+    """``n`` bytes as ``'3.2 MB'`` (decimal units)."""
+    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.1f} {unit}"
+    return f"{n:.0f} B"
 
-        cfg = get_preset(suite.student.preset).with_overrides(**suite.student.params)
-        n_train = sum(1 for f in suite.frames() if f.split == "train")
-        if cfg.max_frames is not None:
-            n_train = min(n_train, cfg.max_frames)
-        px = cfg.model.input_height * cfg.model.input_width / _REF_PIXELS
-        cpu["student"] = len(suite.student.label_sources) * cfg.epochs * n_train * c["student"] * px
-    return CostEstimate(cpu, workers)
+
+def estimate_cost(
+    plan: Plan | PlanShape, *, workers: int = 2, measurements: Measurements | None = None
+) -> CostEstimate:
+    """Estimate the cost of running ``plan`` (or its shape) from an empty cache on ``workers`` cores.
+
+    With ``measurements`` (:func:`load_measurements`), each stage's constant is scaled by the
+    measured/predicted ratio of this machine's last runs and the wall time by the measured/modelled
+    ratio of its last cold runs; without, the documented constants alone.
+    """
+    shape = plan if isinstance(plan, PlanShape) else plan_shape(plan)
+    cpu, disk = _model_cpu(shape), _model_disk(shape)
+    measured: list[str] = []
+    factor = 1.0
+    if measurements is not None:
+        for name in list(cpu):
+            rate = measurements.rate(name)
+            if rate is not None:
+                cpu[name] *= rate
+                measured.append(name)
+        for name in list(disk):
+            disk_rate = measurements.rate(name, "disk")
+            if disk_rate is not None:
+                disk[name] *= disk_rate
+        factor = measurements.wall_factor() or 1.0
+    order = {s: i for i, s in enumerate(_STAGE_ORDER)}
+    return CostEstimate(cpu, workers, shape.n_tasks, disk, shape.n_frames,
+                        tuple(sorted(measured, key=lambda s: order.get(s, len(order)))), factor)  # fmt: skip

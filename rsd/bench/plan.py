@@ -218,34 +218,38 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
             for r in suite.calibration.fit_regions
             if m != "baseline" or r == headline_region]  # baseline: the metric teacher unchanged, one region
     kept = _student_labels(suite)
+    pairs = sorted({(m, sp) for m, sp, _ in fits}, key=lambda ms: (suite.calibration.methods.index(ms[0]), ms[1]))
     for f in frames:
+        fid = f.frame_id
         render = plan.renders[(f.recipe, f.seed)]
         base: dict[str, Any] = {"render": render.key}
         if suite.sensors:
-            base["sensors"] = plan.sensors[f.frame_id].key
-        rows_of = {"frame_id": f.frame_id, "index": f.index}
+            base["sensors"] = plan.sensors[fid].key
+        rows_of = {"frame_id": fid, "index": f.index}
         params = {**rows_of, **eval_params, "subject": "teacher_metric", "method": "-", "space": "-",
                   "fit_region": "-", "outlier_model": "none", "outlier_rate": 0.0}
         plan.add(
-            _task("evaluation", f"{f.frame_id} teacher_metric", "evaluate_prediction", params,
-                  {**base, "prediction": plan.metric[f.frame_id].key})
+            _task("evaluation", f"{fid} teacher_metric", "evaluate_prediction", params,
+                  {**base, "prediction": plan.metric[fid].key})
         )
+        # The same calibration seed at every setting of a frame: a sweep varies the outliers only.
+        seeds = {ms: derive_seed(suite.seed, "calib", fid, *ms) for ms in pairs}
+        fit_list = [[m, sp, r, seeds[(m, sp)]] for m, sp, r in fits]
         for s in settings:
             # One fused task per frame and setting: every fit, its label scored in memory.
-            preview = f.frame_id in previews and (suite.artifacts.all_outliers or s.model == "none")
+            preview = fid in previews and (suite.artifacts.all_outliers or s.model == "none")
             params = {
                 **rows_of, **eval_at(s), "outlier_model": s.model, "outlier_rate": s.rate,
-                "calib": dict(suite.calibration.params),
-                "fits": [[m, sp, r, derive_seed(suite.seed, "calib", f.frame_id, m, sp)] for m, sp, r in fits],
-                "keep": sorted([m, sp, r] for m, sp, r in fits if (f.frame_id, s, m, sp, r) in kept),
+                "calib": dict(suite.calibration.params), "fits": fit_list,
+                "keep": sorted([m, sp, r] for m, sp, r in fits if (fid, s, m, sp, r) in kept) if kept else [],
                 "previews": [[m, sp, r] for m, sp, r in fits if preview and r == headline_region],
             }
             task = plan.add(
-                _task("pseudo_labels", f"{f.frame_id} {len(fits)} fits {s.label}", "calibrate_frame", params,
-                      {**base, "metric": plan.metric[f.frame_id].key, "relative": plan.relative[(f.frame_id, s)].key})
+                _task("pseudo_labels", f"{fid} {len(fits)} fits {s.label}", "calibrate_frame", params,
+                      {**base, "metric": plan.metric[fid].key, "relative": plan.relative[(fid, s)].key})
             )
             for m, sp, r in fits:
-                plan.labels[(f.frame_id, s, m, sp, r)] = task
+                plan.labels[(fid, s, m, sp, r)] = task
 
     if suite.student is not None:
         _add_students(plan, eval_params)

@@ -585,6 +585,9 @@ def run_suite(
                 _report_stage(summary, store, results_dir, out_dir, suite.content_hash, bars=shown)
                 summary.wall_s = time.perf_counter() - started
                 store.finish_run(run_id, status=summary.status, stage_walls=stage_walls(summary))
+    from rsd.bench.cost import record_run
+
+    record_run(plan, summary, cache, workers=workers)  # the per-stage rates of `rsd bench list --count`
     return summary
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -169,19 +170,29 @@ def _list(args: argparse.Namespace) -> int:
         print("\n'rsd bench list --count' plans each suite: tasks and estimated cost.")
         return 0
 
-    from rsd.bench.cost import estimate_cost
-    from rsd.bench.plan import build_plan
-    from rsd.bench.suite import list_suites, load_suite
+    from rsd.bench.cost import estimate_cost, fmt_bytes, load_measurements, suite_shape
 
-    print(f"{'suite':<15}{'frames':>7}{'res':>11}{'tasks':>8}  {'estimated cost (2 cores, cold)':<32}description")
-    for name in list_suites():
-        suite = load_suite(name)
-        plan = build_plan(suite)
-        cost = estimate_cost(plan, workers=2)
-        res = f"{suite.width}x{suite.height}"
-        print(f"{name:<15}{len(suite.frames()):>7}{res:>11}{len(plan.tasks):>8}  "
-              f"{cost.describe():<32}{suite.description}")  # fmt: skip
-    print("\nCosts are estimates from per-stage cost constants (rsd/bench/cost.py), not measurements.")
+    measurements = load_measurements()
+    print(f"{'suite':<15}{'frames':>7}{'res':>11}{'tasks':>8}  {'est. wall (2 cores, cold)':<27}{'disk/frame':>11}  description")
+    measured: set[str] = set()
+    for path in sorted(_SUITES_DIR.glob("*.toml")):
+        d = describe_suite_file(path)
+        shape = suite_shape(path, measurements)  # planned once per suite file and stage versions
+        cost = estimate_cost(shape, workers=2, measurements=measurements)
+        measured |= set(cost.measured)
+        print(f"{path.stem:<15}{d['frames']:>7}{d['res']:>11}{shape.n_tasks:>8}  "
+              f"{cost.describe():<27}{fmt_bytes(cost.disk_per_frame):>11}  {d['description']}")  # fmt: skip
+    with contextlib.suppress(OSError):
+        measurements.save()
+    where = measurements.path or "disabled (RSD_BENCH_COSTS=0)"
+    if measurements.runs:
+        last = measurements.runs[-1]
+        print(f"\nEstimates calibrated from {len(measurements.runs)} measured run(s) on this machine "
+              f"(last: {last['suite']}, {last['finished']}; {where}); measured stages: {', '.join(sorted(measured)) or '-'}, "
+              "others from the constants of rsd/bench/cost.py.")  # fmt: skip
+    else:
+        print(f"\nNo measured run on this machine ({where}): estimates from the documented constants of "
+              "rsd/bench/cost.py (docs/bench.md); every completed 'rsd bench run' calibrates them.")
     return 0
 
 

@@ -1,0 +1,77 @@
+"""Cost estimates: the documented constants without measurements, calibrated by measured runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rsd.bench import cost
+from rsd.bench.cost import estimate_cost, load_measurements, plan_shape
+from rsd.bench.plan import build_plan
+from rsd.bench.runner import run_suite
+from rsd.bench.suite import Suite, load_suite, suite_from_dict
+
+
+def test_without_measurements_the_constants_are_used_and_said(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    from rsd.cli import main
+
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
+    plan = build_plan(load_suite("quick"))
+    plain = estimate_cost(plan)
+    assert plain.measured == () and plain.wall_factor == 1.0
+    assert estimate_cost(plan, measurements=load_measurements()).wall_s == plain.wall_s  # nothing measured yet
+    # The fused task: a fit and a scored prediction per method x space, plus the oracle.
+    shape = plan_shape(plan)
+    assert shape.n_fits == 30 * 2 * 18 and shape.n_scored == shape.n_fits + 60
+    assert plain.disk_per_frame > 0
+    assert main(["bench", "list", "--count"]) == 0
+    out = capsys.readouterr().out
+    assert "No measured run on this machine" in out and "disk/frame" in out
+    # The shapes are remembered: a second listing plans nothing.
+    monkeypatch.setattr("rsd.bench.plan.build_plan", lambda *a, **k: pytest.fail("planned again"))
+    assert main(["bench", "list", "--count"]) == 0
+
+
+def test_a_run_calibrates_the_estimate_of_its_own_plan(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    costs = tmp_path / "costs.json"
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(costs))
+    data = tiny_suite.to_dict()
+    del data["student"]
+    suite = suite_from_dict(data, source="tiny without student")
+    summary = run_suite(suite, tmp_path / "results", workers=1, report=False)
+    assert summary.status == "done"
+    (run,) = json.loads(costs.read_text())["runs"]
+    assert run["machine"] == cost.machine() and run["suite"] == "tiny" and run["frames"] == 4
+    stages = run["stages"]
+    assert stages["render"]["tasks"] == 0 and "cpu" not in stages["render"]  # cached: no rate, but its bytes
+    assert stages["render"]["disk"] > 0 and stages["store"]["disk"] > 0
+    assert stages["pseudo_labels"]["cpu"] == pytest.approx(summary.stages["pseudo_labels"].cpu_s)
+    measurements = load_measurements()
+    est = estimate_cost(build_plan(suite), workers=1, measurements=measurements)
+    # The measured stages' estimates are what they cost; an unmeasured one keeps its constant.
+    assert "pseudo_labels" in est.measured and "render" not in est.measured
+    assert est.cpu_s["pseudo_labels"] == pytest.approx(summary.stages["pseudo_labels"].cpu_s)
+    assert est.cpu_s["render"] == estimate_cost(build_plan(suite), workers=1).cpu_s["render"]
+    # Another machine's runs are kept in the file but not used here.
+    monkeypatch.setattr(cost, "machine", lambda: {"host": "elsewhere", "cpus": 64})
+    assert load_measurements().runs == [] and len(load_measurements().other_runs) == 1
+
+
+def test_a_cold_run_calibrates_the_wall_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run that computed everything: the estimate of its plan is its wall time."""
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
+    measurements = load_measurements()
+    plan = build_plan(load_suite("quick"))
+    model = estimate_cost(plan, workers=2)
+    stages = {name: {"tasks": 1.0, "cpu": 2.0 * v, "model_cpu": v} for name, v in model.cpu_s.items()}
+    measured_cpu = {k: 2.0 * v for k, v in model.cpu_s.items()}
+    model_wall = cost._wall(measured_cpu, model.n_tasks, 2)
+    measurements.runs.append({"machine": cost.machine(), "suite": "quick", "finished": "-", "wall_s": 1.5 * model_wall,
+                              "model_wall_s": model_wall, "stages": stages})
+    est = estimate_cost(plan, workers=2, measurements=measurements)
+    assert est.wall_s == pytest.approx(1.5 * model_wall)
+    assert est.wall_s == pytest.approx(3.0 * model.wall_s, rel=0.01)
