@@ -84,18 +84,22 @@ COST_CONSTANTS: dict[str, float] = {
 }
 
 #: Bytes at 416×128 (quick's cache): a rendered frame, a LiDAR mode's maps of a frame, a teacher
-#: task's maps, a label written to disk (float32), the rows of one scored prediction in the cache
-#: (compressed) and in the results store (SQLite), a student's run folder, the report.
+#: task's maps, a label written to disk (float32; a preview's float16 is half), a metric row in the
+#: cache (compressed), an evaluation task's entry, a student's run folder, the report, a metric row
+#: in the results store (SQLite, with its indexes).
 DISK_CONSTANTS: dict[str, float] = {
     "render_frame": 180e3,
     "sensors_mode": 290e3,
     "teachers": 270e3,
     "label": 4.0 * _REF_PIXELS,
-    "rows_per_score": 3e3,
+    "row_cache": 30.0,
+    "rows_evaluation": 30e3,
     "student": 5.6e6,
     "report": 7e6,
-    "store_per_score": 30e3,
+    "row_store": 300.0,
 }
+
+_SHAPE_VERSION = 2  # bumped when PlanShape's fields or their meaning change
 
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
@@ -114,7 +118,9 @@ class PlanShape:
     counts: dict[str, int]
     n_fits: int = 0  # calibrations over all fused pseudo-label tasks
     n_scored: int = 0  # predictions scored in them (labels and oracles)
-    n_labels: int = 0  # labels written to disk (students' train labels, previews)
+    n_labels: int = 0  # labels written to disk: students' train labels (float32)
+    n_previews: int = 0  # ... and panels' labels (float16)
+    n_rows: int = 0  # metric rows of the fused tasks
     sweeps: int = 0  # LiDAR sweeps per frame
     n_modes: int = 0
     student_units: float = 0.0  # epochs × training frames × input pixels / 416·128, summed
@@ -146,11 +152,23 @@ def plan_shape(plan: Plan) -> PlanShape:
         suite=suite.name, pixels=suite.width * suite.height, spp=suite.spp, n_frames=len(suite.frames()),
         counts=counts, n_fits=sum(len(t.params["fits"]) for t in fused),
         n_scored=sum(len(t.params["fits"]) + 1 for t in fused),
-        n_labels=sum(len({tuple(k) for k in t.params["keep"]} | {tuple(k) for k in t.params["previews"]})
-                     for t in fused),
+        n_labels=sum(len(t.params["keep"]) for t in fused),
+        n_previews=sum(len({tuple(k) for k in t.params["previews"]} - {tuple(k) for k in t.params["keep"]})
+                       for t in fused),
+        n_rows=sum(_metric_rows(t.params) for t in fused),
         sweeps=sum(1 if m == "raw" else 2 * window + 1 for m in suite.sensors), n_modes=len(suite.sensors),
         student_units=units, n_students=n_students,
     )  # fmt: skip
+
+
+def _metric_rows(p: Mapping[str, Any]) -> int:
+    """Metric rows a fused task records: per scored prediction, ground truth and region, each metric."""
+    regions = 0
+    for gt in p["gt"]:
+        regions += 1 + (p["outlier_model"] != "none")  # all (+ clean)
+        if gt in p["breakdown_gt"]:
+            regions += len(p["classes"]) + len(p["bands"])
+    return (len(p["fits"]) + 1) * regions * len(p["metrics"])
 
 
 def _model_cpu(shape: PlanShape) -> dict[str, float]:
@@ -181,10 +199,10 @@ def _model_disk(shape: PlanShape) -> dict[str, float]:
         "render": shape.n_frames * d["render_frame"] * scale,
         "sensors": n.get("sensors", 0) * shape.n_modes * d["sensors_mode"] * scale,
         "teachers": n.get("teachers", 0) * d["teachers"] * scale,
-        "pseudo_labels": shape.n_labels * d["label"] * scale + shape.n_scored * d["rows_per_score"],
-        "evaluation": n.get("evaluation", 0) * d["rows_per_score"],
+        "pseudo_labels": (shape.n_labels + shape.n_previews / 2) * d["label"] * scale + shape.n_rows * d["row_cache"],
+        "evaluation": n.get("evaluation", 0) * d["rows_evaluation"],
         "report": d["report"],
-        "store": (shape.n_scored + n.get("evaluation", 0)) * d["store_per_score"],
+        "store": shape.n_rows * d["row_store"],
     }
     if shape.n_students:
         out["student"] = shape.n_students * d["student"]
@@ -271,7 +289,7 @@ def suite_shape(path: Path, measurements: Measurements) -> PlanShape:
     on :meth:`Measurements.save`). A hit reads no suite module: ``rsd bench list --count`` stays
     well under a second."""
     versions = ",".join(f"{k}={v}" for k, v in sorted(STAGE_VERSIONS.items()))
-    key = f"{path.stem}:{hashlib.sha256(path.read_bytes()).hexdigest()[:20]}:{versions}"
+    key = f"{path.stem}:{hashlib.sha256(path.read_bytes()).hexdigest()[:20]}:{versions}:shape{_SHAPE_VERSION}"
     stored = measurements.shapes.get(key)
     if stored is not None:
         try:

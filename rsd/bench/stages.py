@@ -15,8 +15,8 @@ render          a rendered drive folder (``docs/dataset-layout.md``)
 sensors         ``lidar_<mode>.npy`` (float32 m, 0 = none), ``parallax_<mode>.npy``, ``lidar.json``
 teachers        metric: ``metric.npy``; relative (one map per frame and outlier setting):
                 ``relative.npy``, ``outliers.npy``, ``truth.json``
-pseudo_labels   fused (:func:`calibrate_frame`): ``label_<method>_<space>_<region>.npy`` (float32 m,
-                0 = invalid) only for the labels a student trains on or a panel shows (:func:`label_file`);
+pseudo_labels   fused (:func:`calibrate_frame`): ``label_<method>_<space>_<region>.npy`` (m, 0 = invalid)
+                only for the labels a student trains on (float32) or a panel shows (float16);
                 KITTI (:func:`make_pseudo_label`): ``label.npy``
 student         ``run/`` (the student's run folder: ``model.pt``, its config and log; the training
                 states ``last.pt``/``best.pt`` are dropped once it is done)
@@ -47,11 +47,11 @@ __all__ = [
     "label_file",
     "make_pseudo_label",
     "read_teacher_output",
+    "region_masks",
     "render_drive",
     "run_metric_teacher",
     "run_relative_teacher",
     "scan_lidar",
-    "region_masks",
     "score_prediction",
     "score_regions",
     "student_config",
@@ -265,7 +265,6 @@ def _true_map(truth: Mapping[str, Any], space: str) -> tuple[float | None, float
 def make_pseudo_label(ctx: StageContext) -> Rows:
     """Calibrate the relative teacher with one method, fit space and fit region (``label.npy``, a
     calibration row with the fit's error against the teacher's true map where one exists)."""
-    from rsd.calib import calibrate
 
     p = ctx.params
     metric = read_teacher_output(ctx.input("metric"), "metric")
@@ -340,8 +339,10 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     teacher through its true map (the oracle). The rows equal those of one
     :func:`make_pseudo_label` and one :func:`evaluate_prediction` task per label: the label is the
     same float32 array, kept in memory instead of written and read back. Only the labels in
-    ``params["keep"]`` (a student's train labels) and ``params["previews"]`` (panels, headline
-    fit region) are written, as float32 ``.npy`` (:func:`label_file`).
+    ``params["keep"]`` (a student's train labels: float32, what the student reads is what was
+    scored) and ``params["previews"]`` (panels, headline fit region: float16, a relative error of
+    at most 2⁻¹¹ ≈ 4.9e-4 on depths clipped to the metric teacher's cap, invisible in a picture
+    and never scored) are written (:func:`label_file`).
     """
     p = ctx.params
     metric = read_teacher_output(ctx.input("metric"), "metric")
@@ -376,8 +377,10 @@ def calibrate_frame(ctx: StageContext) -> Rows:
                     "fit_region": region if method != "baseline" else "-"}  # fmt: skip
         metrics += score_regions(result.depth, gts, regions, identity=identity, params=p)
         name = label_file(method, space, region)
-        if (method, space, region) in keep or (method, space, region) in previews:
+        if (method, space, region) in keep:  # a student trains on it: bit-identical float32
             _save(ctx.out / name, result.depth.astype(np.float32))
+        elif (method, space, region) in previews:  # a panel shows it: float16 (relative error <= 2^-11)
+            _save(ctx.out / name, result.depth.astype(np.float16))
         if (method, space, region) in previews:
             artifacts.append(_artifact(ctx, p["frame_id"], f"pseudo_label:{method}:{space}", name, setting))
     return {"calibrations": calibrations, "metrics": metrics, "artifacts": artifacts}

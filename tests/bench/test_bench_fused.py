@@ -72,7 +72,7 @@ def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, ti
         for task in fused:
             dirs = {name: str(cache / stage_of[key] / key) for name, key in task.inputs.items()}
             for i, fit in enumerate(task.params["fits"]):
-                method, space, region, _ = fit
+                method, space, _, _ = fit
                 cal, metrics = _unfused_rows(task, dirs, fit, tmp_path / f"{task.key}-{i}")
                 stored = store.query(
                     "SELECT * FROM calibrations WHERE frame_id = ? AND method = ? AND space = ? AND fit_region = ? "
