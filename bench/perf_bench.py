@@ -1,21 +1,29 @@
-"""Performance benchmark of the bench runner on the ``quick`` suite.
+"""Performance benchmark of the bench runner: the targets of the fused runner, with the ratio to the
+previous (unfused) runner measured in the same invocation.
 
-Measures, each run in its own ``rsd bench run`` process (so imports and worker start-up count):
+Each run is its own ``rsd bench run`` process (imports and worker start-up count), 2 workers:
 
-* wall time of ``quick`` **cold** (empty results directory and cache) and **warm** (renders
-  cached: a new results directory whose cache already holds the renders, everything else
-  recomputed), and **rerun** (the same results directory again: nothing left to do);
-* frames per second per stage (frames of the suite / summed task seconds of the stage);
-* peak memory (RSS summed over the runner and its workers, sampled every 0.1 s) at two suite
-  sizes (``quick`` and ``quick`` with twice the frames per drive), to show it stays flat;
-* the speed-up of 2 workers over 1 (warm runs, so rendering does not dominate).
+* ``quick`` **cold** (empty results directory and cache, report included) and **warm** (the same
+  results directory again: nothing left to compute, the report rebuilt);
+* ``outlier-sweep`` **cold** (report included);
+* per run: wall time, peak memory (RSS summed over the runner and its workers, sampled every
+  0.1 s), results-directory bytes on disk, task count and per-stage task/CPU seconds;
+* memory flat in frame count: ``quick`` with twice the frames per drive, cold (fused runner only);
+* the same quick/outlier-sweep runs with the **previous runner**, from a git worktree of
+  ``--baseline`` (default: the commit before the fused runner), so every ratio compares runs on
+  the same machine under the same load;
+* the cost model: each suite's estimate (``rsd bench list --count``'s) *before* the runs, from this
+  machine's earlier measurements, beside the measured wall time; and ``standard``'s estimate after
+  the runs, calibrated by them (``standard`` itself is not run: it is estimated, and says so).
 
-Prints a table and writes JSON with the commit, versions, CPU count, threads and the load average
-before and after (other processes on the machine slow the figures; the load says how much).
+Prints a table (``--markdown`` for the README's) and writes JSON with the commit, versions, CPU
+count, threads and the load average before and after (other processes on the machine slow the
+figures; the load says how much). Run it on a calm machine (load average below 1 per core).
 
 Usage::
 
-    python bench/perf_bench.py [--json bench/results/perf_bench.json] [--keep DIR]
+    python bench/perf_bench.py [--json bench/results/perf_bench.json] [--keep DIR] [--baseline REV]
+                               [--skip-baseline] [--skip-sweep] [--markdown]
 """
 
 from __future__ import annotations
@@ -72,11 +80,13 @@ def _tree_mem(root_pid: int) -> tuple[int, int]:
 
 
 def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | None = None, report: bool = False,
-              extra_args: Sequence[str] = ()) -> dict[str, Any]:
+              extra_args: Sequence[str] = (), root: Path = ROOT) -> dict[str, Any]:
     """One ``rsd bench run`` in a subprocess: wall time, peak tree RSS, per-stage timings.
 
-    ``extra_args`` go to the command line as they are (e.g. ``["--kitti", ROOT]``). Besides
-    ``peak_rss_mib`` the result has ``peak_anon_mib`` (the anonymous part) and ``run_id``.
+    ``extra_args`` go to the command line as they are (e.g. ``["--kitti", ROOT]``); ``root`` is the
+    checkout whose ``rsd`` runs (a worktree of the previous runner). Besides ``peak_rss_mib`` the
+    result has ``peak_anon_mib`` (the anonymous part), ``disk_mb`` (the results directory), ``tasks``
+    and ``run_id``.
     """
     cmd = [sys.executable, "-m", "rsd.cli", "bench", "run", str(suite), "--results", str(results),
            "--workers", str(workers)]
@@ -84,9 +94,9 @@ def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | N
     if cache is not None:
         cmd += ["--cache", str(cache)]
     cmd += [str(a) for a in extra_args]
-    env = {**os.environ, "RSD_PROGRESS": "0"}
+    env = {**os.environ, "RSD_PROGRESS": "0", "PYTHONPATH": str(root)}
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     peak = peak_anon = 0
     stop = threading.Event()
 
@@ -119,7 +129,20 @@ def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | N
         s["frames_per_s"] = (n_frames / s["task_s"]) if s["task_s"] else None
         s["frames_per_cpu_s"] = (n_frames / s["cpu_s"]) if s["cpu_s"] else None
     return {"wall_s": wall, "peak_rss_mib": peak / 2**20, "peak_anon_mib": peak_anon / 2**20, "frames": n_frames,
-            "workers": workers, "stages": stages, "run_id": run_id}
+            "workers": workers, "stages": stages, "run_id": run_id, "disk_mb": disk_bytes(results) / 1e6,
+            "tasks": sum(s["n_tasks"] for s in stages.values())}
+
+
+def disk_bytes(folder: Path) -> int:
+    """Bytes allocated on disk under ``folder`` (what ``du`` counts)."""
+    total = 0
+    for dirpath, _, files in os.walk(folder):
+        for name in files:
+            try:
+                total += os.lstat(os.path.join(dirpath, name)).st_blocks * 512
+            except OSError:
+                pass
+    return total
 
 
 def doubled_suite(folder: Path) -> Path:
@@ -162,10 +185,46 @@ def _as_toml(data: dict[str, Any], path: Path) -> Path:
     return path
 
 
+#: The commit before the fused pseudo-label task (one task per label and one evaluation per label).
+PREVIOUS_RUNNER = "8becc51"
+
+#: (target name, run, value key, bound, unit): the issue's targets this script measures.
+TARGETS = (
+    ("quick cold (report included)", "quick_cold", "wall_s", 30.0, "s"),
+    ("quick warm (rerun)", "quick_warm", "wall_s", 5.0, "s"),
+    ("quick results directory", "quick_cold", "disk_mb", 100.0, "MB"),
+    ("outlier-sweep cold", "sweep_cold", "wall_s", 60.0, "s"),
+    ("outlier-sweep results directory", "sweep_cold", "disk_mb", 500.0, "MB"),
+    ("quick peak RSS", "quick_cold", "peak_rss_mib", 4096.0, "MiB"),
+)
+
+
+def _worktree(rev: str, where: Path) -> Path:
+    """A git worktree of ``rev`` at ``where`` (the previous runner)."""
+    if not where.exists():
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(where), rev], check=True,
+                       stdout=subprocess.DEVNULL)  # fmt: skip
+    return where
+
+
+def _estimates(names: Sequence[str]) -> dict[str, float]:
+    """Estimated cold wall seconds (2 workers) of the suites, from this machine's measurements."""
+    from rsd.bench.cost import estimate_cost, load_measurements, suite_shape
+    from rsd.bench.suite import suite_path
+
+    m = load_measurements()
+    out = {n: estimate_cost(suite_shape(suite_path(n), m), workers=2, measurements=m).wall_s for n in names}
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "perf_bench.json")
     parser.add_argument("--keep", type=Path, help="keep the run folders here instead of a temporary folder")
+    parser.add_argument("--baseline", default=PREVIOUS_RUNNER, help="git revision of the previous runner")
+    parser.add_argument("--skip-baseline", action="store_true", help="do not run the previous runner")
+    parser.add_argument("--skip-sweep", action="store_true", help="do not run outlier-sweep")
+    parser.add_argument("--markdown", action="store_true", help="print the README's table")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     from rsd.bench.runner import collect_env
@@ -173,42 +232,77 @@ def main() -> int:
     work = Path(args.keep or tempfile.mkdtemp(prefix="rsd-perf-"))
     work.mkdir(parents=True, exist_ok=True)
     load_before = os.getloadavg()
-    out: dict[str, Any] = {"env": collect_env(), "load_before": load_before, "runs": {}}
+    out: dict[str, Any] = {"env": collect_env(), "machine": {"cpus": os.cpu_count()}, "load_before": load_before,
+                           "baseline": None if args.skip_baseline else args.baseline, "runs": {}}  # fmt: skip
     runs = out["runs"]
+    suites = ["quick"] + ([] if args.skip_sweep else ["outlier-sweep"])
+    out["estimate_before_s"] = _estimates(suites)
 
-    cold = work / "cold"
-    runs["cold_2w"] = run_bench("quick", cold, workers=2, report=True)
-    runs["rerun_2w"] = run_bench("quick", cold, workers=2, report=True)
+    def both(tag: str, suite: str) -> None:
+        """The fused runner's cold and warm runs of ``suite``, then the previous runner's."""
+        roots = [("", ROOT)]
+        if not args.skip_baseline:
+            roots.append(("old_", _worktree(args.baseline, work / "previous-runner")))
+        for prefix, root in roots:
+            results = work / f"{prefix}{tag}"
+            shutil.rmtree(results, ignore_errors=True)
+            runs[f"{prefix}{tag}_cold"] = run_bench(suite, results, workers=2, report=True, root=root)
+            if tag == "quick":
+                runs[f"{prefix}{tag}_warm"] = run_bench(suite, results, workers=2, report=True, root=root)
 
-    def warm(name: str, workers: int, suite: str | Path = "quick", renders_from: Path = cold) -> dict[str, Any]:
-        results = work / name
-        shutil.rmtree(results, ignore_errors=True)
-        shutil.copytree(renders_from / "cache" / "render", results / "cache" / "render")
-        return run_bench(suite, results, workers=workers)
-
-    runs["warm_2w"] = warm("warm2", 2)
-    runs["warm_1w"] = warm("warm1", 1)
+    both("quick", "quick")
+    if not args.skip_sweep:
+        both("sweep", "outlier-sweep")
     x2 = doubled_suite(work)
-    runs["x2_cold_2w"] = run_bench(x2, work / "x2", workers=2)
+    runs["quick_x2_cold"] = run_bench(x2, work / "x2", workers=2)
     out["load_after"] = os.getloadavg()
-    out["speedup_2w_vs_1w_warm"] = runs["warm_1w"]["wall_s"] / runs["warm_2w"]["wall_s"]
-    out["peak_rss_mib"] = {"quick": runs["cold_2w"]["peak_rss_mib"], "quick_x2": runs["x2_cold_2w"]["peak_rss_mib"]}
+    out["peak_rss_mib"] = {"quick": runs["quick_cold"]["peak_rss_mib"], "quick_x2": runs["quick_x2_cold"]["peak_rss_mib"]}
+    out["estimate_vs_measured"] = {
+        suite: {"estimate_s": est, "measured_s": runs[f"{tag}_cold"]["wall_s"],
+                "error": est / runs[f"{tag}_cold"]["wall_s"] - 1.0}
+        for suite, tag, est in ((s, "quick" if s == "quick" else "sweep", out["estimate_before_s"][s]) for s in suites)
+    }  # fmt: skip
+    out["standard_estimate_s"] = _estimates(["standard"])["standard"]  # calibrated by the runs above; not run
+    targets = []
+    for name, run, key, bound, unit in TARGETS:
+        if run not in runs:
+            continue
+        value = runs[run][key]
+        old = runs.get(f"old_{run}", {}).get(key)
+        targets.append({"target": name, "value": value, "bound": bound, "unit": unit, "met": value <= bound,
+                        "previous": old, "ratio_previous_over_new": (old / value) if old and value else None})  # fmt: skip
+    targets.append({"target": "standard cold (estimated from the measured rates, not run)",
+                    "value": out["standard_estimate_s"] / 60, "bound": 20.0, "unit": "min",
+                    "met": out["standard_estimate_s"] <= 1200, "previous": None, "ratio_previous_over_new": None})
+    out["targets"] = targets
+    out["task_counts"] = {r: runs[r]["tasks"] for r in runs}
 
-    print(f"{'run':<14}{'frames':>7}{'workers':>8}{'wall s':>9}{'peak MiB':>10}")
+    print(f"{'run':<18}{'frames':>7}{'tasks':>7}{'wall s':>9}{'peak MiB':>10}{'disk MB':>9}")
     for name, r in runs.items():
-        print(f"{name:<14}{r['frames']:>7}{r['workers']:>8}{r['wall_s']:>9.1f}{r['peak_rss_mib']:>10.0f}")
-    print("\nper stage (cold, 2 workers): frames / summed task wall s, and / summed task CPU s")
-    for stage, s in runs["cold_2w"]["stages"].items():
-        fps = s["frames_per_s"] or float("nan")
-        fpc = s["frames_per_cpu_s"] or float("nan")
-        print(f"  {stage:<14}{s['n_tasks']:>6} tasks {s['task_s']:>8.1f} task-s {s['cpu_s'] or 0:>8.1f} cpu-s "
-              f"{fps:>8.2f} frames/s {fpc:>8.2f} frames/cpu-s")
-    print(f"\nspeed-up 2 vs 1 worker (warm): {out['speedup_2w_vs_1w_warm']:.2f}x")
-    print(f"load average before {load_before[0]:.1f}, after {out['load_after'][0]:.1f} "
-          f"on {os.cpu_count()} CPUs (higher than the CPU count = other work shared the machine)")
+        print(f"{name:<18}{r['frames']:>7}{r['tasks']:>7}{r['wall_s']:>9.1f}{r['peak_rss_mib']:>10.0f}{r['disk_mb']:>9.1f}")
+    print("\nper stage (quick cold, 2 workers): tasks, summed task wall s and CPU s")
+    for stage, s in runs["quick_cold"]["stages"].items():
+        print(f"  {stage:<14}{s['n_tasks']:>6} tasks {s['task_s']:>8.1f} task-s {s['cpu_s'] or 0:>8.1f} cpu-s")
+    load = f"load {load_before[0]:.1f} -> {out['load_after'][0]:.1f} on {os.cpu_count()} CPUs"
+    if args.markdown:
+        print(f"\n| target | bound | measured | previous runner | previous / new | ({load}) |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        for t in targets:
+            prev = f"{t['previous']:.1f} {t['unit']}" if t["previous"] is not None else "-"
+            ratio = f"{t['ratio_previous_over_new']:.1f}x" if t["ratio_previous_over_new"] else "-"
+            print(f"| {t['target']} | <= {t['bound']:g} {t['unit']} | {t['value']:.1f} {t['unit']} "
+                  f"{'(met)' if t['met'] else '(missed)'} | {prev} | {ratio} | |")  # fmt: skip
+    for suite, e in out["estimate_vs_measured"].items():
+        print(f"estimate before the runs: {suite} {e['estimate_s']:.0f} s vs measured {e['measured_s']:.0f} s "
+              f"({100 * e['error']:+.0f} %)")
+    print(f"standard (not run): estimated {out['standard_estimate_s'] / 60:.0f} min from the measured rates")
+    print(f"{load} (higher than the CPU count = other work shared the machine)")
     args.json.write_text(json.dumps(out, indent=1, default=str))
     print(f"wrote {args.json}")
     if args.keep is None:
+        if (work / "previous-runner").exists():
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(work / "previous-runner")],
+                           check=False)  # fmt: skip
         shutil.rmtree(work, ignore_errors=True)
     return 0
 
