@@ -125,24 +125,13 @@ def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | N
     }
     n_frames = con.execute("SELECT COUNT(*) FROM frames").fetchone()[0]
     con.close()
+    from rsd.bench.cost import disk_bytes
     for s in stages.values():
         s["frames_per_s"] = (n_frames / s["task_s"]) if s["task_s"] else None
         s["frames_per_cpu_s"] = (n_frames / s["cpu_s"]) if s["cpu_s"] else None
     return {"wall_s": wall, "peak_rss_mib": peak / 2**20, "peak_anon_mib": peak_anon / 2**20, "frames": n_frames,
             "workers": workers, "stages": stages, "run_id": run_id, "disk_mb": disk_bytes(results) / 1e6,
-            "tasks": sum(s["n_tasks"] for s in stages.values())}
-
-
-def disk_bytes(folder: Path) -> int:
-    """Bytes allocated on disk under ``folder`` (what ``du`` counts)."""
-    total = 0
-    for dirpath, _, files in os.walk(folder):
-        for name in files:
-            try:
-                total += os.lstat(os.path.join(dirpath, name)).st_blocks * 512
-            except OSError:
-                pass
-    return total
+            "tasks": sum(s["n_tasks"] for s in stages.values())}  # disk: what `du` counts
 
 
 def doubled_suite(folder: Path) -> Path:

@@ -57,6 +57,7 @@ __all__ = [
     "Measurements",
     "PlanShape",
     "costs_file",
+    "disk_bytes",
     "estimate_cost",
     "load_measurements",
     "plan_shape",
@@ -304,7 +305,7 @@ def suite_shape(path: Path, measurements: Measurements) -> PlanShape:
     return shape
 
 
-def _entry_bytes(folder: Path) -> int:
+def disk_bytes(folder: Path) -> int:
     """Bytes on disk (allocated blocks) of a folder's files, or of one file."""
     if folder.is_file():
         return os.stat(folder).st_blocks * 512
@@ -348,13 +349,13 @@ def record_run(plan: Plan, summary: Any, cache: Any, *, workers: int) -> Path | 
             cold = False
         if name == "report":
             if summary.report_dir is not None:
-                entry["disk"] = float(_entry_bytes(Path(summary.report_dir)))
+                entry["disk"] = float(disk_bytes(Path(summary.report_dir)))
                 entry["model_disk"] = model_disk["report"]
         else:
-            entry["disk"] = float(sum(_entry_bytes(cache.entry(name, t.key)) for t in by_stage.get(name, [])))
+            entry["disk"] = float(sum(disk_bytes(cache.entry(name, t.key)) for t in by_stage.get(name, [])))
             entry["model_disk"] = model_disk[name]
         stages[name] = entry
-    store = sum(_entry_bytes(p) for p in Path(summary.results_dir).glob("results.sqlite*"))
+    store = sum(disk_bytes(p) for p in Path(summary.results_dir).glob("results.sqlite*"))
     stages["store"] = {"disk": float(store), "model_disk": model_disk["store"]}
     run: dict[str, Any] = {
         "machine": machine(), "suite": plan.suite.name, "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
