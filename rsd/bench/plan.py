@@ -5,26 +5,27 @@ stage          one task per                             reads
 =============  =======================================  ==========================================
 render         drive (recipe, seed)                     —
 sensors        frame                                    the drive's render
-teachers       frame (metric); frame × outlier setting  the drive's render
-               (relative: one map, whatever the space)
-pseudo_labels  frame × outlier setting (fused: every    both teachers of the frame, the render,
-               method × space × fit region, each label  the LiDAR scans
-               scored in memory)
+teachers       frame (the metric teacher)               the drive's render
+pseudo_labels  frame × outlier setting (fused: the      the metric teacher's map, the render, the
+               relative teacher, then every method ×    LiDAR scans
+               space × fit region, each label scored
+               in memory)
 evaluation     frame (the metric teacher)               the teacher's map, the render, the scans
 student        label source                             renders, train labels, test LiDAR scans
 =============  =======================================  ==========================================
 
-The fused ``pseudo_labels`` task (:func:`rsd.bench.stages.calibrate_frame`) loads the teachers,
-ground truths and region masks of its frame once, calibrates every method × space × fit region
-and scores each label (and the relative-teacher oracle) against every ground truth and region
-without writing it: it records the same ``calibrations`` and ``metrics`` rows as one task per
-label and one evaluation task per label did. Labels go to disk only where something reads them:
-the train frames of a student's label source and the preview frames' panels.
+The fused ``pseudo_labels`` task (:func:`rsd.bench.stages.calibrate_frame`) runs the relative
+teacher at its setting (one map per frame and setting, whatever the fit spaces), loads the metric
+teacher's map, the ground truths and the region masks once, calibrates every method × space ×
+fit region and scores each label (and the relative teacher through its true map, the oracle)
+against every ground truth and region without writing it: it records the same ``calibrations``
+and ``metrics`` rows as the unfused graph (a relative-teacher task per setting, one task per label
+and one evaluation task per label). Maps go to disk only where something reads them: the train
+labels of a student's label source and the preview frames' panels.
 
 A task's key hashes its stage, the stage's code version (:data:`STAGE_VERSIONS`, bumped when a
 stage's output changes), its parameters and its inputs' keys. So a task's key changes exactly
-when something it depends on changes: a new outlier rate adds relative-teacher and pseudo-label
-tasks for that rate and leaves renders, LiDAR and the metric teacher alone.
+when something it depends on changes: a new outlier rate adds the pseudo-label tasks of that rate and leaves renders, LiDAR and the metric teacher alone.
 
 With a KITTI root (``build_plan(suite, kitti_root=...)``), a suite's ``[kitti]`` table adds
 teachers (prediction files), pseudo-label and evaluation tasks per real KITTI frame
@@ -74,7 +75,6 @@ class Plan:
     renders: dict[tuple[str, int], Task] = field(default_factory=dict)
     sensors: dict[str, Task] = field(default_factory=dict)
     metric: dict[str, Task] = field(default_factory=dict)
-    relative: dict[tuple[str, OutlierSetting], Task] = field(default_factory=dict)
     #: (frame_id, setting, method, space, fit_region) -> pseudo-label task (baseline: headline region only)
     labels: dict[tuple[str, OutlierSetting, str, str, str], Task] = field(default_factory=dict)
     students: dict[str, Task] = field(default_factory=dict)
@@ -199,25 +199,13 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
             _task("teachers", f"{f.frame_id} metric {mt.preset}", "run_metric_teacher", params,
                   {"render": render.key})
         )
-        rt = suite.relative_teacher
-        for s in settings:
-            # One relative map per frame and setting: every fit space interprets the same map.
-            params = {
-                **_frame_params(f), "teacher": rt.preset, "params": {**rt.params, "space": suite.relative_output},
-                "outlier_model": s.model, "outlier_rate": s.rate,
-                "seed": derive_seed(suite.seed, "teacher_relative", f.frame_id),
-                "preview": f.frame_id in previews and (suite.artifacts.all_outliers or s.model == "none"),
-            }
-            plan.relative[(f.frame_id, s)] = plan.add(
-                _task("teachers", f"{f.frame_id} relative {rt.preset} {s.label}",
-                      "run_relative_teacher", params, {"render": render.key})
-            )
 
     headline_region = suite.calibration.fit_regions[0]
     fits = [(m, sp, r) for m in suite.calibration.methods for sp in suite.calibration.spaces
             for r in suite.calibration.fit_regions
             if m != "baseline" or r == headline_region]  # baseline: the metric teacher unchanged, one region
     kept = _student_labels(suite)
+    rt = suite.relative_teacher
     pairs = sorted({(m, sp) for m, sp, _ in fits}, key=lambda ms: (suite.calibration.methods.index(ms[0]), ms[1]))
     for f in frames:
         fid = f.frame_id
@@ -235,18 +223,23 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
         # The same calibration seed at every setting of a frame: a sweep varies the outliers only.
         seeds = {ms: derive_seed(suite.seed, "calib", fid, *ms) for ms in pairs}
         fit_list = [[m, sp, r, seeds[(m, sp)]] for m, sp, r in fits]
+        # One relative map per frame and setting, same seed at every setting; every fit space
+        # interprets the same map.
+        relative = {"teacher": rt.preset, "params": {**rt.params, "space": suite.relative_output},
+                    "seed": derive_seed(suite.seed, "teacher_relative", fid)}  # fmt: skip
         for s in settings:
             # One fused task per frame and setting: every fit, its label scored in memory.
             preview = fid in previews and (suite.artifacts.all_outliers or s.model == "none")
             params = {
                 **rows_of, **eval_at(s), "outlier_model": s.model, "outlier_rate": s.rate,
+                "relative_teacher": relative, "preview_relative": preview,
                 "calib": dict(suite.calibration.params), "fits": fit_list,
                 "keep": sorted([m, sp, r] for m, sp, r in fits if (fid, s, m, sp, r) in kept) if kept else [],
                 "previews": [[m, sp, r] for m, sp, r in fits if preview and r == headline_region],
             }
             task = plan.add(
-                _task("pseudo_labels", f"{fid} {len(fits)} fits {s.label}", "calibrate_frame", params,
-                      {**base, "metric": plan.metric[fid].key, "relative": plan.relative[(fid, s)].key})
+                _task("pseudo_labels", f"{fid} relative {rt.preset} + {len(fits)} fits {s.label}", "calibrate_frame",
+                      params, {**base, "metric": plan.metric[fid].key})
             )
             for m, sp, r in fits:
                 plan.labels[(fid, s, m, sp, r)] = task

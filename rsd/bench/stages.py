@@ -13,10 +13,12 @@ stage           files
 ==============  ================================================================================
 render          a rendered drive folder (``docs/dataset-layout.md``)
 sensors         ``lidar_<mode>.npy`` (float32 m, 0 = none), ``parallax_<mode>.npy``, ``lidar.json``
-teachers        metric: ``metric.npy``; relative (one map per frame and outlier setting):
-                ``relative.npy``, ``outliers.npy``, ``truth.json``
+teachers        metric: ``metric.npy`` (the relative teacher runs inside the fused pseudo-label task;
+                :func:`run_relative_teacher`, its task of the unfused graph, writes ``relative.npy``,
+                ``outliers.npy``, ``truth.json``)
 pseudo_labels   fused (:func:`calibrate_frame`): ``label_<method>_<space>_<region>.npy`` (m, 0 = invalid)
-                only for the labels a student trains on (float32) or a panel shows (float16);
+                only for the labels a student trains on (float32) or a panel shows (float16), and
+                ``relative.npy`` for a panel;
                 KITTI (:func:`make_pseudo_label`): ``label.npy``
 student         ``run/`` (the student's run folder: ``model.pt``, its config and log; the training
                 states ``last.pt``/``best.pt`` are dropped once it is done)
@@ -48,6 +50,7 @@ __all__ = [
     "make_pseudo_label",
     "read_teacher_output",
     "region_masks",
+    "relative_teacher_output",
     "render_drive",
     "run_metric_teacher",
     "run_relative_teacher",
@@ -217,22 +220,28 @@ def run_metric_teacher(ctx: StageContext) -> Rows:
     return {"artifacts": rows}
 
 
-def run_relative_teacher(ctx: StageContext) -> Rows:
-    """The relative teacher's output of one frame at one outlier setting, with its true map."""
+def relative_teacher_output(
+    p: Mapping[str, Any], drive: Any, index: int, outlier: tuple[str, float]
+) -> tuple[NDArray[np.float32], NDArray[np.bool_], dict[str, Any]]:
+    """The relative teacher's map of one frame at one outlier setting, its outlier mask and its true
+    map (``{"space", "scale", "shift"}``, scale/shift None when unknown).
+
+    ``p`` holds ``teacher`` (preset), ``params`` (with the suite's ``space``) and ``seed``;
+    ``outlier`` is ``(model, rate)``.
+    """
     from rsd.teachers import create
 
-    p = ctx.params
     options = dict(p["params"])
     emulated = p["teacher"].endswith("-emulator")
     if emulated:  # the emulator draws the outliers and is told which space its one map is affine in
-        if p["outlier_model"] != "none":
-            options.update(outlier_model=p["outlier_model"], outlier_rate=p["outlier_rate"])
+        if outlier[0] != "none":
+            options.update(outlier_model=outlier[0], outlier_rate=outlier[1])
         else:
             options.update(outlier_rate=0.0)
     else:  # a real teacher declares its own space (Depth Anything: disparity) and has no synthetic outliers
         options.pop("space", None)
     teacher = create(p["teacher"], **options)
-    out = teacher.predict(_teacher_frame(_drive(ctx.input("render")), p["index"]), seed=p["seed"])
+    out = teacher.predict(_teacher_frame(drive, index), seed=p["seed"])
     if not emulated and out.space != p["params"].get("space", out.space):
         from rsd._validate import RsdInputError
 
@@ -240,16 +249,25 @@ def run_relative_teacher(ctx: StageContext) -> Rows:
             f"relative teacher {p['teacher']!r} declares its output affine in {out.space}, but the suite's "
             f"teachers.relative_output is {p['params']['space']!r}; set relative_output = \"{out.space}\""
         )
-    _save(ctx.out / "relative.npy", np.asarray(out.prediction, dtype=np.float32))
     outliers = out.outliers if out.outliers is not None else np.zeros(out.prediction.shape, bool)
-    _save(ctx.out / "outliers.npy", np.asarray(outliers, dtype=bool))
     truth: dict[str, Any] = {"space": out.space, "scale": None, "shift": None}
     if out.affine is not None:
         truth = {"space": out.affine.space, "scale": float(out.affine.scale), "shift": float(out.affine.shift)}
+    return np.asarray(out.prediction, dtype=np.float32), np.asarray(outliers, dtype=bool), truth
+
+
+def run_relative_teacher(ctx: StageContext) -> Rows:
+    """The relative teacher's output of one frame at one outlier setting, with its true map, as
+    files (``relative.npy``, ``outliers.npy``, ``truth.json``): the unfused graph's teacher task
+    (the fused pseudo-label task computes it in memory, :func:`calibrate_frame`)."""
+    p = ctx.params
+    setting = (p["outlier_model"], p["outlier_rate"])
+    relative, outliers, truth = relative_teacher_output(p, _drive(ctx.input("render")), p["index"], setting)
+    _save(ctx.out / "relative.npy", relative)
+    _save(ctx.out / "outliers.npy", outliers)
     (ctx.out / "truth.json").write_text(json.dumps(truth, sort_keys=True), encoding="utf-8")
     rows = []
     if p["preview"]:
-        setting = (p["outlier_model"], p["outlier_rate"])
         rows.append(_artifact(ctx, p["frame_id"], "teacher_relative", "relative.npy", setting))
     return {"artifacts": rows}
 
@@ -332,7 +350,9 @@ def label_file(method: str, space: str, region: str) -> str:
 def calibrate_frame(ctx: StageContext) -> Rows:
     """Every fit of one frame at one outlier setting, each label scored in memory (the fused task).
 
-    The teachers' maps, the ground truths and the region masks are read and built once; for each
+    The relative teacher runs here (``params["relative_teacher"]``, :func:`relative_teacher_output`;
+    its map is written only for a panel, ``params["preview_relative"]``); the metric teacher's map,
+    the ground truths and the region masks are read and built once; for each
     ``[method, space, fit_region, seed]`` of ``params["fits"]`` the relative map is calibrated
     (:func:`rsd.calib.calibrate`, a ``calibrations`` row) and the label is scored against every
     ground truth and region (:func:`rsd.metrics.compute`, ``metrics`` rows), as are the relative
@@ -345,16 +365,18 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     and never scored) are written (:func:`label_file`).
     """
     p = ctx.params
+    setting = (p["outlier_model"], p["outlier_rate"])
     metric = read_teacher_output(ctx.input("metric"), "metric")
-    rel_dir = ctx.input("relative")
-    relative = read_teacher_output(rel_dir, "relative")
-    truth = json.loads((rel_dir / "truth.json").read_text(encoding="utf-8"))
     drive = _drive(ctx.input("render"))
+    relative, outliers, truth = relative_teacher_output(p["relative_teacher"], drive, p["index"], setting)
+    artifacts = []
+    if p["preview_relative"]:
+        _save(ctx.out / "relative.npy", relative)
+        artifacts.append(_artifact(ctx, p["frame_id"], "teacher_relative", "relative.npy", setting))
     sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
     gts = _ground_truths(ctx, drive, p["index"], p["gt"], sensors)
-    clean = ~_load(rel_dir / "outliers.npy") if p["outlier_model"] != "none" else None
+    clean = ~outliers if p["outlier_model"] != "none" else None
     regions = region_masks(gts, drive.read_semantics(p["index"]), params=p, clean=clean)
-    setting = (p["outlier_model"], p["outlier_rate"])
     who = {"frame_id": p["frame_id"], "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"]}
     metrics: list[dict[str, Any]] = []
     if truth.get("scale") is not None:  # a teacher without a known true map has no oracle
@@ -363,7 +385,7 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     keep = {tuple(k) for k in p["keep"]}
     previews = {tuple(k) for k in p["previews"]}
     extra: dict[str, Any] = {}
-    calibrations, artifacts = [], []
+    calibrations = []
     for method, space, region, seed in p["fits"]:
         if region == "eval" and "region" not in extra:  # the oracle region: crop and valid exact depth
             from rsd.metrics import valid_mask

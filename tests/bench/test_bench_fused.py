@@ -1,5 +1,6 @@
-"""The fused pseudo-label task records the rows the unfused path (one calibration task and one
-evaluation task per label, the label written to disk and read back) records."""
+"""The fused pseudo-label task records the rows the unfused path (a relative-teacher task per
+setting, one calibration task and one evaluation task per label, each map written to disk and read
+back) records."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from rsd.bench.plan import build_plan
 from rsd.bench.runner import run_suite
-from rsd.bench.stages import evaluate_prediction, make_pseudo_label
+from rsd.bench.stages import evaluate_prediction, make_pseudo_label, run_relative_teacher
 from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, suite_from_dict
 from rsd.bench.tasks import StageContext, Task, TaskSpec
@@ -22,6 +23,16 @@ def _fit_regions_suite(tiny_suite: Suite) -> Suite:
     del data["student"]
     data["calibration"]["fit_regions"] = ["uncapped", "eval"]  # the oracle region reads the render
     return suite_from_dict(data, source="tiny, two fit regions")
+
+
+def _unfused_relative(task: Task, dirs: dict[str, Any], out: Path) -> str:
+    """The unfused graph's relative-teacher task of the fused task's frame and setting, on disk."""
+    p = task.params
+    params = {**p["relative_teacher"], "frame_id": p["frame_id"], "index": p["index"], "preview": False,
+              "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"]}  # fmt: skip
+    out.mkdir()
+    run_relative_teacher(StageContext(TaskSpec(Task("k", "teachers", "", "", params), "", "", {"render": dirs["render"]}), out))
+    return str(out)
 
 
 def _unfused_rows(task: Task, dirs: dict[str, Any], fit: list[Any], out: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -71,6 +82,20 @@ def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, ti
         checked = 0
         for task in fused:
             dirs = {name: str(cache / stage_of[key] / key) for name, key in task.inputs.items()}
+            dirs["relative"] = _unfused_relative(task, dirs, tmp_path / f"{task.key}-relative")
+            p = task.params
+            oracle = {**{k: p[k] for k in ("frame_id", "index", "gt", "metrics", "crop", "classes", "bands",
+                                          "breakdown_gt", "outlier_model", "outlier_rate")},
+                      "subject": "teacher_relative", "method": "oracle", "space": "disparity", "fit_region": "-"}  # fmt: skip
+            spec = TaskSpec(Task("k", "evaluation", "", "", oracle), "", "",
+                            {"render": dirs["render"], "sensors": dirs["sensors"], "prediction": dirs["relative"],
+                             "relative": dirs["relative"]})  # fmt: skip
+            want_oracle = {(r["gt"], r["region"], r["metric"]): r["value"]
+                           for r in evaluate_prediction(StageContext(spec, tmp_path))["metrics"]}
+            got_oracle = {(g, r, m): v for g, r, m, v in store.query(
+                "SELECT gt, region, metric, value FROM metrics WHERE frame_id = ? AND subject = 'teacher_relative' "
+                "AND outlier_model = ? AND outlier_rate = ?", (p["frame_id"], p["outlier_model"], p["outlier_rate"]))}
+            assert want_oracle and got_oracle == want_oracle
             for i, fit in enumerate(task.params["fits"]):
                 method, space, _, _ = fit
                 cal, metrics = _unfused_rows(task, dirs, fit, tmp_path / f"{task.key}-{i}")

@@ -191,11 +191,10 @@ def test_changing_one_rate_recomputes_only_its_tasks(tmp_path: Path, tiny_suite:
     with pytest.raises(ResultsOwnedError, match=r"earlier configuration of suite 'tiny'.*--replace"):
         run_suite(changed, results, workers=1, report=False)  # refused: it would delete results
     summary = run_suite(changed, results, workers=1, report=False, replace=True)
-    per_frame = 1  # one fused task per frame and setting (every method x space, scored in memory)
-    outputs = 1  # one relative map per frame and setting, whatever the number of fit spaces
-    assert summary.pruned == 4 * outputs + 4 * per_frame  # the old rate's relative teachers and fused tasks
+    per_frame = 1  # one fused task per frame and setting: the relative teacher, every method x space
+    assert summary.pruned == 4 * per_frame  # the old rate's fused tasks
     assert summary.stages["render"].computed == summary.stages["sensors"].computed == 0
-    assert summary.stages["teachers"].computed == 4 * outputs  # the new rate's relative teachers per frame
+    assert summary.stages["teachers"].computed == 0  # the metric teacher does not depend on the rate
     assert summary.stages["pseudo_labels"].computed == 4 * per_frame
     with ResultsStore(results) as store:
         rates = {r[0] for r in store.query("SELECT DISTINCT outlier_rate FROM calibrations")}
@@ -279,7 +278,9 @@ def test_status_and_export_commands(tmp_path: Path, tiny_suite: Suite, tiny_cach
     assert main(["results", "export", str(results), "--format", "csv", "--out", str(out)]) == 0
     assert (out / "metrics.csv").read_text().splitlines()[0].startswith("frame_id,subject,method")
     assert main(["bench", "status", str(results)]) == 0
-    # Without a student, only the preview frame's headline labels are written (3 methods x 2 spaces).
+    # Without a student, only the preview frame's headline labels (3 methods x 2 spaces) and its
+    # relative map are written, at the clean setting.
     manifests = [json.loads(m.read_text()) for m in (results / "cache" / "pseudo_labels").glob("*/manifest.json")]
     assert {m["stage"] for m in manifests} == {"pseudo_labels"}
     assert sum(name.startswith("label_") for m in manifests for name in m["files"]) == 6
+    assert sum(name == "relative.npy" for m in manifests for name in m["files"]) == 1

@@ -18,14 +18,17 @@ def _data(tiny_suite: Suite) -> dict:
 def test_one_relative_map_per_frame_and_setting_whatever_the_spaces(tiny_suite: Suite) -> None:
     plan = build_plan(tiny_suite)
     n_frames, n_settings = len(tiny_suite.frames()), len(tiny_suite.outlier_settings())
-    relative = [t for t in plan.tasks if t.fn.endswith(":run_relative_teacher")]
+    # the fused task runs the relative teacher once per frame and setting
+    relative = [t for t in plan.tasks if t.fn.endswith(":calibrate_frame")]
     assert len(relative) == n_frames * n_settings
-    assert {t.params["params"]["space"] for t in relative} == {"disparity"}
-    # every fit space of a frame and setting interprets the same relative task
+    assert {t.params["relative_teacher"]["params"]["space"] for t in relative} == {"disparity"}
+    # every fit space of a frame and setting interprets the same relative map (the same task)
     by_frame: dict[tuple[str, str], set[str]] = {}
     for (frame_id, setting, _method, _space, _region), task in plan.labels.items():
-        by_frame.setdefault((frame_id, setting.label), set()).add(task.inputs["relative"])
+        by_frame.setdefault((frame_id, setting.label), set()).add(task.key)
     assert by_frame and all(len(keys) == 1 for keys in by_frame.values())
+    assert {tuple(f[:2]) for t in relative for f in t.params["fits"] if f[0] != "baseline"} == {
+        (m, sp) for m in tiny_suite.calibration.methods if m != "baseline" for sp in tiny_suite.calibration.spaces}
 
 
 def test_fit_regions_multiply_the_fits_but_not_the_baseline(tiny_suite: Suite) -> None:

@@ -39,8 +39,8 @@ def test_committed_suites_load_and_plan() -> None:
     n_combos = len(cal.spaces) * (("baseline" in cal.methods) + n_fit * len(cal.fit_regions))
     assert suite.relative_output == "disparity"  # one relative map per frame and setting
     assert plan.count() == {
-        "render": sum(len(d.seeds) for d in suite.drives), "sensors": n_frames, "teachers": n_frames * (1 + n_settings),
-        "pseudo_labels": n_frames * n_settings,  # fused: every method x space x region of a frame and setting
+        "render": sum(len(d.seeds) for d in suite.drives), "sensors": n_frames, "teachers": n_frames,  # metric
+        "pseudo_labels": n_frames * n_settings,  # fused: the relative teacher, every method x space x region
         "evaluation": n_frames, "student": 3,  # the metric teacher; labels and oracles are scored in the fused task
     }
     fused = [t for t in plan.tasks if t.stage == "pseudo_labels"]
@@ -54,16 +54,16 @@ def test_committed_suites_load_and_plan() -> None:
 def test_relative_output_is_one_declared_space_for_every_fit() -> None:
     suite = load_suite("quick")
     plan = build_plan(suite)
-    relative = {t.key: t.params["params"]["space"] for t in plan.tasks
-                if t.stage == "teachers" and "relative" in t.label}
+    relative = {t.key: t.params["relative_teacher"]["params"]["space"] for t in plan.tasks
+                if t.stage == "pseudo_labels"}
     assert set(relative.values()) == {"disparity"}
     labels = [t for t in plan.tasks if t.stage == "pseudo_labels"]
     assert {fit[1] for t in labels for fit in t.params["fits"]} == set(suite.calibration.spaces)
     data = suite.to_dict()
     data["teachers"]["relative_output"] = "depth"  # the depth-affine hypothesis
     hypothesis = build_plan(suite_from_dict(data))
-    assert {t.params["params"]["space"] for t in hypothesis.tasks
-            if t.stage == "teachers" and "relative" in t.label} == {"depth"}
+    assert {t.params["relative_teacher"]["params"]["space"] for t in hypothesis.tasks
+            if t.stage == "pseudo_labels"} == {"depth"}
     data["teachers"]["relative_output"] = "metric"
     with pytest.raises(RsdInputError, match=r"teachers\.relative_output.*known: disparity, depth"):
         suite_from_dict(data)
@@ -159,10 +159,10 @@ def test_changing_a_rate_changes_only_what_depends_on_it() -> None:
     new = {t.key: t for t in after.tasks}
     kept = {t.stage for k, t in new.items() if k in old}
     changed = [t for k, t in new.items() if k not in old]
-    assert {t.stage for t in changed} == {"teachers", "pseudo_labels"}
+    assert {t.stage for t in changed} == {"pseudo_labels"}
     assert all("0.4" in t.label for t in changed)  # only the new rate's tasks
-    assert {"render", "sensors", "student"} <= kept
-    assert all(t.key in old for t in after.tasks if t.stage == "teachers" and "metric" in t.label)
+    assert {"render", "sensors", "teachers", "student"} <= kept
+    assert all(t.key in old for t in after.tasks if t.stage == "teachers")
 
 
 def test_seeds_come_from_task_identity_not_position() -> None:
@@ -172,6 +172,8 @@ def test_seeds_come_from_task_identity_not_position() -> None:
     reordered = build_plan(suite_from_dict(data))
     seeds = {t.label: t.params.get("seed") for t in plan.tasks}
     assert seeds == {t.label: t.params.get("seed") for t in reordered.tasks}
-    relative = [t for t in plan.tasks if t.stage == "teachers" and "relative" in t.label
-                and "urban/s0/f000000" in t.label]
-    assert len({t.params["seed"] for t in relative}) == 1  # same draw at every outlier setting
+    fused = [t for t in plan.tasks if t.stage == "pseudo_labels" and "urban/s0/f000000" in t.label]
+    assert len(fused) == 2 and fused[0].params["outlier_rate"] != fused[1].params["outlier_rate"]
+    # the same relative-teacher draw and calibration seeds at every outlier setting
+    assert len({t.params["relative_teacher"]["seed"] for t in fused}) == 1
+    assert fused[0].params["fits"] == fused[1].params["fits"]
