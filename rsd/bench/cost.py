@@ -10,7 +10,8 @@ stage          shape (at 416×128; ``×px``: scaled by the frame's pixel count)
 render         per drive (scene set-up) + per frame × (frame + per-spp · spp) ×px
 sensors        per frame × LiDAR sweeps of the suite's modes (raw: 1, annotated: 2·window + 1)
 teachers       per task ×px
-pseudo_labels  fused: per fit (calibration) + per scored prediction (the labels and the oracle) ×px
+pseudo_labels  fused: per task (the relative teacher) + per fit (calibration) + per scored prediction
+               (the labels and the oracle) ×px
 evaluation     per task (the metric teacher scored) ×px
 student        per epoch · training frame × the student's input pixels
 report         per run
@@ -68,30 +69,35 @@ __all__ = [
 _REF_PIXELS = 416 * 128
 
 #: CPU seconds at 416×128: render per drive (scene set-up) and per frame (+ per spp); LiDAR per
-#: sweep; teachers per task; pseudo-labels per fit and per scored prediction; the metric teacher's
-#: evaluation per task; student per epoch·frame; the report per run; the runner per task.
+#: sweep; a teacher's map (the metric teacher's task; the relative teacher in each fused
+#: pseudo-label task); pseudo-labels per fit and per scored prediction; the metric teacher's
+#: evaluation per task; student per epoch·frame; the report per run; the runner per task. From the
+#: per-stage CPU seconds of a cold ``quick`` run on the shared 2-core machine (the unfused runner,
+#: commit 8becc51, 2026-12-16 10:26 UTC: render 45.0 s / 6 drives · 30 frames, sensors 72.8 s /
+#: 30 frames of 1 + 11 sweeps, teachers 3.9 s / 90, 1080 fits 17.1 s, 1170 scored predictions
+#: 19.5 s, students 39.3 s, report 17.1 s).
 COST_CONSTANTS: dict[str, float] = {
-    "render_drive": 1.2,
-    "render_frame": 0.5,
-    "render_per_spp": 0.05,
-    "sweep": 0.3,
-    "teachers": 0.02,
-    "fit": 0.012,
-    "score": 0.007,
-    "evaluation": 0.007,
-    "student": 0.14,
-    "report": 9.0,
+    "render_drive": 1.9,
+    "render_frame": 0.8,
+    "render_per_spp": 0.08,
+    "sweep": 0.2,
+    "teachers": 0.043,
+    "fit": 0.016,
+    "score": 0.0167,
+    "evaluation": 0.0167,
+    "student": 0.18,
+    "report": 17.0,
     "overhead": 0.004,  # per task, in the runner's main process (store write, cache checks)
 }
 
-#: Bytes at 416×128 (quick's cache): a rendered frame, a LiDAR mode's maps of a frame, a teacher
-#: task's maps, a label written to disk (float32; a preview's float16 is half), a metric row in the
+#: Bytes at 416×128 (quick's cache): a rendered frame, a LiDAR mode's maps of a frame, a teacher's
+#: map (float32: the metric teacher's, a relative map for a panel), a label written to disk (float32; a preview's float16 is half), a metric row in the
 #: cache (compressed), an evaluation task's entry, a student's run folder, the report, a metric row
 #: in the results store (SQLite, with its indexes).
 DISK_CONSTANTS: dict[str, float] = {
     "render_frame": 180e3,
     "sensors_mode": 290e3,
-    "teachers": 270e3,
+    "teachers": 4.0 * _REF_PIXELS + 4e3,
     "label": 4.0 * _REF_PIXELS,
     "row_cache": 30.0,
     "rows_evaluation": 30e3,
@@ -100,7 +106,7 @@ DISK_CONSTANTS: dict[str, float] = {
     "row_store": 300.0,
 }
 
-_SHAPE_VERSION = 2  # bumped when PlanShape's fields or their meaning change
+_SHAPE_VERSION = 3  # bumped when PlanShape's fields or their meaning change
 
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
@@ -122,6 +128,7 @@ class PlanShape:
     n_labels: int = 0  # labels written to disk: students' train labels (float32)
     n_previews: int = 0  # ... and panels' labels (float16)
     n_rows: int = 0  # metric rows of the fused tasks
+    n_relative_previews: int = 0  # relative maps written for panels
     sweeps: int = 0  # LiDAR sweeps per frame
     n_modes: int = 0
     student_units: float = 0.0  # epochs × training frames × input pixels / 416·128, summed
@@ -157,6 +164,7 @@ def plan_shape(plan: Plan) -> PlanShape:
         n_previews=sum(len({tuple(k) for k in t.params["previews"]} - {tuple(k) for k in t.params["keep"]})
                        for t in fused),
         n_rows=sum(_metric_rows(t.params) for t in fused),
+        n_relative_previews=sum(bool(t.params.get("preview_relative")) for t in fused),
         sweeps=sum(1 if m == "raw" else 2 * window + 1 for m in suite.sensors), n_modes=len(suite.sensors),
         student_units=units, n_students=n_students,
     )  # fmt: skip
@@ -182,7 +190,8 @@ def _model_cpu(shape: PlanShape) -> dict[str, float]:
         + shape.n_frames * (c["render_frame"] + c["render_per_spp"] * shape.spp) * scale,
         "sensors": n.get("sensors", 0) * c["sweep"] * shape.sweeps,
         "teachers": n.get("teachers", 0) * c["teachers"] * scale,
-        "pseudo_labels": (shape.n_fits * c["fit"] + shape.n_scored * c["score"]) * scale,
+        "pseudo_labels": (n.get("pseudo_labels", 0) * c["teachers"] + shape.n_fits * c["fit"]
+                          + shape.n_scored * c["score"]) * scale,
         "evaluation": n.get("evaluation", 0) * c["evaluation"] * scale,
         "report": c["report"],
     }
@@ -200,7 +209,8 @@ def _model_disk(shape: PlanShape) -> dict[str, float]:
         "render": shape.n_frames * d["render_frame"] * scale,
         "sensors": n.get("sensors", 0) * shape.n_modes * d["sensors_mode"] * scale,
         "teachers": n.get("teachers", 0) * d["teachers"] * scale,
-        "pseudo_labels": (shape.n_labels + shape.n_previews / 2) * d["label"] * scale + shape.n_rows * d["row_cache"],
+        "pseudo_labels": (shape.n_labels + shape.n_previews / 2) * d["label"] * scale + shape.n_rows * d["row_cache"]
+        + shape.n_relative_previews * d["teachers"] * scale,
         "evaluation": n.get("evaluation", 0) * d["rows_evaluation"],
         "report": d["report"],
         "store": shape.n_rows * d["row_store"],
