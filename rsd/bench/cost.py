@@ -106,7 +106,13 @@ DISK_CONSTANTS: dict[str, float] = {
     "row_store": 300.0,
 }
 
-_SHAPE_VERSION = 3  # bumped when PlanShape's fields or their meaning change
+_SHAPE_VERSION = 3
+
+#: A stage measurement calibrates a rate only when the constants predicted at least this many CPU
+#: seconds for it (and a cold run the wall time only past MIN_MODEL_WALL_S): in a tiny run the fixed
+#: per-task costs (imports, a teacher's set-up) the model does not have would set the rates.
+MIN_MODEL_CPU_S = 1.0
+MIN_MODEL_WALL_S = 10.0  # bumped when PlanShape's fields or their meaning change
 
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
@@ -255,14 +261,16 @@ class Measurements:
 
     def rate(self, stage: str, kind: str = "cpu") -> float | None:
         """Measured/predicted ratio of ``stage`` over the last runs that computed it, or None."""
-        got = [r["stages"][stage] for r in self.runs[-HISTORY:] if stage in r.get("stages", {})]
+        key = f"model_{kind}"
+        floor = MIN_MODEL_CPU_S if kind == "cpu" else 0.0
+        got = [s for r in self.runs if (s := r.get("stages", {}).get(stage)) and s.get(key, 0.0) >= floor][-HISTORY:]
         measured = sum(s.get(kind, 0.0) for s in got)
-        model = sum(s.get(f"model_{kind}", 0.0) for s in got)
+        model = sum(s.get(key, 0.0) for s in got)
         return measured / model if got and model > 0 and measured > 0 else None
 
     def wall_factor(self) -> float | None:
         """Measured/modelled wall time of the last cold runs, or None."""
-        cold = [r for r in self.runs[-HISTORY:] if r.get("model_wall_s")]
+        cold = [r for r in self.runs if r.get("model_wall_s", 0.0) >= MIN_MODEL_WALL_S][-HISTORY:]
         if not cold:
             return None
         return sum(r["wall_s"] for r in cold) / sum(r["model_wall_s"] for r in cold)

@@ -51,6 +51,9 @@ def test_a_run_calibrates_the_estimate_of_its_own_plan(tmp_path: Path, tiny_suit
     assert stages["render"]["disk"] > 0 and stages["store"]["disk"] > 0
     assert stages["pseudo_labels"]["cpu"] == pytest.approx(summary.stages["pseudo_labels"].cpu_s)
     measurements = load_measurements()
+    # Too small to calibrate anything with the default floor: its fixed per-task costs would set the rates.
+    assert measurements.rate("pseudo_labels") is None and measurements.wall_factor() is None
+    monkeypatch.setattr(cost, "MIN_MODEL_CPU_S", 0.0)
     est = estimate_cost(build_plan(suite), workers=1, measurements=measurements)
     # The measured stages' estimates are what they cost; an unmeasured one keeps its constant.
     assert "pseudo_labels" in est.measured and "render" not in est.measured
@@ -72,6 +75,9 @@ def test_a_cold_run_calibrates_the_wall_time(tmp_path: Path, monkeypatch: pytest
     model_wall = cost._wall(measured_cpu, model.n_tasks, 2)
     measurements.runs.append({"machine": cost.machine(), "suite": "quick", "finished": "-", "wall_s": 1.5 * model_wall,
                               "model_wall_s": model_wall, "stages": stages})
+    assert model_wall >= cost.MIN_MODEL_WALL_S
     est = estimate_cost(plan, workers=2, measurements=measurements)
-    assert est.wall_s == pytest.approx(1.5 * model_wall)
-    assert est.wall_s == pytest.approx(3.0 * model.wall_s, rel=0.01)
+    # Every stage the constants put at >= 1 CPU-s is measured at twice that, the wall at 1.5x the model's.
+    scaled = {k: 2.0 * v if v >= cost.MIN_MODEL_CPU_S else v for k, v in model.cpu_s.items()}
+    assert set(est.measured) == {k for k, v in model.cpu_s.items() if v >= cost.MIN_MODEL_CPU_S}
+    assert est.wall_s == pytest.approx(1.5 * cost._wall(scaled, model.n_tasks, 2))
