@@ -216,12 +216,12 @@ def main() -> int:
     parser.add_argument("--markdown", action="store_true", help="print the README's table")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
-    from rsd.bench.runner import collect_env
+    from rsd.provenance import environment, load_average
 
     work = Path(args.keep or tempfile.mkdtemp(prefix="rsd-perf-"))
     work.mkdir(parents=True, exist_ok=True)
-    load_before = os.getloadavg()
-    out: dict[str, Any] = {"env": collect_env(), "machine": {"cpus": os.cpu_count()}, "load_before": load_before,
+    load_before = load_average()
+    out: dict[str, Any] = {"env": environment(full=True), "machine": {"cpus": os.cpu_count()}, "load_before": load_before,
                            "baseline": None if args.skip_baseline else args.baseline, "runs": {}}  # fmt: skip
     runs = out["runs"]
     suites = ["quick"] + ([] if args.skip_sweep else ["outlier-sweep"])
@@ -244,7 +244,7 @@ def main() -> int:
         both("sweep", "outlier-sweep")
     x2 = doubled_suite(work)
     runs["quick_x2_cold"] = run_bench(x2, work / "x2", workers=2)
-    out["load_after"] = os.getloadavg()
+    out["load_after"] = load_average()
     out["peak_rss_mib"] = {"quick": runs["quick_cold"]["peak_rss_mib"], "quick_x2": runs["quick_x2_cold"]["peak_rss_mib"]}
     out["estimate_vs_measured"] = {
         suite: {"estimate_s": est, "measured_s": runs[f"{tag}_cold"]["wall_s"],

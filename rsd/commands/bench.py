@@ -53,8 +53,8 @@ def register(subparsers: Any) -> None:
                           "env RSD_CACHE)")
     run.add_argument("--workers", type=int, default=None, metavar="N",
                      help="parallel tasks (default: the number of CPUs; 1 runs in this process)")
-    run.add_argument("--executor", choices=["local", "ray"], default="local",
-                     help="local process pool (default) or Ray")
+    run.add_argument("--executor", default="local", metavar="NAME",
+                     help="a registered executor (rsd.bench.EXECUTORS): local process pool (default) or ray")
     run.add_argument("--address", metavar="ADDR",
                      help="Ray cluster address (default: a local Ray instance on 127.0.0.1 only); "
                           "Ray has no authentication: use a cluster on a trusted network only")
@@ -117,6 +117,7 @@ def _run(args: argparse.Namespace) -> int:
     from rsd.bench.runner import TaskFailedError, run_suite
     from rsd.bench.suite import load_suite
     from rsd.datasets.kitti import find_kitti_root
+    from rsd.report import build_report
 
     suite = load_suite(args.suite)
     kitti = find_kitti_root(args.kitti)
@@ -132,7 +133,7 @@ def _run(args: argparse.Namespace) -> int:
         summary = run_suite(
             suite, results, cache_dir=cache, workers=workers, executor=args.executor,
             address=args.address, fail_fast=args.fail_fast, report_out=report_out,
-            report=not args.no_report, wait=args.wait, kitti_root=kitti, replace=args.replace,
+            report=None if args.no_report else build_report, wait=args.wait, kitti_root=kitti, replace=args.replace,
         )  # fmt: skip
     except TaskFailedError as exc:
         print(f"rsd bench run: {exc}", file=sys.stderr)
@@ -209,7 +210,7 @@ def _status(args: argparse.Namespace) -> int:
         print(f"  FAILED {stage} {label}: {error}")
     if len(failed) > args.errors:
         print(f"  ... and {len(failed) - args.errors} more failed tasks")
-    from rsd.bench.store import RunLock
+    from rsd.results.writer import RunLock
 
     left = sum(s.left for s in stages.values())
     holder = RunLock(args.results).held_by_other()
@@ -225,10 +226,11 @@ def referenced_keys(results: Path) -> set[str]:
     import sqlite3
 
     from rsd._validate import RsdInputError
+    from rsd.results.names import STORE_NAME
 
-    db = results / "results.sqlite"
+    db = results / STORE_NAME
     if not db.is_file():
-        raise RsdInputError(f"{results}: no results store (results.sqlite) here")
+        raise RsdInputError(f"{results}: no results store ({STORE_NAME}) here")
     con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     try:
         return {row[0] for row in con.execute("SELECT key FROM tasks")}
@@ -240,7 +242,7 @@ def _gc(args: argparse.Namespace) -> int:
     import shutil
 
     from rsd._validate import RsdInputError
-    from rsd.bench.store import RunLock
+    from rsd.results.writer import RunLock
 
     for results in args.results:
         holder = RunLock(results).held_by_other()

@@ -42,7 +42,7 @@ def test_a_run_calibrates_the_estimate_of_its_own_plan(tmp_path: Path, tiny_suit
     data = tiny_suite.to_dict()
     del data["student"]
     suite = suite_from_dict(data, source="tiny without student")
-    summary = run_suite(suite, tmp_path / "results", workers=1, report=False)
+    summary = run_suite(suite, tmp_path / "results", workers=1)
     assert summary.status == "done"
     (run,) = json.loads(costs.read_text())["runs"]
     assert run["machine"] == cost.machine() and run["suite"] == "tiny" and run["frames"] == 4

@@ -68,7 +68,7 @@ def _same(a: Any, b: Any) -> bool:
 def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
     suite = _fit_regions_suite(tiny_suite)
     results = tmp_path / "results"
-    summary = run_suite(suite, results, workers=1, report=False)
+    summary = run_suite(suite, results, workers=1)
     assert summary.status == "done", summary.format()
     plan = build_plan(suite)
     fused = [t for t in plan.tasks if t.stage == "pseudo_labels"]

@@ -10,9 +10,9 @@ import pytest
 
 from rsd._validate import RsdInputError
 from rsd.bench.runner import ResultsOwnedError, check_owner, run_suite
-from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, suite_from_dict
 from rsd.cli import main
+from rsd.results.writer import ResultsStore
 
 TINY = Path(__file__).parent / "suites" / "tiny.toml"
 
@@ -96,7 +96,7 @@ def test_suite_limits_are_checked_before_planning(tiny_suite: Suite, monkeypatch
         run_suite(huge, tmp_path / "results")  # refused in milliseconds, not after GBs of planning
     assert not (tmp_path / "results").exists()
     data = tiny_suite.to_dict()
-    data["student"]["params"] = {"epochs": 1e9}
+    data["student"]["params"] = {"epochs": 1_000_000_000}
     with pytest.raises(RsdLimitError, match=r"student\.params\.epochs.*RSD_MAX_EPOCHS"):
         check_suite_limits(suite_from_dict(data))
     monkeypatch.setenv("RSD_MAX_EPOCHS", "2000000000")  # raised deliberately

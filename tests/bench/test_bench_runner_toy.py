@@ -18,7 +18,7 @@ from rsd._validate import RsdInputError
 from rsd.bench.cache import StageCache
 from rsd.bench.executors import InlineExecutor, create_executor
 from rsd.bench.runner import TaskFailedError, new_run_id, run_tasks, tasks_left
-from rsd.bench.store import ResultsStore
+from rsd.results.writer import ResultsStore
 
 RUN_COLUMNS = ("wall_s", "cpu_s", "worker", "run_id", "finished_at", "calib_ms")
 HERE = Path(__file__).parent
@@ -162,7 +162,6 @@ def test_killed_runner_leaves_no_workers(tmp_path: Path) -> None:
     assert len(workers) >= 2, "the pool should have started"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    time.sleep(1.0)
 
     def alive(pid: str) -> bool:
         try:
@@ -171,4 +170,9 @@ def test_killed_runner_leaves_no_workers(tmp_path: Path) -> None:
             return False
         return state != "Z"
 
+    # A worker still starting up (spawn imports take seconds on a loaded machine) exits as soon as
+    # its initializer sees the runner gone; none may outlive that.
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(alive(w) for w in workers):
+        time.sleep(0.2)
     assert not [w for w in workers if alive(w)]

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from rsd._validate import RsdInputError
-from rsd.bench.store import SCHEMA_VERSION, ResultsStore, RunLock, RunLockedError
+from rsd.results.writer import SCHEMA_VERSION, ResultsStore, RunLock, RunLockedError
 
 
 def _task(key: str, status: str = "done", stage: str = "pseudo_labels") -> dict[str, object]:
@@ -36,7 +36,7 @@ def test_schema_matches_contract_and_is_versioned(tmp_path: Path) -> None:
         assert store.meta()["schema_version"] == SCHEMA_VERSION
         mode = store.query("PRAGMA journal_mode")[0][0]
         assert mode == "wal"
-        # The columns the report builder reads (rsd/bench/schema.sql) are all there.
+        # The columns the report builder reads (rsd/results/schema.sql) are all there.
         assert store.columns("metrics")[:11] == ["frame_id", "subject", "method", "space", "fit_region",
                                                  "outlier_model", "outlier_rate", "gt", "region", "metric", "value"]
     # Reopening is harmless (CREATE IF NOT EXISTS) and keeps the version.
@@ -88,7 +88,7 @@ def test_prune_drops_tasks_and_rows_of_other_configs(tmp_path: Path) -> None:
 def test_run_lock_refuses_a_second_holder_with_its_pid(tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import sys, time
-        from rsd.bench.store import RunLock
+        from rsd.results.writer import RunLock
         with RunLock({str(tmp_path)!r}):
             print("locked", flush=True)
             time.sleep(30)
@@ -108,7 +108,7 @@ def test_run_lock_refuses_a_second_holder_with_its_pid(tmp_path: Path) -> None:
 def test_run_lock_wait_blocks_until_the_holder_is_gone(tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import time
-        from rsd.bench.store import RunLock
+        from rsd.results.writer import RunLock
         with RunLock({str(tmp_path)!r}):
             print("locked", flush=True)
             time.sleep(1.0)
