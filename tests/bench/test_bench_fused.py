@@ -11,9 +11,9 @@ from typing import Any
 from rsd.bench.plan import build_plan
 from rsd.bench.runner import run_suite
 from rsd.bench.stages import evaluate_prediction, make_pseudo_label, run_relative_teacher
-from rsd.bench.store import ResultsStore
 from rsd.bench.suite import Suite, suite_from_dict
 from rsd.bench.tasks import StageContext, Task, TaskSpec
+from rsd.results.writer import ResultsStore
 
 _TIMES = ("calib_ms",)
 
