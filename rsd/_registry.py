@@ -1,7 +1,7 @@
 """rsd's one registry type: an ordered name → object mapping with lazy ``"module:attr"`` entries.
 
 Every pluggable set of rsd is a :class:`Registry`: calibration estimators, support strategies, fit
-spaces, fit regions and methods (:mod:`rsd.calib`), evaluation crops (:data:`rsd.metrics.CROPS`),
+spaces, fit regions and methods (:mod:`rsd.calib`), evaluation crops (:data:`rsd.crops.CROPS`),
 teachers (:data:`rsd.teachers.TEACHERS`), student losses and presets, bench executors.
 
 * ``REG.register(name, item)`` adds an object; ``REG.register(name, "package.module:attr")``
@@ -75,6 +75,14 @@ class Registry(Mapping[str, T], Generic[T]):
         self.kind = kind
         self._items: dict[str, Any] = {}
         self._summaries: dict[str, str] = {}
+
+    @classmethod
+    def of(cls, kind: str, items: Mapping[str, T]) -> Registry[T]:
+        """A registry holding ``items`` (plain values, never lazy), in their order."""
+        reg: Registry[T] = cls(kind)
+        for name, item in items.items():
+            reg.register(name, item, lazy=False)
+        return reg
 
     def register(self, name: str, item: T | str, *, summary: str = "", lazy: bool | None = None) -> T | str:
         """Register ``item`` under ``name``; a name may be registered only once.
