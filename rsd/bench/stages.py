@@ -13,10 +13,15 @@ stage           files
 ==============  ================================================================================
 render          a rendered drive folder (``docs/dataset-layout.md``)
 sensors         ``lidar_<mode>.npy`` (float32 m, 0 = none), ``parallax_<mode>.npy``, ``lidar.json``
-teachers        metric: ``metric.npy``; relative (one map per frame and outlier setting):
-                ``relative.npy``, ``outliers.npy``, ``truth.json``
-pseudo_labels   ``label.npy`` (float32 m, 0 = invalid)
-student         ``run/`` (the student's run folder, checkpoints included)
+teachers        metric: ``metric.npy`` (the relative teacher runs inside the fused pseudo-label task;
+                :func:`run_relative_teacher`, its task of the unfused graph, writes ``relative.npy``,
+                ``outliers.npy``, ``truth.json``)
+pseudo_labels   fused (:func:`calibrate_frame`): ``label_<method>_<space>_<region>.npy`` (m, 0 = invalid)
+                only for the labels a student trains on (float32) or a panel shows (float16), and
+                ``relative.npy`` for a panel;
+                KITTI (:func:`make_pseudo_label`): ``label.npy``
+student         ``run/`` (the student's run folder: ``model.pt``, its config and log; the training
+                states ``last.pt``/``best.pt`` are dropped once it is done)
 ==============  ================================================================================
 """
 
@@ -40,14 +45,19 @@ from rsd.results import names
 
 __all__ = [
     "SOURCE_FILE",
+    "calibrate_frame",
     "evaluate_prediction",
+    "label_file",
     "make_pseudo_label",
     "read_teacher_output",
+    "region_masks",
+    "relative_teacher_output",
     "render_drive",
     "run_metric_teacher",
     "run_relative_teacher",
     "scan_lidar",
     "score_prediction",
+    "score_regions",
     "student_config",
     "student_row",
     "torch_threads",
@@ -219,22 +229,28 @@ def run_metric_teacher(ctx: StageContext) -> Rows:
     return {"artifacts": rows}
 
 
-def run_relative_teacher(ctx: StageContext) -> Rows:
-    """The relative teacher's output of one frame at one outlier setting, with its true map."""
+def relative_teacher_output(
+    p: Mapping[str, Any], drive: Any, index: int, outlier: tuple[str, float]
+) -> tuple[NDArray[np.float32], NDArray[np.bool_], dict[str, Any]]:
+    """The relative teacher's map of one frame at one outlier setting, its outlier mask and its true
+    map (``{"space", "scale", "shift"}``, scale/shift None when unknown).
+
+    ``p`` holds ``teacher`` (preset), ``params`` (with the suite's ``space``) and ``seed``;
+    ``outlier`` is ``(model, rate)``.
+    """
     from rsd.teachers import create
 
-    p = ctx.params
     options = dict(p["params"])
     emulated = p["teacher"].endswith("-emulator")
     if emulated:  # the emulator draws the outliers and is told which space its one map is affine in
-        if p["outlier_model"] != "none":
-            options.update(outlier_model=p["outlier_model"], outlier_rate=p["outlier_rate"])
+        if outlier[0] != "none":
+            options.update(outlier_model=outlier[0], outlier_rate=outlier[1])
         else:
             options.update(outlier_rate=0.0)
     else:  # a real teacher declares its own space (Depth Anything: disparity) and has no synthetic outliers
         options.pop("space", None)
     teacher = create(p["teacher"], **options)
-    out = teacher.predict(_teacher_frame(_drive(ctx.input("render")), p["index"]), seed=p["seed"])
+    out = teacher.predict(_teacher_frame(drive, index), seed=p["seed"])
     if not emulated and out.space != p["params"].get("space", out.space):
         from rsd._validate import RsdInputError
 
@@ -242,16 +258,25 @@ def run_relative_teacher(ctx: StageContext) -> Rows:
             f"relative teacher {p['teacher']!r} declares its output affine in {out.space}, but the suite's "
             f"teachers.relative_output is {p['params']['space']!r}; set relative_output = \"{out.space}\""
         )
-    _save(ctx.out / "relative.npy", np.asarray(out.prediction, dtype=np.float32))
     outliers = out.outliers if out.outliers is not None else np.zeros(out.prediction.shape, bool)
-    _save(ctx.out / "outliers.npy", np.asarray(outliers, dtype=bool))
     truth: dict[str, Any] = {"space": out.space, "scale": None, "shift": None}
     if out.affine is not None:
         truth = {"space": out.affine.space, "scale": float(out.affine.scale), "shift": float(out.affine.shift)}
+    return np.asarray(out.prediction, dtype=np.float32), np.asarray(outliers, dtype=bool), truth
+
+
+def run_relative_teacher(ctx: StageContext) -> Rows:
+    """The relative teacher's output of one frame at one outlier setting, with its true map, as
+    files (``relative.npy``, ``outliers.npy``, ``truth.json``): the unfused graph's teacher task
+    (the fused pseudo-label task computes it in memory, :func:`calibrate_frame`)."""
+    p = ctx.params
+    setting = (p["outlier_model"], p["outlier_rate"])
+    relative, outliers, truth = relative_teacher_output(p, _drive(ctx.input("render")), p["index"], setting)
+    _save(ctx.out / "relative.npy", relative)
+    _save(ctx.out / "outliers.npy", outliers)
     (ctx.out / "truth.json").write_text(json.dumps(truth, sort_keys=True), encoding="utf-8")
     rows = []
     if p["preview"]:
-        setting = (p["outlier_model"], p["outlier_rate"])
         rows.append(_artifact(ctx, p["frame_id"], "teacher_relative", "relative.npy", setting))
     return {"artifacts": rows}
 
@@ -267,7 +292,6 @@ def _true_map(truth: Mapping[str, Any], space: str) -> tuple[float | None, float
 def make_pseudo_label(ctx: StageContext) -> Rows:
     """Calibrate the relative teacher with one method, fit space and fit region (``label.npy``, a
     calibration row with the fit's error against the teacher's true map where one exists)."""
-    from rsd.calib import calibrate
 
     p = ctx.params
     metric = read_teacher_output(ctx.input("metric"), "metric")
@@ -281,18 +305,42 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
 
         drive = _drive(ctx.input("render"))
         extra["region"] = valid_mask(np.asarray(drive.read_depth(p["index"]), np.float32), crop=p.get("crop", "garg"))
+    result = _calibrate(metric, relative, method=p["method"], space=p["space"], region=region, seed=p["seed"],
+                        calib=p["calib"], extra=extra)
+    _save(ctx.out / "label.npy", result.depth.astype(np.float32))
+    row = _calibration_row(p, result, truth, method=p["method"], space=p["space"], region=region)
+    rows: Rows = {"calibrations": [row]}
+    if p["preview"]:
+        kind = f"pseudo_label:{p['method']}:{p['space']}"
+        rows["artifacts"] = [
+            _artifact(ctx, p["frame_id"], kind, "label.npy", (p["outlier_model"], p["outlier_rate"]))
+        ]
+    return rows
+
+
+def _calibrate(
+    metric: NDArray[np.float32], relative: NDArray[np.float32], *, method: str, space: str, region: str,
+    seed: int, calib: Mapping[str, Any], extra: Mapping[str, Any],
+) -> Any:
+    from rsd.calib import calibrate
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # fallbacks are recorded in the row instead
-        result = calibrate(metric, relative, method=p["method"], space=p["space"], fit_region=region,
-                           seed=p["seed"], **extra, **p["calib"])  # fmt: skip
-    _save(ctx.out / "label.npy", result.depth.astype(np.float32))
-    true_scale, true_shift = _true_map(truth, p["space"])
+        return calibrate(metric, relative, method=method, space=space, fit_region=region, seed=seed,
+                         **extra, **calib)  # fmt: skip
+
+
+def _calibration_row(
+    p: Mapping[str, Any], result: Any, truth: Mapping[str, Any], *, method: str, space: str, region: str
+) -> dict[str, Any]:
+    """The ``calibrations`` row of one fit (with its error against the teacher's true map)."""
+    true_scale, true_shift = _true_map(truth, space)
     scale_error = None
     if true_scale and result.scale is not None:
         scale_error = result.scale / true_scale - 1.0
-    row = {
-        "frame_id": p["frame_id"], "method": p["method"], "space": p["space"],
-        "fit_region": "-" if p["method"] == "baseline" else region,
+    return {
+        "frame_id": p["frame_id"], "method": method, "space": space,
+        "fit_region": "-" if method == "baseline" else region,
         "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         "status": "fallback" if result.fallback else "ok",
         "scale": result.scale, "shift": result.shift,
@@ -301,13 +349,72 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
         "n_invalidated": result.n_invalidated,
         "calib_ms": 1000.0 * result.timings.get("total", 0.0), "error": result.reason,
     }  # fmt: skip
-    rows: Rows = {"calibrations": [row]}
-    if p["preview"]:
-        kind = f"pseudo_label:{p['method']}:{p['space']}"
-        rows["artifacts"] = [
-            _artifact(ctx, p["frame_id"], kind, "label.npy", (p["outlier_model"], p["outlier_rate"]))
-        ]
-    return rows
+
+
+def label_file(method: str, space: str, region: str) -> str:
+    """The file name of one label in a fused pseudo-label task's cache entry."""
+    return f"label_{method}_{space}_{region}.npy"
+
+
+def calibrate_frame(ctx: StageContext) -> Rows:
+    """Every fit of one frame at one outlier setting, each label scored in memory (the fused task).
+
+    The relative teacher runs here (``params["relative_teacher"]``, :func:`relative_teacher_output`;
+    its map is written only for a panel, ``params["preview_relative"]``); the metric teacher's map,
+    the ground truths and the region masks are read and built once; for each
+    ``[method, space, fit_region, seed]`` of ``params["fits"]`` the relative map is calibrated
+    (:func:`rsd.calib.calibrate`, a ``calibrations`` row) and the label is scored against every
+    ground truth and region (:func:`rsd.metrics.compute`, ``metrics`` rows), as are the relative
+    teacher through its true map (the oracle). The rows equal those of one
+    :func:`make_pseudo_label` and one :func:`evaluate_prediction` task per label: the label is the
+    same float32 array, kept in memory instead of written and read back. Only the labels in
+    ``params["keep"]`` (a student's train labels: float32, what the student reads is what was
+    scored) and ``params["previews"]`` (panels, headline fit region: float16, a relative error of
+    at most 2⁻¹¹ ≈ 4.9e-4 on depths clipped to the metric teacher's cap, invisible in a picture
+    and never scored) are written (:func:`label_file`).
+    """
+    p = ctx.params
+    setting = (p["outlier_model"], p["outlier_rate"])
+    metric = read_teacher_output(ctx.input("metric"), "metric")
+    drive = _drive(ctx.input("render"))
+    relative, outliers, truth = relative_teacher_output(p["relative_teacher"], drive, p["index"], setting)
+    artifacts = []
+    if p["preview_relative"]:
+        _save(ctx.out / "relative.npy", relative)
+        artifacts.append(_artifact(ctx, p["frame_id"], "teacher_relative", "relative.npy", setting))
+    sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
+    gts = _ground_truths(ctx, drive, p["index"], p["gt"], sensors)
+    clean = ~outliers if p["outlier_model"] != "none" else None
+    regions = region_masks(gts, drive.read_semantics(p["index"]), params=p, clean=clean)
+    who = {"frame_id": p["frame_id"], "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"]}
+    metrics: list[dict[str, Any]] = []
+    if truth.get("scale") is not None:  # a teacher without a known true map has no oracle
+        oracle = {**who, "subject": "teacher_relative", "method": "oracle", "space": truth["space"], "fit_region": "-"}
+        metrics += score_regions(_oracle(relative, truth), gts, regions, identity=oracle, params=p)
+    keep = {tuple(k) for k in p["keep"]}
+    previews = {tuple(k) for k in p["previews"]}
+    extra: dict[str, Any] = {}
+    calibrations = []
+    for method, space, region, seed in p["fits"]:
+        if region == "eval" and "region" not in extra:  # the oracle region: crop and valid exact depth
+            from rsd.metrics import valid_mask
+
+            exact = np.asarray(drive.read_depth(p["index"]), np.float32)
+            extra["region"] = valid_mask(exact, crop=p["crop"])
+        result = _calibrate(metric, relative, method=method, space=space, region=region, seed=seed,
+                            calib=p["calib"], extra=extra if region == "eval" else {})  # fmt: skip
+        calibrations.append(_calibration_row(p, result, truth, method=method, space=space, region=region))
+        identity = {**who, "subject": "pseudo_label", "method": method, "space": space,
+                    "fit_region": region if method != "baseline" else "-"}  # fmt: skip
+        metrics += score_regions(result.depth, gts, regions, identity=identity, params=p)
+        name = label_file(method, space, region)
+        if (method, space, region) in keep:  # a student trains on it: bit-identical float32
+            _save(ctx.out / name, result.depth.astype(np.float32))
+        elif (method, space, region) in previews:  # a panel shows it: float16 (relative error <= 2^-11)
+            _save(ctx.out / name, result.depth.astype(np.float16))
+        if (method, space, region) in previews:
+            artifacts.append(_artifact(ctx, p["frame_id"], f"pseudo_label:{method}:{space}", name, setting))
+    return {"calibrations": calibrations, "metrics": metrics, "artifacts": artifacts}
 
 
 # -- evaluation ------------------------------------------------------------------------------------
@@ -327,6 +434,56 @@ def _regions(
     return out
 
 
+Regions = dict[str, list[tuple[str, NDArray[np.bool_] | None]]]
+
+
+def region_masks(
+    gts: Mapping[str, NDArray[np.float32]],
+    semantics: NDArray[np.uint8],
+    *,
+    params: Mapping[str, Any],
+    clean: NDArray[np.bool_] | None = None,
+) -> Regions:
+    """The scored regions of each ground truth, ``{gt: [(region, mask or None), ...]}``: ``all``,
+    ``clean`` (with ``clean``), and for ``params["breakdown_gt"]`` the classes and distance bands."""
+    out = {}
+    for gt_name, gt in gts.items():
+        regions = _regions(gt, semantics, params["classes"], params["bands"], clean)
+        if gt_name not in params["breakdown_gt"]:
+            regions = regions[: 1 if clean is None else 2]
+        out[gt_name] = regions
+    return out
+
+
+def score_regions(
+    pred: NDArray[np.floating],
+    gts: Mapping[str, NDArray[np.float32]],
+    regions: Regions,
+    *,
+    identity: Mapping[str, Any],
+    params: Mapping[str, Any],
+) -> list[dict[str, Any]]:
+    """Metric rows of one prediction against the ground truths ``gts`` over their ``regions``
+    (:func:`region_masks`, built once per frame). Undefined metrics (no valid pixel) are NULL."""
+    from rsd.metrics import EmptyFrameWarning, compute
+
+    keep = set(params["metrics"])
+    rows = []
+    for gt_name, gt_regions in regions.items():
+        gt = gts[gt_name]
+        for region, mask in gt_regions:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", EmptyFrameWarning)
+                values = compute(pred, gt, crop=params["crop"], mask=mask)
+            for metric, value in values.items():
+                if metric not in keep:
+                    continue
+                v = float(value)
+                rows.append({**identity, "gt": gt_name, "region": region, "metric": metric,
+                             "value": None if math.isnan(v) else v})  # fmt: skip
+    return rows
+
+
 def score_prediction(
     pred: NDArray[np.floating],
     gts: Mapping[str, NDArray[np.float32]],
@@ -342,25 +499,8 @@ def score_prediction(
     outlier_rate. With ``clean`` (pixels that are not relative-teacher outliers), a ``clean`` region
     is scored for every ground truth. Undefined metrics (no valid pixel in a region) are NULL.
     """
-    from rsd.metrics import EmptyFrameWarning, compute
-
-    keep = set(params["metrics"])
-    rows = []
-    for gt_name, gt in gts.items():
-        regions = _regions(gt, semantics, params["classes"], params["bands"], clean)
-        if gt_name not in params["breakdown_gt"]:
-            regions = regions[: 1 if clean is None else 2]
-        for region, mask in regions:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", EmptyFrameWarning)
-                values = compute(pred, gt, crop=params["crop"], mask=mask)
-            for metric, value in values.items():
-                if metric not in keep:
-                    continue
-                v = float(value)
-                rows.append({**identity, "gt": gt_name, "region": region, "metric": metric,
-                             "value": None if math.isnan(v) else v})  # fmt: skip
-    return rows
+    regions = region_masks(gts, semantics, params=params, clean=clean)
+    return score_regions(pred, gts, regions, identity=identity, params=params)
 
 
 def _ground_truths(ctx: StageContext, drive: Any, index: int, names: Sequence[str], sensors: Sequence[Path]) -> dict[str, NDArray[np.float32]]:
@@ -433,7 +573,7 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
     samples = []
     for j, (recipe, seed, index, frame_id) in enumerate(p["train"]):
         drive = drives[(recipe, seed)]
-        label = drive.read_depth(index) if labels is None else _load(labels[j] / "label.npy")
+        label = drive.read_depth(index) if labels is None else _load(labels[j] / p.get("label_file", "label.npy"))
         samples.append(StudentSample(rgb=drive.read_rgb(index), label=np.asarray(label, np.float32), name=frame_id))
     start = time.perf_counter()
     result = train(
@@ -453,7 +593,16 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
             "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         }  # fmt: skip
         metrics += score_prediction(np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p)
+    _drop_train_states(ctx.out / "run")
     return {"students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)], "metrics": metrics}
+
+
+def _drop_train_states(run: Path) -> None:
+    """Delete a finished run's training states (``last.pt``, ``best.pt``: weights + optimizer, 3×
+    ``model.pt``): a done cache entry is never resumed, and the report reads ``model.pt`` only."""
+    if (run / "model.pt").is_file():
+        for name in ("last.pt", "best.pt"):
+            (run / name).unlink(missing_ok=True)
 
 
 def student_config(p: Mapping[str, Any]) -> Any:

@@ -18,14 +18,17 @@ def _data(tiny_suite: Suite) -> dict:
 def test_one_relative_map_per_frame_and_setting_whatever_the_spaces(tiny_suite: Suite) -> None:
     plan = build_plan(tiny_suite)
     n_frames, n_settings = len(tiny_suite.frames()), len(tiny_suite.outlier_settings())
-    relative = [t for t in plan.tasks if t.fn.endswith(":run_relative_teacher")]
+    # the fused task runs the relative teacher once per frame and setting
+    relative = [t for t in plan.tasks if t.fn.endswith(":calibrate_frame")]
     assert len(relative) == n_frames * n_settings
-    assert {t.params["params"]["space"] for t in relative} == {"disparity"}
-    # every fit space of a frame and setting interprets the same relative task
+    assert {t.params["relative_teacher"]["params"]["space"] for t in relative} == {"disparity"}
+    # every fit space of a frame and setting interprets the same relative map (the same task)
     by_frame: dict[tuple[str, str], set[str]] = {}
     for (frame_id, setting, _method, _space, _region), task in plan.labels.items():
-        by_frame.setdefault((frame_id, setting.label), set()).add(task.inputs["relative"])
+        by_frame.setdefault((frame_id, setting.label), set()).add(task.key)
     assert by_frame and all(len(keys) == 1 for keys in by_frame.values())
+    assert {tuple(f[:2]) for t in relative for f in t.params["fits"] if f[0] != "baseline"} == {
+        (m, sp) for m in tiny_suite.calibration.methods if m != "baseline" for sp in tiny_suite.calibration.spaces}
 
 
 def test_fit_regions_multiply_the_fits_but_not_the_baseline(tiny_suite: Suite) -> None:
@@ -36,10 +39,13 @@ def test_fit_regions_multiply_the_fits_but_not_the_baseline(tiny_suite: Suite) -
     regions = {key[4] for key in plan.labels}
     assert regions == {"uncapped", "all", "eval"}
     assert {key[4] for key in plan.labels if key[2] == "baseline"} == {"uncapped"}
-    evals = [t for t in plan.labels.values() if t.params["fit_region"] == "eval"]
-    assert evals and all("render" in t.inputs for t in evals)  # the oracle region reads ground truth
+    evals = {t.key: t for k, t in plan.labels.items() if k[4] == "eval"}
+    assert evals and all("render" in t.inputs for t in evals.values())  # the oracle region reads ground truth
     n_fits = len(suite.frames()) * len(suite.outlier_settings()) * len(suite.calibration.spaces)
     assert len(plan.labels) == n_fits * (1 + 2 * 3)  # baseline once, mse and masked_ransac per region
+    fused = {t.key: t for t in plan.labels.values()}
+    assert len(fused) == len(suite.frames()) * len(suite.outlier_settings())  # one task holds them all
+    assert all(len(t.params["fits"]) == len(suite.calibration.spaces) * 7 for t in fused.values())
 
 
 def test_default_fit_region_is_uncapped(tiny_suite: Suite) -> None:

@@ -30,8 +30,9 @@ def test_two_stores_of_the_same_rows_compare_same_despite_run_ids_and_times(tmp_
     con.commit()
     con.close()
     assert compare.main([str(a), str(b)]) == 0
-    lines = compare.compare(a / "results.sqlite", b / "results.sqlite")
-    assert any(line.startswith("same") and "students" in line and "one store only: extra" in line for line in lines)
+    report = compare.compare(a / "results.sqlite", b / "results.sqlite", tables=["calibrations", "students"])
+    assert report["calibrations"]["compared"] > 0 and not report["calibrations"]["differ"]
+    assert report["students"]["columns_only_new"] == ["extra"]
 
 
 def test_a_changed_metric_value_is_a_difference(tmp_path: Path) -> None:
@@ -43,5 +44,6 @@ def test_a_changed_metric_value_is_a_difference(tmp_path: Path) -> None:
     con.commit()
     con.close()
     assert compare.main([str(a), str(b)]) == 1
-    (metrics,) = [line for line in compare.compare(a / "results.sqlite", b / "results.sqlite") if " metrics " in line]
-    assert metrics.startswith("DIFFER")
+    report = compare.compare(a / "results.sqlite", b / "results.sqlite", tables=["metrics"])
+    assert report["metrics"]["differ"] == 1
+    assert compare.main([str(a), str(b), "--rtol", "1e-5"]) == 0  # within a stated tolerance
