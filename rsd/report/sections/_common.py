@@ -1,0 +1,123 @@
+"""Shared helpers of the report sections: the build context, row keys, anchors and cells."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rsd.report import figures as figs
+from rsd.report._format import (
+    fmt,
+    fmt_rate,
+    method_order,
+    space_order,
+)
+from rsd.report.document import (
+    Cell,
+    Figure,
+)
+from rsd.report.results import Results, SeriesKey, Setting
+from rsd.report.tables import (
+    RowKey,
+)
+
+HEADLINE_METHOD = ("masked_ransac", "disparity")
+"""The paper's proposed method; the qualitative panels follow it when the store has it."""
+HEADLINE_METRIC = "abs_rel"
+CLEAN: Setting = ("none", 0.0)
+_MAX_LISTED = 20
+
+
+def _setting_label(s: Setting) -> str:
+    return "no outliers" if s[0] == "none" else f"{s[0]} outliers at {fmt_rate(s[1])}"
+
+
+def _anchor(*parts: object) -> str:
+    text = "-".join(str(p) for p in parts).lower()
+    return "".join(c if c.isalnum() else "-" for c in text).strip("-")
+
+
+def _rows_of(series: Iterable[SeriesKey]) -> list[RowKey]:
+    pairs = {(k.method, k.space) for k in series}
+    out: list[RowKey] = []
+    for m in method_order(p[0] for p in pairs):
+        out += [(m, sp) for sp in space_order(s for mm, s in pairs if mm == m)]
+    return out
+
+
+def _row_name(row: RowKey) -> str:
+    """``masked_ransac (depth)``; a row without a fit space is its method alone."""
+    return row[0] if len(row) < 2 or row[1] == "-" else f"{row[0]} ({row[1]})"
+
+
+def _method_rows(*, gt: str, metric: str | None = None) -> Callable[[SeriesKey], RowKey | None]:
+    """Row key (method, space) of the series of one ground truth (and metric)."""
+
+    def row(k: SeriesKey) -> RowKey | None:
+        if k.gt != gt or (metric is not None and k.metric != metric):
+            return None
+        return (k.method, k.space)
+
+    return row
+
+
+def _baseline_of(
+    rows: Sequence[RowKey], method: str = "baseline"
+) -> Callable[[RowKey], RowKey | None]:
+    """The baseline row of each row: the one with the same fit space, else the only one."""
+    base = [r for r in rows if r[0] == method]
+
+    def pick(row: RowKey) -> RowKey | None:
+        same = [r for r in base if r[1:] == row[1:]]
+        return same[0] if same else (base[0] if base else None)
+
+    return pick
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, str]) -> None:
+    if isinstance(value, Mapping):
+        for k in sorted(value, key=str):
+            _flatten(f"{prefix}.{k}" if prefix else str(k), value[k], out)
+    elif isinstance(value, list) and any(isinstance(v, Mapping) for v in value):
+        for i, v in enumerate(value):
+            _flatten(f"{prefix}[{i}]", v, out)
+    else:
+        out[prefix] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+
+
+def _first_line(text: str | None) -> str:
+    if not text:
+        return "(no error recorded)"
+    lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
+    return lines[-1][:200] if lines else "(no error recorded)"
+
+
+@dataclass
+class _Ctx:
+    res: Results
+    metrics: tuple[str, ...]
+
+    def figure(self, name: str, fig: Any, caption: str, *, svg: bool = True) -> Figure:
+        """Save a figure; raster panels skip the SVG (it would only wrap the same pixels)."""
+        png, svg_bytes = figs.save_figure(fig, svg=svg)
+        return Figure(name, caption, png, svg_bytes, caption)
+
+
+def headline_setting(settings: Sequence[Setting]) -> Setting | None:
+    """``("none", 0)`` when stored, else the lowest rate (ties: model name); None when empty."""
+    if not settings:
+        return None
+    if CLEAN in settings:
+        return CLEAN
+    return sorted(settings, key=lambda s: (s[1], s[0]))[0]
+
+
+def _c(text: str) -> Cell:
+    return Cell(text)
+
+
+def _num(v: float | None) -> Cell:
+    return Cell(fmt(v), v) if v is not None and math.isfinite(v) else Cell("–")

@@ -1,0 +1,173 @@
+"""The paper's published rows beside ours, and the verdict-first "Reproducing the paper" section."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable
+
+from rsd.report._format import (
+    gt_label,
+    space_order,
+)
+from rsd.report.document import (
+    Block,
+    Cell,
+    Note,
+    Paragraph,
+    Section,
+    Table,
+)
+from rsd.report.paper import PAPER_PSEUDO_LABELS, PAPER_SPACE, PAPER_STUDENTS, PAPER_TITLE
+from rsd.report.results import SeriesKey, Setting
+from rsd.report.sections._common import _anchor, _c, _Ctx, _setting_label, headline_setting
+from rsd.report.stats import Summary
+from rsd.report.tables import (
+    RowKey,
+    paper_table,
+    summarize_series,
+)
+from rsd.report.verdict import (
+    HYBRIDS,
+    paper_verdict,
+    verdict_spaces,
+)
+
+
+# -- paper reference ------------------------------------------------------------------------------
+def _paper_gt(gts: Iterable[str]) -> str | None:
+    available = set(gts)
+    for gt in ("lidar_annotated", "lidar_raw", "exact"):
+        if gt in available:
+            return gt
+    return None
+
+
+def _ours_for_paper(
+    ctx: _Ctx, subject: str, dataset: str
+) -> tuple[dict[str, dict[str, Summary | None]], str | None, Setting | None]:
+    setting = headline_setting(ctx.res.settings(subject=subject, dataset=dataset))
+    if setting is None:
+        return {}, None, None
+    cols = ("d1", "d2", "d3", "abs_rel", "rmse", "rmse_log")
+    series = ctx.res.metric_series(subject=subject, dataset=dataset, metrics=cols, setting=setting)
+    gt = _paper_gt(k.gt for k in series)
+    if gt is None:
+        return {}, None, setting
+    # The paper fits in depth space; rows stored only in another space (the baseline's '-') count too.
+    spaces_by_method: dict[str, set[str]] = defaultdict(set)
+    for k in series:
+        if k.gt == gt:
+            spaces_by_method[k.method].add(k.space)
+
+    def row(k: SeriesKey) -> RowKey | None:
+        if k.gt != gt:
+            return None
+        spaces = spaces_by_method[k.method]
+        want = PAPER_SPACE if PAPER_SPACE in spaces else space_order(spaces)[0]
+        return (k.method,) if k.space == want else None
+
+    sums = summarize_series(series, row_of=row)
+    return {r[0]: v for r, v in sums.items()}, gt, setting
+
+
+def paper_blocks(ctx: _Ctx, *, dataset: str, ours_label: str, anchor: str) -> list[Block]:
+    cols = ("d1", "d2", "d3", "abs_rel", "rmse", "rmse_log")
+    blocks: list[Block] = []
+    for subject, paper, what, n in (
+        ("pseudo_label", PAPER_PSEUDO_LABELS, "Pseudo-labels", "Table 2"),
+        ("student", PAPER_STUDENTS, "Students", "Table 3"),
+    ):
+        ours, gt, setting = _ours_for_paper(ctx, subject, dataset)
+        where = (
+            f"ours against {gt_label(gt)}, {_setting_label(setting)}, {PAPER_SPACE}-space fits"
+            if gt is not None and setting is not None
+            else "ours: nothing stored"
+        )
+        blocks.append(
+            paper_table(
+                paper,
+                ours,
+                metrics=cols,
+                ours_label=ours_label,
+                paper_label=PAPER_TITLE,
+                caption=f"{what}: the paper's {n} beside ours ({where})",
+                anchor=_anchor(anchor, subject),
+            )
+        )
+    return blocks
+
+
+def verdict_section(ctx: _Ctx) -> Section:
+    """The paper's claims as pass/fail rows per fit space, each with its paired interval."""
+    section = Section("Reproducing the paper", "reproducing-the-paper")
+    spaces = verdict_spaces(ctx.res)
+    if not spaces:
+        section.blocks.append(
+            Note("No pseudo-label rows of the paper's methods without outliers: nothing to judge.")
+        )
+        return section
+    region = ctx.res.headline_fit_region
+    verdicts = {sp: paper_verdict(ctx.res, space=sp) for sp in spaces}
+    first = verdicts[spaces[0]]
+    header = ["claim", "paper", "passes when", *(f"ours, {sp}-space fits" for sp in spaces)]
+    rows: list[list[Cell]] = []
+    for i, result in enumerate(first):
+        cells = [_c(result.claim.text), _c(result.claim.paper), _c(result.claim.rule)]
+        for sp in spaces:
+            r = verdicts[sp][i]
+            mark = {"pass": "PASS", "fail": "FAIL"}.get(r.verdict, r.verdict)
+            cells.append(_c(f"{r.measured} — {mark}" if r.measured != "—" else mark))
+        rows.append(cells)
+    section.blocks.append(
+        Paragraph(
+            "The paper's claims (Tables 2–3), each with an acceptance rule stated before measuring, "
+            f"judged on this run's synthetic frames against exact depth, no outliers, fit region "
+            f"`{region}`. A difference is a paired 95 % bootstrap interval over frames (mean "
+            '[low, high], n frames); "beats" needs the whole interval below 0, otherwise it is '
+            '"not resolved". The student row compares the students of this run\'s `[student]` space.'
+        )
+    )
+    section.blocks.append(Table(header, rows, caption="Reproduction verdict", anchor="verdict"))
+    summary = []
+    for sp in spaces:
+        measured = [r for r in verdicts[sp] if r.verdict != "not measured"]
+        passed = sum(r.passed for r in measured)
+        summary.append(f"{sp}-space fits: {passed} of {len(measured)} measured claims pass")
+    section.blocks.append(Paragraph("**Verdict:** " + "; ".join(summary) + "."))
+    findings = []
+    for sp in spaces:
+        by_key = {r.claim.key: r for r in verdicts[sp]}
+        mask = by_key["masking_helps_ransac"]
+        if mask.diff is not None:
+            word = (
+                "masking helps RANSAC"
+                if mask.passed
+                else "masking hurts RANSAC"
+                if mask.verdict == "fail"
+                else "the effect of masking on RANSAC is not resolved"
+            )
+            findings.append(f"In {sp} space, {word}: ΔAbsRel {mask.measured}.")
+        best = [m for m in HYBRIDS if by_key[f"{m}_beats_baseline"].passed]
+        findings.append(
+            f"In {sp} space, {len(best)} of {len(HYBRIDS)} hybrids beat the baseline with a paired interval"
+            + (f" ({', '.join(best)})." if best else ".")
+        )
+    section.blocks.append(Paragraph(" ".join(findings)))
+    return section
+
+
+def paper_section(ctx: _Ctx) -> Section:
+    section = Section("Paper reference", "paper-reference")
+    section.blocks.append(
+        Paragraph(
+            f"Rows labelled **{PAPER_TITLE}** are the paper's published numbers (Tables 2–3: real "
+            "KITTI, Eigen split, DepthAnything V2 teachers and student), copied as a reference. Rows "
+            "labelled **ours (synthetic)** are this run's means over synthetic frames with emulated "
+            "teachers. The data differ, so compare the direction and size of the change against "
+            "the baseline (in parentheses), not the absolute values."
+        )
+    )
+    section.blocks += paper_blocks(
+        ctx, dataset="synthetic", ours_label="ours (synthetic)", anchor="paper"
+    )
+    return section

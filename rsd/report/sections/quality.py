@@ -1,0 +1,390 @@
+"""Pseudo-label and student quality: the paper's Tables 2-3 form, ranking notes, paired differences."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from rsd.report._format import (
+    gt_label,
+    gt_order,
+    metric_label,
+    space_order,
+)
+from rsd.report.document import (
+    Block,
+    Cell,
+    Details,
+    Note,
+    Paragraph,
+    Section,
+    SideBySide,
+    Table,
+)
+from rsd.report.results import SeriesKey, Setting
+from rsd.report.sections._common import (
+    HEADLINE_METRIC,
+    _anchor,
+    _baseline_of,
+    _c,
+    _Ctx,
+    _first_line,
+    _method_rows,
+    _row_name,
+    _rows_of,
+    _setting_label,
+    headline_setting,
+)
+from rsd.report.tables import (
+    RowKey,
+    RowSummaries,
+    quality_table,
+    ranking_disagreements,
+    summarize_series,
+)
+from rsd.report.verdict import (
+    frame_values,
+    paired_by_frame,
+    values_by_method,
+)
+
+
+def _quality_blocks(
+    ctx: _Ctx,
+    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
+    *,
+    setting: Setting,
+    row_header: Sequence[str],
+    what: str,
+    anchor: str,
+    row_name: Callable[[RowKey], str] | None = None,
+) -> tuple[list[Block], dict[str, RowSummaries]]:
+    """Side-by-side tables (one per ground truth) at one setting, and ranking disagreements."""
+    chosen = {k: v for k, v in series.items() if k.setting == setting}
+    gts = gt_order({k.gt for k in chosen})
+    rows = _rows_of(chosen)
+    by_gt: dict[str, RowSummaries] = {}
+    tables: list[Block] = []
+    for gt in gts:
+        by_gt[gt] = summarize_series(chosen, row_of=_method_rows(gt=gt))
+        tables.append(
+            quality_table(
+                by_gt[gt],
+                rows=rows,
+                row_header=row_header,
+                metrics=ctx.metrics,
+                baseline_of=_baseline_of(rows),
+                caption=f"{what} against {gt_label(gt)}, {_setting_label(setting)}",
+                anchor=_anchor(anchor, gt, *setting),
+            )
+        )
+    blocks: list[Block] = [SideBySide(tables)]
+    shortfalls: dict[str, list[str]] = {}
+    for gt in gts:
+        counts = {
+            r: max((x.n for x in by_gt[gt].get(r, {}).values() if x is not None), default=0)
+            for r in rows
+        }
+        most = max(counts.values(), default=0)
+        short = ", ".join(f"{_row_name(r)} {n} of {most}" for r, n in counts.items() if n < most)
+        if short:
+            shortfalls.setdefault(short, []).append(gt_label(gt))
+    for short, against in shortfalls.items():
+        blocks.append(
+            Note(
+                f"Against {' and '.join(against)}, some rows rest on fewer frames than others "
+                f"(failed or missing frames, see Run facts): {short}."
+            )
+        )
+    if "exact" in by_gt:
+        for gt in gts:
+            if gt == "exact":
+                continue
+            lines = ranking_disagreements(
+                by_gt["exact"],
+                by_gt[gt],
+                metrics=ctx.metrics,
+                label_a=gt_label("exact"),
+                label_b=gt_label(gt),
+                name=row_name or _row_name,
+            )
+            if lines:
+                blocks.append(
+                    Paragraph(
+                        f"**Ranking: exact depth vs {gt_label(gt)} disagree.** " + " ".join(lines)
+                    )
+                )
+            else:
+                blocks.append(
+                    Paragraph(
+                        f"**Ranking:** exact depth and {gt_label(gt)} agree on the order of "
+                        "the rows in every column."
+                    )
+                )
+    return blocks, by_gt
+
+
+def _paired_blocks(
+    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]], *, anchor: str
+) -> list[Block]:
+    """Per-frame paired differences of AbsRel against exact depth: every method vs the baseline,
+    masked vs unmasked, RANSAC vs MSE, with the verdict each interval allows."""
+    values = frame_values(series, metric=HEADLINE_METRIC)
+    base = next((v for (m, _), v in values.items() if m == "baseline"), None)
+    if not values or base is None:
+        return []
+    pairs: list[tuple[str, str, dict[str, float], dict[str, float]]] = []
+    for (method, space), v in sorted(
+        values.items(), key=lambda kv: (space_order([kv[0][1]]), kv[0])
+    ):
+        if method == "baseline":
+            continue
+        pairs.append((f"{method} − baseline", space, v, base))
+        if method.startswith("masked_") and (method[len("masked_") :], space) in values:
+            pairs.append(
+                (
+                    f"{method} − {method[len('masked_') :]}",
+                    space,
+                    v,
+                    values[(method[len("masked_") :], space)],
+                )
+            )
+    for space in sorted({sp for _, sp in values}):
+        if ("ransac", space) in values and ("mse", space) in values:
+            pairs.append(("ransac − mse", space, values[("ransac", space)], values[("mse", space)]))
+    table: list[list[Cell]] = []
+    for name, space, a, b in pairs:
+        d = paired_by_frame(a, b)
+        if d is None:
+            continue
+        verdict = (
+            ("lower" if d.hi < 0 else "higher") if d.resolved else f"not resolved at {d.n} frames"
+        )
+        table.append(
+            [
+                _c(name),
+                _c(space),
+                _c(f"{d.mean:+.4f}"),
+                _c(f"[{d.lo:+.4f}, {d.hi:+.4f}]"),
+                _c(str(d.n)),
+                _c(verdict),
+            ]
+        )
+    if not table:
+        return []
+    return [
+        Details(
+            f"Paired differences of {metric_label(HEADLINE_METRIC)} against exact depth ({len(table)} comparisons)",
+            [
+                Table(
+                    ["difference", "space", "mean", "paired 95 % interval", "frames", "verdict"],
+                    table,
+                    "Paired per-frame differences (negative: the first is better)",
+                    anchor,
+                )
+            ],
+        )
+    ]
+
+
+def _missing_methods(
+    ctx: _Ctx, present: set[str], runs_config: list[dict[str, Any]]
+) -> list[Block]:
+    expected: set[str] = set()
+    for cfg in runs_config:
+        calibration = cfg.get("calibration")
+        for methods in (
+            cfg.get("methods"),
+            calibration.get("methods") if isinstance(calibration, dict) else None,
+        ):
+            if isinstance(methods, list):
+                expected |= {str(m) for m in methods}
+    calibrated = {m for m, _ in ctx.res.calibration_summary()}
+    blocks: list[Block] = []
+    missing = sorted((expected | calibrated) - present - {"baseline"} | (expected - present))
+    if missing:
+        blocks.append(
+            Note(
+                "Methods without pseudo-label metrics in the store (named by the suite or "
+                f"calibrated, but never evaluated): {', '.join(f'`{m}`' for m in missing)}."
+            )
+        )
+    if not present & {"baseline"}:
+        blocks.append(
+            Note("The store has no `baseline` rows: changes against the baseline are not shown.")
+        )
+    return blocks
+
+
+def pseudo_label_section(
+    ctx: _Ctx, *, dataset: str, anchor: str, title: str
+) -> tuple[Section, Setting | None]:
+    section = Section(title, anchor)
+    settings = ctx.res.settings(subject="pseudo_label", dataset=dataset)
+    setting = headline_setting(settings)
+    if setting is None:
+        section.blocks.append(Note(f"No pseudo-label metrics for {dataset} frames in the store."))
+        return section, None
+    series = ctx.res.metric_series(
+        subject="pseudo_label", dataset=dataset, metrics=ctx.metrics, setting=setting
+    )
+    section.blocks.append(
+        Paragraph(
+            f"Every calibration method × fit space, {_setting_label(setting)} (the headline "
+            "setting). A cell is the mean over frames, its 95 % bootstrap interval in brackets "
+            "and, in parentheses, the relative change against the baseline (the metric teacher "
+            "unchanged). The best mean per column is bold."
+        )
+    )
+    blocks, _ = _quality_blocks(
+        ctx,
+        series,
+        setting=setting,
+        row_header=("method", "space"),
+        what="Pseudo-labels",
+        anchor=f"{anchor}-table",
+    )
+    section.blocks += blocks
+    section.blocks += _paired_blocks(series, anchor=f"{anchor}-paired")
+    present = set(ctx.res.methods(subject="pseudo_label", dataset=dataset))
+    section.blocks += _missing_methods(ctx, present, [r.config for r in ctx.res.runs()])
+    others = [s for s in settings if s != setting]
+    if others:
+        inner: list[Block] = []
+        for s in others:  # one setting at a time keeps memory flat in large sweeps
+            at = ctx.res.metric_series(
+                subject="pseudo_label", dataset=dataset, metrics=ctx.metrics, setting=s
+            )
+            b, _ = _quality_blocks(
+                ctx,
+                at,
+                setting=s,
+                row_header=("method", "space"),
+                what="Pseudo-labels",
+                anchor=f"{anchor}-table",
+            )
+            inner += b
+        section.blocks.append(
+            Details(f"The same tables at the other {len(others)} outlier settings", inner)
+        )
+    return section, setting
+
+
+def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Section:
+    section = Section(title, anchor)
+    from rsd.bench.kitti import KITTI_STUDENT_PREFIX
+
+    # Students trained on KITTI pseudo-labels carry the prefix; the others trained on rendered frames.
+    students = [
+        s
+        for s in ctx.res.students()
+        if s.student_id.startswith(KITTI_STUDENT_PREFIX) == (dataset == "kitti")
+    ]
+    if students:
+        rows = [
+            [
+                s.student_id,
+                s.label_source,
+                s.space,
+                s.preset,
+                s.status,
+                "–" if s.n_train is None else str(s.n_train),
+                "–" if s.n_params is None else str(s.n_params),
+                "–" if s.train_s is None else f"{s.train_s:.1f}",
+            ]
+            for s in students
+        ]
+        section.blocks.append(
+            Table(
+                [
+                    "student",
+                    "label source",
+                    "space",
+                    "preset",
+                    "status",
+                    "train frames",
+                    "parameters",
+                    "train time (s)",
+                ],
+                [[_c(x) for x in r] for r in rows],
+                "Students trained",
+                _anchor(anchor, "students"),
+            )
+        )
+        failed = [s for s in students if s.status == "failed"]
+        if failed:
+            section.blocks.append(
+                Note(
+                    f"{len(failed)} student(s) failed to train: "
+                    + "; ".join(f"`{s.student_id}`: {_first_line(s.error)}" for s in failed)
+                )
+            )
+    settings = ctx.res.settings(subject="student", dataset=dataset)
+    setting = headline_setting(settings)
+    if setting is None:
+        section.blocks.append(Note(f"No student metrics for {dataset} frames in the store."))
+        return section
+    series = ctx.res.metric_series(
+        subject="student", dataset=dataset, metrics=ctx.metrics, setting=setting
+    )
+    presets = defaultdict(set)
+    for s in students:
+        presets[(s.label_source, s.space)].add(s.preset)
+    section.blocks.append(
+        Paragraph(
+            "Students evaluated on the test frames, one row per label source and fit space, as in "
+            "the paper's Table 3; the change is against the student trained on baseline labels."
+            + (
+                " Presets: "
+                + ", ".join(
+                    f"{k[0]} ({k[1]}): {', '.join(sorted(v))}" for k, v in sorted(presets.items())
+                )
+                + "."
+                if presets
+                else ""
+            )
+        )
+    )
+    blocks, _ = _quality_blocks(
+        ctx,
+        series,
+        setting=setting,
+        row_header=("label source", "space"),
+        what="Students",
+        anchor=f"{anchor}-table",
+    )
+    section.blocks += blocks
+    section.blocks += _student_verdict(series)
+    return section
+
+
+def _student_verdict(series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]]) -> list[Block]:
+    """Does the student track label quality? Only a paired interval may say so."""
+    by_source = values_by_method(frame_values(series, metric=HEADLINE_METRIC))
+    if "baseline" not in by_source:
+        return []
+    lines = []
+    for source in ("exact", "masked_ransac"):
+        if source not in by_source:
+            continue
+        d = paired_by_frame(by_source[source], by_source["baseline"])
+        if d is None:
+            continue
+        what = f"student on `{source}` labels − student on `baseline` labels: {d.mean:+.4f} [{d.lo:+.4f}, {d.hi:+.4f}]"
+        if d.resolved and d.hi < 0:
+            lines.append(f"{what}, better (the interval excludes 0).")
+        elif d.resolved:
+            lines.append(f"{what}, worse (the interval excludes 0).")
+        else:
+            lines.append(
+                f"{what}: **inconclusive** at {d.n} test frames (the interval contains 0)."
+            )
+    if not lines:
+        return []
+    return [
+        Paragraph(
+            "**Does the student track label quality?** Paired per-frame AbsRel against exact depth: "
+            + " ".join(lines)
+        )
+    ]
