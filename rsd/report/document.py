@@ -1,7 +1,8 @@
 """The report as data: sections of paragraphs, tables and figures, rendered to Markdown and HTML.
 
 Both renderers walk the same tree, so the Markdown and the HTML report say the same things with
-the same numbers. Inline text may use ``**bold**`` and ```code``` only; renderers escape the rest.
+the same numbers. Inline text may use ``**bold**``, ```code``` and in-page links ``[text](#anchor)`` only;
+renderers escape the rest.
 """
 
 from __future__ import annotations
@@ -53,13 +54,24 @@ class Table:
 
 @dataclass(frozen=True)
 class Figure:
-    """A figure written to ``figures/<name>.png`` (and ``.svg`` when ``svg`` is given)."""
+    """A figure written to ``figures/<name>.<ext>`` (``ext`` ``png`` for plots, ``jpg`` for image
+    panels) and, for plots, ``figures/<name>.svg``."""
 
     name: str
     caption: str
-    png: bytes
+    image: bytes
     svg: bytes | None = None
     alt: str = ""
+    ext: str = "png"
+
+    @property
+    def file(self) -> str:
+        """The raster file's name inside ``figures/``."""
+        return f"{self.name}.{self.ext}"
+
+    @property
+    def mime(self) -> str:
+        return "image/jpeg" if self.ext == "jpg" else f"image/{self.ext}"
 
 
 @dataclass(frozen=True)

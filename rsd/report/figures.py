@@ -25,12 +25,21 @@ _SALT = "rsd-report"
 _LINESTYLES = {"depth": "-", "disparity": "--"}
 
 
-def save_figure(fig: MplFigure, *, dpi: int = 110, svg: bool = True) -> tuple[bytes, bytes | None]:
-    """PNG and (unless ``svg=False``) SVG bytes of ``fig``, without timestamps or version stamps."""
+def save_figure(
+    fig: MplFigure, *, dpi: int = 110, svg: bool = True, jpeg: bool = False
+) -> tuple[bytes, bytes | None]:
+    """Raster and (unless ``svg=False``) SVG bytes of ``fig``, without timestamps or version stamps.
+
+    The raster is PNG, or with ``jpeg=True`` a JPEG (quality 82, for image panels: a tenth of
+    the PNG's size at the same display size).
+    """
     FigureCanvasAgg(fig)
     with matplotlib.rc_context({"svg.hashsalt": _SALT, "svg.fonttype": "path"}):
         png = io.BytesIO()
-        fig.savefig(png, format="png", dpi=dpi, metadata={"Software": None})
+        if jpeg:
+            fig.savefig(png, format="jpg", dpi=dpi, pil_kwargs={"quality": 82, "optimize": True})
+        else:
+            fig.savefig(png, format="png", dpi=dpi, metadata={"Software": None})
         if not svg:
             return png.getvalue(), None
         out = io.BytesIO()

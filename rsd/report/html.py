@@ -1,6 +1,6 @@
 """Self-contained HTML rendering of a :class:`~rsd.report.document.Report`.
 
-One file, readable offline: CSS inline, figures embedded as base64 PNG ``data:`` URIs, links only
+One file, readable offline: CSS inline, figures embedded as base64 PNG/JPEG ``data:`` URIs, links only
 to anchors in the page, no script, no font or stylesheet fetched from anywhere. Numeric cells
 carry their full-precision value in ``data-value`` for tools that read the page.
 """
@@ -29,13 +29,16 @@ __all__ = ["render_html"]
 
 _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", sans-serif;
-       margin: 0 auto; max-width: 1900px; padding: 1.5rem 2rem; color: #1d2430; line-height: 1.45; }
-h1 { font-size: 1.7rem; border-bottom: 2px solid #d0d7de; padding-bottom: .3rem; }
+       margin: 0 auto; max-width: 1900px; padding: .8rem 2rem; color: #1d2430; line-height: 1.45; }
+h1 { font-size: 1.5rem; border-bottom: 2px solid #d0d7de; padding-bottom: .2rem; margin: 0 0 .5rem; }
 h2 { font-size: 1.35rem; margin-top: 2.2rem; border-bottom: 1px solid #d0d7de; padding-bottom: .2rem; }
 h3 { font-size: 1.1rem; margin-top: 1.6rem; }
 h4 { font-size: 1rem; }
-nav { background: #f6f8fa; border: 1px solid #d0d7de; border-radius: 6px; padding: .6rem 1.2rem; }
-nav ul { margin: .2rem 0; }
+nav { background: #f6f8fa; border: 1px solid #d0d7de; border-radius: 6px; padding: .3rem .8rem;
+      font-size: .85rem; }
+#reproducing-the-paper h2 { margin-top: 1rem; }
+#reproducing-the-paper p { margin: .4rem 0; font-size: .9rem; }
+#verdict td, #verdict th { padding: .15rem .4rem; }
 table { border-collapse: collapse; margin: .4rem 0 1.2rem; font-size: .82rem; }
 caption { caption-side: top; text-align: left; font-weight: 600; padding: .3rem 0; }
 th, td { border: 1px solid #d0d7de; padding: .25rem .5rem; text-align: left; vertical-align: top; }
@@ -60,11 +63,13 @@ footer { margin-top: 3rem; font-size: .8rem; color: #57606a; }
 
 _BOLD = re.compile(r"\*\*(.+?)\*\*")
 _CODE = re.compile(r"`([^`]+)`")
+_LINK = re.compile(r"\[([^\]]+)\]\((#[\w-]+)\)")
 
 
 def _inline(text: str) -> str:
     out = html.escape(text, quote=False)
     out = _CODE.sub(r"<code>\1</code>", out)
+    out = _LINK.sub(r'<a href="\2">\1</a>', out)
     return _BOLD.sub(r"<strong>\1</strong>", out)
 
 
@@ -96,10 +101,10 @@ def _table(t: Table) -> str:
 
 
 def _figure(f: Figure) -> str:
-    data = base64.b64encode(f.png).decode("ascii")
+    data = base64.b64encode(f.image).decode("ascii")
     alt = html.escape(f.alt or f.caption)
     return (
-        f'<figure id="fig-{html.escape(f.name)}"><img src="data:image/png;base64,{data}" alt="{alt}">'
+        f'<figure id="fig-{html.escape(f.name)}"><img src="data:{f.mime};base64,{data}" alt="{alt}">'
         f"<figcaption>{_inline(f.caption)}</figcaption></figure>"
     )
 
@@ -134,18 +139,9 @@ def _section(s: Section, level: int) -> str:
 
 def render_html(report: Report) -> str:
     """The report as one self-contained HTML page."""
-    toc = ["<nav><strong>Contents</strong><ul>"]
-    for s in report.sections:
-        toc.append(f'<li><a href="#{html.escape(s.anchor)}">{_inline(s.title)}</a>')
-        if s.subsections:
-            toc.append("<ul>")
-            toc += [
-                f'<li><a href="#{html.escape(sub.anchor)}">{_inline(sub.title)}</a></li>'
-                for sub in s.subsections
-            ]
-            toc.append("</ul>")
-        toc.append("</li>")
-    toc.append("</ul></nav>")
+    # One line of contents, so that the verdict is on the first screen.
+    links = [f'<a href="#{html.escape(s.anchor)}">{_inline(s.title)}</a>' for s in report.sections]
+    toc = ["<nav><strong>Contents:</strong> " + " · ".join(links) + "</nav>"]
     return "\n".join(
         [
             "<!DOCTYPE html>",
@@ -158,8 +154,8 @@ def render_html(report: Report) -> str:
             "</head>",
             "<body>",
             f"<h1>{_inline(report.title)}</h1>",
-            _blocks(report.intro),
             "\n".join(toc),
+            _blocks(report.intro),
             *(_section(s, 2) for s in report.sections),
             f"<footer>Built by rsd {html.escape(__version__)} from the results store alone; "
             "no metric is recomputed.</footer>",

@@ -14,7 +14,7 @@ of the headline method, the best, the median (lower median) and the worst by tha
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -82,11 +82,15 @@ def panel_figure(
     *,
     title: str,
     setting: Setting,
+    methods: Sequence[str] | None = None,
+    space: str | None = None,
 ) -> tuple[MplFigure, list[str]]:
     """The panel of one frame and the list of artifacts it could not show (missing or unreadable).
 
     ``artifacts`` is :meth:`rsd.report.results.Results.artifacts` of the frame; pseudo-labels
-    are the kinds ``pseudo_label:<method>:<space>`` at ``setting`` (or the clean one).
+    are the kinds ``pseudo_label:<method>:<space>`` at ``setting`` (or the clean one), of
+    ``methods`` only when given (the report shows the paper's five), and of each method only
+    its fit ``space`` when given and stored (else every stored space).
     """
     problems: list[str] = []
 
@@ -113,10 +117,11 @@ def panel_figure(
     ]
     kinds = {k[0] for k in artifacts if k[0].startswith("pseudo_label:")}
     parsed = sorted({tuple(k.split(":", 2)[1:]) for k in kinds if k.count(":") == 2})
-    methods = [m for m in method_order(m for m, _ in parsed)]
+    methods = [m for m in method_order(m for m, _ in parsed) if methods is None or m in methods]
     labels = []
     for m in methods:
-        for sp in space_order(s for mm, s in parsed if mm == m):
+        stored = space_order(s for mm, s in parsed if mm == m)
+        for sp in [space] if space in stored else stored:
             name = m if sp == "-" else f"{m} ({sp})"
             labels.append((name, load(f"pseudo_label:{m}:{sp}")))
 

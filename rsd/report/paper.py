@@ -14,8 +14,12 @@ from __future__ import annotations
 from types import MappingProxyType
 from typing import Final
 
-__all__ = ["PAPER_GT", "PAPER_PSEUDO_LABELS", "PAPER_SPACE", "PAPER_STUDENTS", "PAPER_TITLE"]
+__all__ = [
+    "PAPER_GT",
+    "PAPER_METHODS", "PAPER_PSEUDO_LABELS", "PAPER_SPACE", "PAPER_STUDENTS", "PAPER_TITLE"]
 
+PAPER_METHODS: Final = ("baseline", "mse", "masked_mse", "ransac", "masked_ransac")
+"""The paper's five methods: the headline rows of every table and figure; other estimators come second."""
 PAPER_TITLE: Final = "paper (real KITTI)"
 PAPER_SPACE: Final = "disparity"  # the space that reproduced the paper's rows (rsd.calib.DEFAULT_SPACE)
 PAPER_GT: Final = "KITTI Eigen split, LiDAR-based ground truth"

@@ -12,13 +12,17 @@ is :func:`rsd.metrics.aggregate`'s, so the report's intervals are those of the r
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 from rsd.metrics import aggregate
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "CONFIDENCE", "Summary", "summarize"]
+__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "CONFIDENCE", "Summary", "cached_summaries", "summarize"]
 
 BOOTSTRAP_RESAMPLES = 1000
 BOOTSTRAP_SEED = 0
@@ -71,6 +75,13 @@ def summarize(
     undefined = len(values) - len(defined)
     if not defined:
         return None
+    key = None
+    if _CACHE is not None:
+        key = hashlib.sha256(repr((defined, n_resamples, level, seed)).encode("ascii")).hexdigest()[:32]
+        hit = _CACHE[0].get(key)
+        if isinstance(hit, list) and len(hit) == 4:
+            _CACHE[1][key] = hit
+            return Summary(float(hit[0]), float(hit[1]), float(hit[2]), int(hit[3]), undefined)
     # rsd.metrics.aggregate skips frames with n_valid == 0; every value passed here is defined.
     agg = aggregate(
         [{"value": v, "n_valid": 1} for v in defined],
@@ -80,4 +91,41 @@ def summarize(
         keys=("value",),
     )
     low, high = agg["value_ci"]
-    return Summary(float(agg["value"]), float(low), float(high), int(agg["n_frames"]), undefined)
+    out = Summary(float(agg["value"]), float(low), float(high), int(agg["n_frames"]), undefined)
+    if _CACHE is not None and key is not None:
+        _CACHE[1][key] = [out.mean, out.low, out.high, out.n]
+    return out
+
+
+_CACHE: tuple[dict[str, object], dict[str, object]] | None = None  # (loaded, used in this build)
+
+
+@contextlib.contextmanager
+def cached_summaries(path: Path | None) -> Iterator[None]:
+    """Within the block, :func:`summarize` reuses the intervals stored in the JSON file ``path``
+    (keyed by a hash of the values and the bootstrap options); on leaving, the file keeps the
+    intervals this block used, old and new.
+
+    The cache only skips resampling the same values again: a hit is the interval the same
+    seeded bootstrap gave. ``None``, an unreadable file or a nested use computes everything.
+    """
+    global _CACHE
+    if path is None or _CACHE is not None:
+        yield
+        return
+    try:
+        loaded = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        loaded = {}
+    _CACHE = (loaded if isinstance(loaded, dict) else {}, {})
+    try:
+        yield
+        used = _CACHE[1]
+        if used != _CACHE[0]:
+            from rsd.io import write_bytes_atomic
+
+            with contextlib.suppress(OSError):
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_bytes_atomic(path, json.dumps(used, sort_keys=True).encode("utf-8"))
+    finally:
+        _CACHE = None

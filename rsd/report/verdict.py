@@ -36,6 +36,7 @@ __all__ = [
     "PAPER_CLAIMS",
     "Claim",
     "ClaimResult",
+    "findings",
     "frame_values",
     "paired_by_frame",
     "paper_verdict",
@@ -193,4 +194,57 @@ def paper_verdict(res: Results, *, space: str, dataset: str = "synthetic", gt: s
         out.append(_less(claims["student_sign"], paired_by_frame(by_source["masked_ransac"], by_source["baseline"], seed=seed)))
     else:
         out.append(ClaimResult(claims["student_sign"], "—", "not measured"))
+    return out
+
+
+def _effect(d: PairedDifference, *, good: str, bad: str) -> str:
+    interval = f"{d.mean:+.4f} [{d.lo:+.4f}, {d.hi:+.4f}] over {d.n} frames"
+    if not d.resolved:
+        return f"{interval}: not resolved (the interval contains 0)"
+    return f"{interval}: {good if d.hi < 0 else bad} (the interval excludes 0)"
+
+
+def findings(results: Sequence[ClaimResult], *, space: str) -> list[str]:
+    """Three sentences of the run's findings on ``space``-space fits, each from a paired interval
+    of per-frame AbsRel (a claim is "better" only where its interval excludes 0).
+
+    1. the best of the paper's hybrids against the baseline (the one with the lowest mean
+       difference), 2. masking (``masked_ransac − ransac``), 3. the student trained on
+       ``masked_ransac`` labels against the one on baseline labels, or, without students,
+       RANSAC against MSE. A sentence whose rows the store lacks says so.
+    """
+    by_key = {r.claim.key: r for r in results}
+    out: list[str] = []
+    hybrids = [(by_key[f"{m}_beats_baseline"].diff, m) for m in HYBRIDS if f"{m}_beats_baseline" in by_key]
+    measured = [(d, m) for d, m in hybrids if d is not None]
+    if measured:
+        d, m = min(measured, key=lambda dm: (dm[0].mean, dm[1]))
+        out.append(
+            f"The best of the paper's hybrids in {space} space, `{m}`, changes AbsRel against the "
+            f"baseline by {_effect(d, good='better than the baseline', bad='worse than the baseline')}."
+        )
+    else:
+        out.append(f"No hybrid of the paper has AbsRel rows in {space} space beside the baseline.")
+    mask = by_key.get("masking_helps_ransac")
+    if mask is not None and mask.diff is not None:
+        out.append(
+            "Masking the sky and dynamic objects before RANSAC (`masked_ransac − ransac`) changes "
+            f"AbsRel by {_effect(mask.diff, good='masking helps', bad='masking hurts')}."
+        )
+    else:
+        out.append("Masking cannot be judged: the store lacks `ransac` or `masked_ransac` rows.")
+    student = by_key.get("student_sign")
+    if student is not None and student.diff is not None:
+        out.append(
+            "The student trained on `masked_ransac` labels against the one trained on `baseline` "
+            f"labels: {_effect(student.diff, good='better labels make a better student', bad='the student got worse')}."
+        )
+    else:
+        same = by_key.get("ransac_equals_mse")
+        if same is not None and same.diff is not None:
+            out.append(
+                f"No student pair to compare; RANSAC against MSE (`ransac − mse`): {_effect(same.diff, good='RANSAC is better', bad='RANSAC is worse')}."
+            )
+        else:
+            out.append("No student pair and no RANSAC/MSE pair to compare.")
     return out

@@ -77,10 +77,15 @@ def html_tables(path: Path) -> dict[str, ParsedTable]:
 
 
 def markdown_tables(path: Path) -> dict[str, ParsedTable]:
-    """Pipe tables that follow an ``<a id="...">`` anchor, keyed by that id."""
+    """Pipe tables that follow an ``<a id="...">`` anchor, keyed by that id, in ``path`` and in
+    the ``details.md`` beside it (where the report's collapsed groups go)."""
     tables: dict[str, ParsedTable] = {}
     current: str | None = None
-    for line in path.read_text(encoding="utf-8").splitlines():
+    details = path.with_name("details.md")
+    text = path.read_text(encoding="utf-8")
+    if details.is_file() and details != path:
+        text += "\n" + details.read_text(encoding="utf-8")
+    for line in text.splitlines():
         m = re.fullmatch(r'<a id="([^"]+)"></a>', line.strip())
         if m:
             current = m.group(1)

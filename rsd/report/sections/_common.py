@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from rsd.report import figures as figs
+from rsd.report import panels
 from rsd.report._format import (
     fmt,
     fmt_rate,
@@ -95,15 +99,67 @@ def _first_line(text: str | None) -> str:
     return lines[-1][:200] if lines else "(no error recorded)"
 
 
+def _code_digest() -> str:
+    """Digest of the modules that draw the figures: a change to them invalidates the cache."""
+    h = hashlib.sha256()
+    for module in (figs, panels):
+        h.update(Path(module.__file__ or "").read_bytes())
+    return h.hexdigest()
+
+
+_CODE = _code_digest()
+
+
 @dataclass
 class _Ctx:
+    """What every section reads: the store, the metric columns and the figure cache.
+
+    ``cache`` is a folder of drawn figures keyed by a content hash of their inputs (the data
+    they plot, the artifact files' sizes and times, the drawing code): a rebuild of an unchanged
+    store draws nothing. ``None`` draws every figure.
+    """
+
     res: Results
     metrics: tuple[str, ...]
+    cache: Path | None = None
+    used: set[str] = field(default_factory=set)
 
-    def figure(self, name: str, fig: Any, caption: str, *, svg: bool = True) -> Figure:
-        """Save a figure; raster panels skip the SVG (it would only wrap the same pixels)."""
-        png, svg_bytes = figs.save_figure(fig, svg=svg)
-        return Figure(name, caption, png, svg_bytes, caption)
+    def figure(
+        self,
+        name: str,
+        make: Callable[[], tuple[Any, Any]],
+        caption: str,
+        *,
+        key: object,
+        svg: bool = True,
+    ) -> tuple[Figure, Any]:
+        """The figure ``make()`` draws (with the JSON-able extra it returns), or its cached copy.
+
+        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels.
+        """
+        digest = hashlib.sha256(repr((_CODE, name, svg, key)).encode("utf-8")).hexdigest()[:32]
+        ext = "png" if svg else "jpg"
+        self.used.add(digest)
+        if self.cache is not None:
+            meta = self.cache / f"{digest}.json"
+            try:
+                extra = json.loads(meta.read_text(encoding="utf-8"))["extra"]
+                image = (self.cache / f"{digest}.{ext}").read_bytes()
+                svg_bytes = (self.cache / f"{digest}.svg").read_bytes() if svg else None
+                return Figure(name, caption, image, svg_bytes, caption, ext), extra
+            except (OSError, ValueError, KeyError, TypeError):
+                pass
+        fig, extra = make()
+        image, svg_bytes = figs.save_figure(fig, svg=svg, jpeg=not svg)
+        if self.cache is not None:
+            from rsd.io import write_bytes_atomic
+
+            with contextlib.suppress(OSError):
+                write_bytes_atomic(self.cache / f"{digest}.{ext}", image)
+                if svg_bytes is not None:
+                    write_bytes_atomic(self.cache / f"{digest}.svg", svg_bytes)
+                write_bytes_atomic(self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode())
+        return Figure(name, caption, image, svg_bytes, caption, ext), extra
 
 
 def headline_setting(settings: Sequence[Setting]) -> Setting | None:

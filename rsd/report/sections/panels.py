@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from pathlib import Path
+
 from rsd.report._format import (
     fmt,
     metric_label,
@@ -12,6 +15,7 @@ from rsd.report.document import (
     Section,
 )
 from rsd.report.panels import choose_frames, panel_figure
+from rsd.report.paper import PAPER_METHODS
 from rsd.report.results import Setting
 from rsd.report.sections._common import (
     CLEAN,
@@ -24,6 +28,18 @@ from rsd.report.tables import (
     RowKey,
     summarize_series,
 )
+
+
+def _file_key(artifacts: Mapping[tuple[str, str, float], Path]) -> list[tuple[object, ...]]:
+    """What a panel's pixels depend on: each artifact's path, size and modification time."""
+    out: list[tuple[object, ...]] = []
+    for k, path in sorted(artifacts.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
+        try:
+            st = path.stat()
+            out.append((*k, str(path), st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append((*k, str(path), None, None))
+    return out
 
 
 # -- qualitative panels ---------------------------------------------------------------------------
@@ -64,8 +80,9 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
             Paragraph(
                 f"Frames chosen by the headline method **{method[0]} ({method[1]})**'s per-frame "
                 f"{metric_label(HEADLINE_METRIC)} against exact depth: best, median and worst of "
-                f"the {len(values)} frames with images; {_setting_label(setting)}. One colour "
-                "scale for every metric depth map and one for every error map."
+                f"the {len(values)} frames with images; {_setting_label(setting)}. The paper's five "
+                f"methods in the headline method's fit space ({method[1]}); one colour scale for "
+                "every metric depth map and one for every error map."
             )
         )
         chosen = [
@@ -80,9 +97,19 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
             )
         )
         chosen = [(first, first)]
+    space = method[1] if method is not None and len(method) > 1 else None
     for i, (frame_id, title) in enumerate(chosen):
-        fig, problems = panel_figure(ctx.res.artifacts(frame_id), title=title, setting=setting)
-        section.blocks.append(ctx.figure(f"panel-{i}", fig, title, svg=False))
+        artifacts = ctx.res.artifacts(frame_id)
+        figure, problems = ctx.figure(
+            f"panel-{i}",
+            lambda a=artifacts, t=title: panel_figure(  # type: ignore[misc]
+                a, title=t, setting=setting, methods=PAPER_METHODS, space=space
+            ),
+            title,
+            key=(title, setting, PAPER_METHODS, space, _file_key(artifacts)),
+            svg=False,
+        )
+        section.blocks.append(figure)
         if problems:
             section.blocks.append(Note(f"`{frame_id}`: " + "; ".join(problems) + "."))
     return section

@@ -27,7 +27,7 @@ from rsd.report.tables import (
     summarize_series,
 )
 from rsd.report.verdict import (
-    HYBRIDS,
+    findings,
     paper_verdict,
     verdict_spaces,
 )
@@ -98,7 +98,8 @@ def paper_blocks(ctx: _Ctx, *, dataset: str, ours_label: str, anchor: str) -> li
 
 
 def verdict_section(ctx: _Ctx) -> Section:
-    """The paper's claims as pass/fail rows per fit space, each with its paired interval."""
+    """The first screen: three findings, then the paper's claims as pass/fail rows per fit space,
+    each with its paired interval, then links to the details."""
     section = Section("Reproducing the paper", "reproducing-the-paper")
     spaces = verdict_spaces(ctx.res)
     if not spaces:
@@ -108,6 +109,14 @@ def verdict_section(ctx: _Ctx) -> Section:
         return section
     region = ctx.res.headline_fit_region
     verdicts = {sp: paper_verdict(ctx.res, space=sp) for sp in spaces}
+    headline = PAPER_SPACE if PAPER_SPACE in spaces else spaces[0]
+    section.blocks.append(
+        Paragraph(
+            "**Findings** (paired 95 % bootstrap intervals of per-frame AbsRel against exact depth, "
+            f"no outliers, fit region `{region}`; negative is better): "
+            + " ".join(f"({i}) {s}" for i, s in enumerate(findings(verdicts[headline], space=headline), 1))
+        )
+    )
     first = verdicts[spaces[0]]
     header = ["claim", "paper", "passes when", *(f"ours, {sp}-space fits" for sp in spaces)]
     rows: list[list[Cell]] = []
@@ -116,43 +125,27 @@ def verdict_section(ctx: _Ctx) -> Section:
         for sp in spaces:
             r = verdicts[sp][i]
             mark = {"pass": "PASS", "fail": "FAIL"}.get(r.verdict, r.verdict)
-            cells.append(_c(f"{r.measured} — {mark}" if r.measured != "—" else mark))
+            value = r.diff.mean if r.diff is not None else None
+            cells.append(Cell(mark, value, r.passed, "" if r.measured == "—" else r.measured))
         rows.append(cells)
-    section.blocks.append(
-        Paragraph(
-            "The paper's claims (Tables 2–3), each with an acceptance rule stated before measuring, "
-            f"judged on this run's synthetic frames against exact depth, no outliers, fit region "
-            f"`{region}`. A difference is a paired 95 % bootstrap interval over frames (mean "
-            '[low, high], n frames); "beats" needs the whole interval below 0, otherwise it is '
-            '"not resolved". The student row compares the students of this run\'s `[student]` space.'
-        )
-    )
-    section.blocks.append(Table(header, rows, caption="Reproduction verdict", anchor="verdict"))
     summary = []
     for sp in spaces:
         measured = [r for r in verdicts[sp] if r.verdict != "not measured"]
         passed = sum(r.passed for r in measured)
         summary.append(f"{sp}-space fits: {passed} of {len(measured)} measured claims pass")
-    section.blocks.append(Paragraph("**Verdict:** " + "; ".join(summary) + "."))
-    findings = []
-    for sp in spaces:
-        by_key = {r.claim.key: r for r in verdicts[sp]}
-        mask = by_key["masking_helps_ransac"]
-        if mask.diff is not None:
-            word = (
-                "masking helps RANSAC"
-                if mask.passed
-                else "masking hurts RANSAC"
-                if mask.verdict == "fail"
-                else "the effect of masking on RANSAC is not resolved"
-            )
-            findings.append(f"In {sp} space, {word}: ΔAbsRel {mask.measured}.")
-        best = [m for m in HYBRIDS if by_key[f"{m}_beats_baseline"].passed]
-        findings.append(
-            f"In {sp} space, {len(best)} of {len(HYBRIDS)} hybrids beat the baseline with a paired interval"
-            + (f" ({', '.join(best)})." if best else ".")
+    section.blocks.append(
+        Table(header, rows, caption="Reproduction verdict: " + "; ".join(summary), anchor="verdict")
+    )
+    section.blocks.append(
+        Paragraph(
+            "Each claim of the paper (Tables 2–3) has an acceptance rule stated before measuring; a "
+            'difference is mean [low, high] (n frames) of a paired bootstrap; "beats" needs the whole '
+            'interval below 0, otherwise it is "not resolved". The student row compares the students '
+            "of this run's `[student]` space. Details: [pseudo-label tables](#pseudo-labels), "
+            "[students](#students), [outlier stress](#outlier-stress), [panels](#panels), "
+            "[run facts](#run-facts)."
         )
-    section.blocks.append(Paragraph(" ".join(findings)))
+    )
     return section
 
 

@@ -19,9 +19,9 @@ from rsd.report.document import (
     Note,
     Paragraph,
     Section,
-    SideBySide,
     Table,
 )
+from rsd.report.paper import PAPER_METHODS
 from rsd.report.results import SeriesKey, Setting
 from rsd.report.sections._common import (
     HEADLINE_METRIC,
@@ -50,6 +50,14 @@ from rsd.report.verdict import (
 )
 
 
+def _table_rows(rows: Sequence[RowKey]) -> tuple[list[RowKey], list[RowKey]]:
+    """The paper's five methods (and the `exact` label source of students), and the other
+    estimators with the baseline as their reference row."""
+    paper = [r for r in rows if r[0] in PAPER_METHODS or r[0] == "exact"]
+    others = [r for r in rows if r not in paper]
+    return paper, ([r for r in paper if r[0] == "baseline"] + others if others else [])
+
+
 def _quality_blocks(
     ctx: _Ctx,
     series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
@@ -60,26 +68,35 @@ def _quality_blocks(
     anchor: str,
     row_name: Callable[[RowKey], str] | None = None,
 ) -> tuple[list[Block], dict[str, RowSummaries]]:
-    """Side-by-side tables (one per ground truth) at one setting, and ranking disagreements."""
+    """The headline tables at one setting and the ranking notes.
+
+    Against the first ground truth (exact depth where stored): the paper's five methods, then the
+    other estimators (a second table, anchor ``...-others``); against every other ground truth the
+    same two tables inside one collapsed group, with the full ranking disagreements.
+    """
     chosen = {k: v for k, v in series.items() if k.setting == setting}
     gts = gt_order({k.gt for k in chosen})
-    rows = _rows_of(chosen)
+    paper_rows, other_rows = _table_rows(_rows_of(chosen))
+    rows = paper_rows + [r for r in other_rows if r not in paper_rows]
     by_gt: dict[str, RowSummaries] = {}
-    tables: list[Block] = []
+    tables: dict[str, list[Block]] = {}
     for gt in gts:
         by_gt[gt] = summarize_series(chosen, row_of=_method_rows(gt=gt))
-        tables.append(
+        tables[gt] = [
             quality_table(
                 by_gt[gt],
-                rows=rows,
+                rows=which,
                 row_header=row_header,
                 metrics=ctx.metrics,
-                baseline_of=_baseline_of(rows),
-                caption=f"{what} against {gt_label(gt)}, {_setting_label(setting)}",
-                anchor=_anchor(anchor, gt, *setting),
+                baseline_of=_baseline_of(which),
+                caption=f"{what} against {gt_label(gt)}, {_setting_label(setting)}"
+                + (": the paper's methods" if suffix == "" else ": the other estimators"),
+                anchor=_anchor(anchor, gt, *setting) + suffix,
             )
-        )
-    blocks: list[Block] = [SideBySide(tables)]
+            for which, suffix in ((paper_rows, ""), (other_rows, "-others"))
+            if which
+        ]
+    blocks: list[Block] = list(tables[gts[0]]) if gts else []
     shortfalls: dict[str, list[str]] = {}
     for gt in gts:
         counts = {
@@ -97,31 +114,47 @@ def _quality_blocks(
                 f"(failed or missing frames, see Run facts): {short}."
             )
         )
-    if "exact" in by_gt:
-        for gt in gts:
-            if gt == "exact":
-                continue
-            lines = ranking_disagreements(
-                by_gt["exact"],
-                by_gt[gt],
-                metrics=ctx.metrics,
-                label_a=gt_label("exact"),
-                label_b=gt_label(gt),
-                name=row_name or _row_name,
+    summary: list[str] = []
+    inner: list[Block] = []
+    for gt in gts[1:]:
+        inner += tables[gt]
+        if gts[0] != "exact" or "exact" not in by_gt:
+            continue
+        lines = ranking_disagreements(
+            by_gt["exact"],
+            by_gt[gt],
+            metrics=ctx.metrics,
+            label_a=gt_label("exact"),
+            label_b=gt_label(gt),
+            name=row_name or _row_name,
+        )
+        named = " ".join(ln.split(f", {gt_label('exact')} puts")[0] for ln in lines)
+        columns = sum(1 for m in ctx.metrics if metric_label(m) in named)
+        summary.append(
+            f"{gt_label(gt)} orders the rows as exact depth does in "
+            f"{len(ctx.metrics) - columns} of {len(ctx.metrics)} columns"
+        )
+        if lines:
+            inner.append(
+                Paragraph(f"**Ranking: exact depth vs {gt_label(gt)} disagree.** " + " ".join(lines))
             )
-            if lines:
-                blocks.append(
-                    Paragraph(
-                        f"**Ranking: exact depth vs {gt_label(gt)} disagree.** " + " ".join(lines)
-                    )
+        else:
+            inner.append(
+                Paragraph(
+                    f"**Ranking:** exact depth and {gt_label(gt)} agree on the order of "
+                    "the rows in every column."
                 )
-            else:
-                blocks.append(
-                    Paragraph(
-                        f"**Ranking:** exact depth and {gt_label(gt)} agree on the order of "
-                        "the rows in every column."
-                    )
-                )
+            )
+    if summary:
+        blocks.append(Paragraph("**Ranking against LiDAR:** " + "; ".join(summary) + "."))
+    if inner:
+        blocks.append(
+            Details(
+                f"{what} against {', '.join(gt_label(g) for g in gts[1:])}, {_setting_label(setting)}, "
+                "and the ranking disagreements",
+                inner,
+            )
+        )
     return blocks, by_gt
 
 

@@ -109,9 +109,10 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
         section.blocks.append(
             ctx.figure(
                 "outlier-stress",
-                figs.stress_figure(curves, metric=metric),
+                lambda: (figs.stress_figure(curves, metric=metric), None),
                 f"{metric_label(metric)} vs outlier rate; rings mark breakdown points.",
-            )
+                key=(curves, metric),
+            )[0]
         )
         table_rows: list[list[Cell]] = []
         for c in curves:
@@ -186,10 +187,13 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
         section.blocks.append(
             ctx.figure(
                 "fit-error",
-                figs.calibration_error_figure(swept),
-                "Fitted (s, t) against the relative teacher's true map: median |s/s_true − 1| "
-                "and median |t − t_true| over frames (solid: depth fit, dashed: disparity fit).",
-            )
+                lambda: (figs.calibration_error_figure(swept), None),
+                "Fitted (s, t) against the relative teacher's true map, median over frames: the "
+                "scale error |s/s_true − 1| (no unit) and the shift error |t − t_true|, one row per "
+                "fit space because the shift has the space's unit (m for depth fits, 1/m for "
+                "disparity fits).",
+                key=swept,
+            )[0]
         )
     if errors:
         fit_rows = [
