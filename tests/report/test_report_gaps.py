@@ -123,7 +123,7 @@ def test_missing_and_unreadable_artifacts_are_named_in_the_panel(tmp_path: Path)
     text = _md(out)
     note = next(ln for ln in text.splitlines() if ln.startswith("> **Note.** `urban/s7/f000000`:"))
     assert "lidar_raw: file missing" in note and "teacher_metric: unreadable" in note
-    assert (out / "figures" / "panel-0.png").is_file()
+    assert (out / "figures" / "panel-0.jpg").is_file()
 
 
 def test_report_built_inside_a_run_from_the_bench_store(tmp_path: Path) -> None:

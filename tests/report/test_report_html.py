@@ -25,14 +25,15 @@ def test_html_has_no_external_references(full_report: Path) -> None:
     refs = re.findall(r'\b(?:src|href)\s*=\s*"([^"]*)"', page)
     assert refs, "expected embedded figures and in-page links"
     for ref in refs:
-        assert ref.startswith(("data:image/png;base64,", "#")), ref[:60]
+        assert ref.startswith(("data:image/png;base64,", "data:image/jpeg;base64,", "#")), ref[:60]
     all_ids = re.findall(r'\bid="([^"]+)"', page)
     assert len(all_ids) == len(set(all_ids)), "duplicate element ids"
     ids = set(all_ids)
     for ref in refs:
         if ref.startswith("#"):
             assert ref[1:] in ids, f"dangling anchor {ref}"
-    assert page.count("data:image/png;base64,") == 5  # stress, fit error, 3 panels
+    assert page.count("data:image/png;base64,") == 2  # stress, fit error
+    assert page.count("data:image/jpeg;base64,") == 3  # 3 panels
 
 
 def test_markdown_references_figures_relatively(full_report: Path) -> None:

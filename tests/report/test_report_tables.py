@@ -92,9 +92,15 @@ def test_student_tables_equal_the_store(full_store: Path, full_report: Path) -> 
 
 
 def test_ranking_disagreement_line_names_the_swapped_methods(full_report: Path) -> None:
-    text = (full_report / "report.md").read_text()
+    # The full disagreement is in details.md; report.md says in how many columns the orders agree.
+    text = (full_report / "details.md").read_text()
+    summary = next(ln for ln in (full_report / "report.md").read_text().splitlines()
+                   if ln.startswith("**Ranking against LiDAR:**"))
     # The factory swaps mse and ransac against LiDAR: exact ranks mse ahead, LiDAR ransac.
     line = next(ln for ln in text.splitlines() if ln.startswith("**Ranking: exact depth vs LiDAR (raw) disagree.**"))
+    named = line.split(", exact depth puts")[0]
+    swapped = sum(label in named for label in METRIC_COLUMNS if label != "SqRel ↓")
+    assert swapped >= 1 and f"LiDAR (raw) orders the rows as exact depth does in {6 - swapped} of 6 columns" in summary
     assert "mse (depth) ahead of ransac (depth)" in line
     assert "LiDAR (raw) orders" in line
 
