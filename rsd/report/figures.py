@@ -8,7 +8,8 @@ and a regenerated, committed report shows small diffs.
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import matplotlib
@@ -19,7 +20,7 @@ from matplotlib.lines import Line2D
 from rsd.report._format import method_order, metric_label, space_order
 from rsd.report.stress import FitError, StressCurve
 
-__all__ = ["calibration_error_figure", "method_colours", "save_figure", "stress_figure"]
+__all__ = ["Style", "calibration_error_figure", "method_styles", "save_figure", "stress_figure"]
 
 _SALT = "rsd-report"
 _LINESTYLES = {"depth": "-", "disparity": "--"}
@@ -47,22 +48,65 @@ def save_figure(
     return png.getvalue(), out.getvalue()
 
 
-def method_colours(methods: Sequence[str]) -> dict[str, tuple[float, float, float, float]]:
-    """A fixed colour per method (tab10 in the report's method order)."""
-    cmap = matplotlib.colormaps["tab10"]
-    return {m: cmap(i % 10) for i, m in enumerate(method_order(methods))}
+@dataclass(frozen=True)
+class Style:
+    """How one method is drawn: colour, marker, line style and width, and whether it is one of
+    the paper's five (drawn bold, with its interval band) or another estimator (thin, no band)."""
+
+    colour: str
+    marker: str
+    line: str = "-"
+    width: float = 1.8
+    emphasised: bool = True
+
+
+# Okabe & Ito's colour-blind-safe palette for the paper's five methods and the oracle; every
+# method also has its own marker, so that the figures read in grey print.
+_PAPER_STYLES = {
+    "baseline": Style("#000000", "s", "--"),
+    "mse": Style("#E69F00", "o"),
+    "masked_mse": Style("#56B4E9", "^"),
+    "ransac": Style("#009E73", "D"),
+    "masked_ransac": Style("#D55E00", "v"),
+    "oracle": Style("#CC79A7", "*", ":"),
+}
+# Paul Tol's muted palette (colour-blind safe) and further markers for the other estimators.
+_OTHER_COLOURS = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77", "#882255", "#AA4499")
+_OTHER_MARKERS = ("P", "X", "h", "<", ">", "p", "d", "8", "H", "1", "2", "3")
+
+
+def method_styles(methods: Iterable[str]) -> dict[str, Style]:
+    """A fixed :class:`Style` per method: the paper's five and the oracle always the same, the
+    other estimators by their place in the report's method order (a distinct colour and marker
+    each, for up to 8 and 12 of them)."""
+    names = set(methods)
+    out: dict[str, Style] = {}
+    others = [m for m in method_order(names) if m not in _PAPER_STYLES]
+    for m in names & set(_PAPER_STYLES):
+        out[m] = _PAPER_STYLES[m]
+    for i, m in enumerate(others):
+        out[m] = Style(_OTHER_COLOURS[i % len(_OTHER_COLOURS)], _OTHER_MARKERS[i % len(_OTHER_MARKERS)],
+                       "-", 1.0, False)
+    return out
+
+
+def _plot_order(methods: Iterable[str]) -> list[str]:
+    """Other estimators first, so that the paper's five are drawn on top."""
+    order = method_order(set(methods))
+    return [m for m in order if m not in _PAPER_STYLES] + [m for m in order if m in _PAPER_STYLES]
 
 
 def stress_figure(curves: Sequence[StressCurve], *, metric: str) -> MplFigure:
     """``metric`` vs outlier rate: one panel per (fit space, outlier model), one line per method.
 
-    The baseline is the dashed grey line; a method's breakdown point is a black ring.
+    The paper's five methods are bold lines with their 95 % interval band, the other estimators
+    thin lines without; the oracle (a perfect fit) is dotted. A breakdown point is a black ring.
     """
     models = sorted({c.outlier_model for c in curves})
     spaces = space_order({c.space for c in curves})
-    colours = method_colours([c.method for c in curves])
-    order = method_order(colours)
-    fig = MplFigure(figsize=(max(3.6 * len(models) + 0.8, 6.4), 2.9 * len(spaces) + 0.9))
+    styles = method_styles([c.method for c in curves] + ["baseline"])
+    order = _plot_order(styles)
+    fig = MplFigure(figsize=(max(3.6 * len(models) + 0.8, 6.4), 2.9 * len(spaces) + 1.2))
     axes = fig.subplots(len(spaces), len(models), squeeze=False, sharex=True)
     for i, space in enumerate(spaces):
         for j, model in enumerate(models):
@@ -70,51 +114,76 @@ def stress_figure(curves: Sequence[StressCurve], *, metric: str) -> MplFigure:
             chosen = [c for c in curves if c.space == space and c.outlier_model == model]
             base_drawn = False
             for c in sorted(chosen, key=lambda c: order.index(c.method)):
+                st = styles[c.method]
                 x = [100 * r for r in c.rates]
                 y = [s.mean for s in c.summaries]
-                ax.plot(x, y, marker="o", ms=3, lw=1.4, color=colours[c.method], label=c.method)
-                ax.fill_between(
-                    x, [s.low for s in c.summaries], [s.high for s in c.summaries],
-                    color=colours[c.method], alpha=0.12, lw=0,
-                )
+                ax.plot(x, y, marker=st.marker, ms=5 if st.emphasised else 3.5, lw=st.width, ls=st.line,
+                        color=st.colour, label=c.method, alpha=1.0 if st.emphasised else 0.8,
+                        zorder=3 if st.emphasised else 2)
+                if st.emphasised:
+                    ax.fill_between(
+                        x, [s.low for s in c.summaries], [s.high for s in c.summaries],
+                        color=st.colour, alpha=0.12, lw=0,
+                    )
                 if c.breakdown is not None:
                     k = c.rates.index(c.breakdown)
-                    ax.plot([x[k]], [y[k]], marker="o", ms=10, mfc="none", mec="black", mew=1.4)
+                    ax.plot([x[k]], [y[k]], marker="o", ms=11, mfc="none", mec="black", mew=1.2, zorder=4)
                 if not base_drawn and all(b is not None for b in c.baseline):
-                    ax.plot(x, c.baseline, ls="--", color="0.45", lw=1.2, label="baseline")
+                    b = styles["baseline"]
+                    ax.plot(x, c.baseline, ls=b.line, marker=b.marker, ms=4, color=b.colour, lw=1.4,
+                            label="baseline", zorder=3)
                     base_drawn = True
             ax.set_title(f"{model} outliers, {space} fit", fontsize=9)
             ax.grid(alpha=0.3)
             if i == len(spaces) - 1:
-                ax.set_xlabel("outlier rate (%)")
+                ax.set_xlabel("outlier rate (% of pixels)")
             if j == 0:
-                ax.set_ylabel(metric_label(metric))
+                ax.set_ylabel(f"{metric_label(metric)} (no unit)")
+    handles, labels = _legend_entries(axes)
+    ring = Line2D([], [], marker="o", ms=9, mfc="none", mec="black", ls="none")
+    _legend_below(fig, [*handles, ring], [*labels, "breakdown point"])
+    return fig
+
+
+def _legend_entries(axes: Any) -> tuple[list[Any], list[str]]:
     handles, labels = [], []
     for ax in axes.flat:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    ring = Line2D([], [], marker="o", ms=9, mfc="none", mec="black", ls="none")
-    _legend_below(fig, [*handles, ring], [*labels, "breakdown point"])
-    return fig
+    order = _plot_order(labels)
+    ranked = sorted(zip(handles, labels), key=lambda hl: (hl[1] not in _PAPER_STYLES, order.index(hl[1])))
+    return [h for h, _ in ranked], [lab for _, lab in ranked]
+
+
+_SHIFT_UNIT = {"depth": "m", "disparity": "1/m"}
 
 
 def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
-    """Median fitted scale and shift error vs outlier rate, one column per outlier model."""
+    """Median fitted scale and shift error vs outlier rate, one column per outlier model.
+
+    Row 1 is the scale error |s/s_true − 1| (no unit) of every fit; then one row of the shift
+    error |t − t_true| per fit space, because the shift has the space's unit (m in depth,
+    1/m in disparity): no axis mixes units. Line style marks the fit space in the scale row.
+    """
     models = sorted({e.outlier_model for e in errors})
-    colours = method_colours([e.method for e in errors])
-    fig = MplFigure(figsize=(max(3.6 * len(models) + 0.8, 6.4), 6.2))
-    axes = fig.subplots(2, len(models), squeeze=False, sharex=True)
-    order = method_order(colours)
+    # Only spaces with a true map to compare against (the teacher is affine in one of them).
+    spaces = space_order({e.space for e in errors if e.shift_error is not None or e.scale_error is not None})
+    styles = method_styles(e.method for e in errors)
+    order = _plot_order(styles)
+    rows: list[tuple[str, str | None, str]] = [("scale_error", None, "median |s/s_true − 1| (no unit)")]
+    rows += [("shift_error", sp, f"median |t − t_true| ({_SHIFT_UNIT.get(sp, 'unit of the ' + sp + ' space')}), {sp} fit")
+             for sp in spaces if any(e.space == sp and e.shift_error is not None for e in errors)]
+    fig = MplFigure(figsize=(max(3.6 * len(models) + 0.8, 6.4), 2.6 * len(rows) + 1.2))
+    axes = fig.subplots(len(rows), len(models), squeeze=False, sharex=True)
     lines = sorted({(e.method, e.space) for e in errors}, key=lambda ms: (order.index(ms[0]), ms[1]))
     for j, model in enumerate(models):
-        for row, attr, label in (
-            (0, "scale_error", "median |s/s_true − 1|"),
-            (1, "shift_error", "median |t − t_true|"),
-        ):
+        for row, (attr, only, label) in enumerate(rows):
             ax = axes[row][j]
             for method, space in lines:
+                if only is not None and space != only:
+                    continue
                 pts = sorted(
                     (e.outlier_rate, getattr(e, attr))
                     for e in errors
@@ -123,25 +192,23 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
                 )
                 if not pts:
                     continue
+                st = styles[method]
+                ls = st.line if only is not None else _LINESTYLES.get(space, ":")
                 ax.plot(
-                    [100 * r for r, _ in pts], [v for _, v in pts], marker="o", ms=3, lw=1.3,
-                    color=colours[method], ls=_LINESTYLES.get(space, ":"),
-                    label=f"{method} ({space})",
+                    [100 * r for r, _ in pts], [v for _, v in pts], marker=st.marker,
+                    ms=4 if st.emphasised else 3, lw=st.width, color=st.colour, ls=ls,
+                    label=method, alpha=1.0 if st.emphasised else 0.8,
                 )
             ax.grid(alpha=0.3)
             if row == 0:
                 ax.set_title(f"{model} outliers", fontsize=9)
-            else:
-                ax.set_xlabel("outlier rate (%)")
+            if row == len(rows) - 1:
+                ax.set_xlabel("outlier rate (% of pixels)")
             if j == 0:
-                ax.set_ylabel(label)
-    handles, labels = [], []
-    for ax in axes.flat:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab not in labels:
-                handles.append(h)
-                labels.append(lab)
-    _legend_below(fig, handles, labels)
+                ax.set_ylabel(label, fontsize=8)
+    handles, labels = _legend_entries(axes)
+    space_keys = [Line2D([], [], color="0.3", ls=_LINESTYLES.get(sp, ":")) for sp in spaces]
+    _legend_below(fig, [*handles, *space_keys], [*labels, *(f"{sp} fit (scale row)" for sp in spaces)])
     return fig
 
 
