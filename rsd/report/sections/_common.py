@@ -23,6 +23,7 @@ from rsd.report.document import (
     Cell,
     Figure,
 )
+from rsd.report.paper import PAPER_METHODS
 from rsd.report.results import Results, SeriesKey, Setting
 from rsd.report.tables import (
     RowKey,
@@ -158,8 +159,18 @@ class _Ctx:
                 write_bytes_atomic(self.cache / f"{digest}.{ext}", image)
                 if svg_bytes is not None:
                     write_bytes_atomic(self.cache / f"{digest}.svg", svg_bytes)
-                write_bytes_atomic(self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode())
+                write_bytes_atomic(
+                    self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode()
+                )
         return Figure(name, caption, image, svg_bytes, caption, ext), extra
+
+
+def _table_rows(rows: Sequence[RowKey]) -> tuple[list[RowKey], list[RowKey]]:
+    """The paper's five methods (and the `exact` label source of students), and the other
+    estimators with the baseline as their reference row."""
+    paper = [r for r in rows if r[0] in PAPER_METHODS or r[0] == "exact"]
+    others = [r for r in rows if r not in paper]
+    return paper, ([r for r in paper if r[0] == "baseline"] + others if others else [])
 
 
 def headline_setting(settings: Sequence[Setting]) -> Setting | None:

@@ -22,6 +22,7 @@ from rsd.report.sections._common import (
     _method_rows,
     _rows_of,
     _setting_label,
+    _table_rows,
 )
 from rsd.report.tables import (
     region_table,
@@ -56,6 +57,7 @@ def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Se
             continue
         regions = sorted({k.region for k in series}, key=region_sort_key)
         rows = _rows_of(series)
+        paper_rows, other_rows = _table_rows(rows)
         gts = gt_order({k.gt for k in series})
         main = (gts[0], HEADLINE_METRIC if HEADLINE_METRIC in ctx.metrics else ctx.metrics[0])
         tables: dict[tuple[str, str], Table] = {}
@@ -66,17 +68,26 @@ def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Se
                     row_of=_method_rows(gt=gt, metric=metric),
                     column_of=lambda k: k.region,
                 )
-                if sums:
-                    tables[(gt, metric)] = region_table(
+                if not sums:
+                    continue
+                # The first table shows the paper's five; the other estimators follow in the details.
+                for which, suffix in (
+                    ((paper_rows, ""), (other_rows, "-others"))
+                    if (gt, metric) == main
+                    else ((paper_rows or rows, ""),)
+                ):
+                    if not which:
+                        continue
+                    tables[(gt, metric + suffix)] = region_table(
                         sums,
-                        rows=rows,
+                        rows=which,
                         row_header=("method", "space"),
                         regions=regions,
                         region_labels=[_region_label(r) for r in regions],
                         metric=metric,
                         caption=f"{metric_label(metric)} by {what}, against {gt_label(gt)}, "
-                        f"{_setting_label(setting)}",
-                        anchor=_anchor("breakdown", prefix, gt, metric),
+                        f"{_setting_label(setting)}" + (", the other estimators" if suffix else ""),
+                        anchor=_anchor("breakdown", prefix, gt, metric) + suffix,
                     )
         first = tables.pop(main, None)
         if first is not None:

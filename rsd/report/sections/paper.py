@@ -17,7 +17,13 @@ from rsd.report.document import (
     Section,
     Table,
 )
-from rsd.report.paper import PAPER_PSEUDO_LABELS, PAPER_SPACE, PAPER_STUDENTS, PAPER_TITLE
+from rsd.report.paper import (
+    PAPER_METHODS,
+    PAPER_PSEUDO_LABELS,
+    PAPER_SPACE,
+    PAPER_STUDENTS,
+    PAPER_TITLE,
+)
 from rsd.report.results import SeriesKey, Setting
 from rsd.report.sections._common import _anchor, _c, _Ctx, _setting_label, headline_setting
 from rsd.report.stats import Summary
@@ -67,7 +73,9 @@ def _ours_for_paper(
         return (k.method,) if k.space == want else None
 
     sums = summarize_series(series, row_of=row)
-    return {r[0]: v for r, v in sums.items()}, gt, setting
+    # Beside the paper's rows: its five methods (and the student on exact labels), nothing else.
+    keep = {*PAPER_METHODS, "exact"}
+    return {r[0]: v for r, v in sums.items() if r[0] in keep}, gt, setting
 
 
 def paper_blocks(ctx: _Ctx, *, dataset: str, ours_label: str, anchor: str) -> list[Block]:
@@ -114,7 +122,9 @@ def verdict_section(ctx: _Ctx) -> Section:
         Paragraph(
             "**Findings** (paired 95 % bootstrap intervals of per-frame AbsRel against exact depth, "
             f"no outliers, fit region `{region}`; negative is better): "
-            + " ".join(f"({i}) {s}" for i, s in enumerate(findings(verdicts[headline], space=headline), 1))
+            + " ".join(
+                f"({i}) {s}" for i, s in enumerate(findings(verdicts[headline], space=headline), 1)
+            )
         )
     )
     first = verdicts[spaces[0]]

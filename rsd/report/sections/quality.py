@@ -34,6 +34,7 @@ from rsd.report.sections._common import (
     _row_name,
     _rows_of,
     _setting_label,
+    _table_rows,
     headline_setting,
 )
 from rsd.report.tables import (
@@ -48,14 +49,6 @@ from rsd.report.verdict import (
     paired_by_frame,
     values_by_method,
 )
-
-
-def _table_rows(rows: Sequence[RowKey]) -> tuple[list[RowKey], list[RowKey]]:
-    """The paper's five methods (and the `exact` label source of students), and the other
-    estimators with the baseline as their reference row."""
-    paper = [r for r in rows if r[0] in PAPER_METHODS or r[0] == "exact"]
-    others = [r for r in rows if r not in paper]
-    return paper, ([r for r in paper if r[0] == "baseline"] + others if others else [])
 
 
 def _quality_blocks(
@@ -136,7 +129,9 @@ def _quality_blocks(
         )
         if lines:
             inner.append(
-                Paragraph(f"**Ranking: exact depth vs {gt_label(gt)} disagree.** " + " ".join(lines))
+                Paragraph(
+                    f"**Ranking: exact depth vs {gt_label(gt)} disagree.** " + " ".join(lines)
+                )
             )
         else:
             inner.append(
@@ -186,7 +181,7 @@ def _paired_blocks(
     for space in sorted({sp for _, sp in values}):
         if ("ransac", space) in values and ("mse", space) in values:
             pairs.append(("ransac − mse", space, values[("ransac", space)], values[("mse", space)]))
-    table: list[list[Cell]] = []
+    tables: dict[bool, list[list[Cell]]] = {True: [], False: []}
     for name, space, a, b in pairs:
         d = paired_by_frame(a, b)
         if d is None:
@@ -194,29 +189,39 @@ def _paired_blocks(
         verdict = (
             ("lower" if d.hi < 0 else "higher") if d.resolved else f"not resolved at {d.n} frames"
         )
-        table.append(
+        paper = all(part.strip() in PAPER_METHODS for part in name.split("−"))
+        tables[paper].append(
             [
                 _c(name),
                 _c(space),
-                _c(f"{d.mean:+.4f}"),
+                Cell(f"{d.mean:+.4f}", d.mean),
                 _c(f"[{d.lo:+.4f}, {d.hi:+.4f}]"),
                 _c(str(d.n)),
                 _c(verdict),
             ]
         )
-    if not table:
+    n = len(tables[True]) + len(tables[False])
+    if not n:
         return []
+    header = ["difference", "space", "mean", "paired 95 % interval", "frames", "verdict"]
+    inner: list[Block] = []
+    for paper, suffix, what in (
+        (True, "", "the paper's methods"),
+        (False, "-others", "the other estimators"),
+    ):
+        if tables[paper]:
+            inner.append(
+                Table(
+                    header,
+                    tables[paper],
+                    f"Paired per-frame differences, {what} (negative: the first is better)",
+                    anchor + suffix,
+                )
+            )
     return [
         Details(
-            f"Paired differences of {metric_label(HEADLINE_METRIC)} against exact depth ({len(table)} comparisons)",
-            [
-                Table(
-                    ["difference", "space", "mean", "paired 95 % interval", "frames", "verdict"],
-                    table,
-                    "Paired per-frame differences (negative: the first is better)",
-                    anchor,
-                )
-            ],
+            f"Paired differences of {metric_label(HEADLINE_METRIC)} against exact depth ({n} comparisons)",
+            inner,
         )
     ]
 

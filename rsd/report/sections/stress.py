@@ -11,6 +11,7 @@ from rsd.report._format import (
     metric_label,
 )
 from rsd.report.document import (
+    Block,
     Cell,
     Details,
     Note,
@@ -18,6 +19,7 @@ from rsd.report.document import (
     Section,
     Table,
 )
+from rsd.report.paper import PAPER_METHODS
 from rsd.report.sections._common import (
     _MAX_LISTED,
     CLEAN,
@@ -76,6 +78,24 @@ def _stress_summaries(
     return sums, scored_on
 
 
+def _split(header: list[str], rows: list[list[Cell]], caption: str, anchor: str) -> list[Block]:
+    """The rows of the paper's five methods (and the oracle) as a table, the other estimators'
+    (``anchor-others``) in a collapsed group after it; the first cell of a row is its method."""
+    paper = [r for r in rows if r[0].text in (*PAPER_METHODS, "oracle")]
+    others = [r for r in rows if r not in paper]
+    blocks: list[Block] = (
+        [Table(header, paper, f"{caption}: the paper's methods", anchor)] if paper else []
+    )
+    if others:
+        blocks.append(
+            Details(
+                f"{caption}: the other estimators ({len(others)} rows)",
+                [Table(header, others, f"{caption}: the other estimators", f"{anchor}-others")],
+            )
+        )
+    return blocks
+
+
 def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
     section = Section("Outlier stress", "outlier-stress")
     metric = HEADLINE_METRIC
@@ -131,52 +151,48 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
                     _num(c.summaries[-1].mean),
                 ]
             )
-        section.blocks.append(
-            Table(
-                [
-                    "method",
-                    "space",
-                    "outlier model",
-                    "breakdown point",
-                    "rule",
-                    f"{metric_label(metric)} at 0 %",
-                    f"{metric_label(metric)} at max rate",
-                ],
-                table_rows,
-                "Breakdown points",
-                "breakdown-points",
-            )
+        section.blocks += _split(
+            [
+                "method",
+                "space",
+                "outlier model",
+                "breakdown point",
+                "rule",
+                f"{metric_label(metric)} at 0 %",
+                f"{metric_label(metric)} at max rate",
+            ],
+            table_rows,
+            "Breakdown points",
+            "breakdown-points",
         )
     cal = ctx.res.calibrations(dataset=dataset)
     errors = [e for e in fit_errors(cal) if e.method != "baseline"]
     fit_breaks = fit_breakdowns(errors)
     if fit_breaks:
-        section.blocks.append(
-            Table(
+        section.blocks += _split(
+            [
+                "method",
+                "space",
+                "outlier model",
+                "fit breakdown",
+                "median |s/s* − 1| at max rate",
+            ],
+            [
                 [
-                    "method",
-                    "space",
-                    "outlier model",
-                    "fit breakdown",
-                    "median |s/s* − 1| at max rate",
-                ],
-                [
-                    [
-                        _c(b.method),
-                        _c(b.space),
-                        _c(b.outlier_model),
-                        _c(
-                            fmt_rate(b.breakdown)
-                            if b.breakdown is not None
-                            else f"none up to {fmt_rate(b.max_rate)}"
-                        ),
-                        _num(b.error_at_max),
-                    ]
-                    for b in fit_breaks
-                ],
-                "Fit breakdown points (scale error against the true map)",
-                "fit-breakdown-points",
-            )
+                    _c(b.method),
+                    _c(b.space),
+                    _c(b.outlier_model),
+                    _c(
+                        fmt_rate(b.breakdown)
+                        if b.breakdown is not None
+                        else f"none up to {fmt_rate(b.max_rate)}"
+                    ),
+                    _num(b.error_at_max),
+                ]
+                for b in fit_breaks
+            ],
+            "Fit breakdown points (scale error against the true map)",
+            "fit-breakdown-points",
         )
     models = sorted({e.outlier_model for e in errors} - {"none"})
     # The clean fit is every outlier model's 0 % point.
