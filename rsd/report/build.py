@@ -1,7 +1,7 @@
 """``build_report``: read a results store and write ``report.md`` + ``details.md``, ``report.html``,
 ``report.tex`` (on request), ``figures/`` and ``tables/`` (CSV + LaTeX of every table).
 
-The builder only reads the store (:mod:`rsd.report.results`); every number in the report is a
+The builder only reads the store (:mod:`rsd.results.reader`); every number in the report is a
 stored per-frame value or a mean / bootstrap interval of such values (:mod:`rsd.report.stats`).
 Sections that have nothing to show say so, with the reason, instead of failing.
 """
@@ -29,7 +29,6 @@ from rsd.report.document import (
 from rsd.report.export import render_latex, table_csv, table_latex, tables_of
 from rsd.report.html import render_html
 from rsd.report.markdown import DETAILS_FILE, render_details_markdown, render_markdown
-from rsd.report.results import Results, open_results
 from rsd.report.sections._common import _Ctx
 from rsd.report.sections.breakdown import breakdown_section
 from rsd.report.sections.comparison import comparison_section
@@ -40,6 +39,7 @@ from rsd.report.sections.quality import pseudo_label_section, student_section
 from rsd.report.sections.run_facts import run_facts_section
 from rsd.report.sections.stress import stress_section
 from rsd.report.stats import BOOTSTRAP_RESAMPLES, CONFIDENCE, cached_summaries
+from rsd.results.reader import Results, open_results
 
 __all__ = [
     "CACHE_DIR",

@@ -24,10 +24,10 @@ from rsd.report.document import (
     Figure,
 )
 from rsd.report.paper import PAPER_METHODS
-from rsd.report.results import Results, SeriesKey, Setting
 from rsd.report.tables import (
     RowKey,
 )
+from rsd.results.reader import Results, SeriesKey, Setting
 
 HEADLINE_METHOD = ("masked_ransac", "disparity")
 """The paper's proposed method; the qualitative panels follow it when the store has it."""

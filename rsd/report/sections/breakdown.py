@@ -14,7 +14,6 @@ from rsd.report.document import (
     Section,
     Table,
 )
-from rsd.report.results import Setting
 from rsd.report.sections._common import (
     HEADLINE_METRIC,
     _anchor,
@@ -28,6 +27,7 @@ from rsd.report.tables import (
     region_table,
     summarize_series,
 )
+from rsd.results.reader import Setting
 
 
 # -- breakdown by class and distance band ---------------------------------------------------------

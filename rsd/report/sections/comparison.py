@@ -8,7 +8,6 @@ from rsd.report.document import (
     Section,
     Table,
 )
-from rsd.report.results import Results, SeriesKey
 from rsd.report.sections._common import (
     _anchor,
     _Ctx,
@@ -22,6 +21,7 @@ from rsd.report.tables import (
     comparison_table,
     summarize_series,
 )
+from rsd.results.reader import Results, SeriesKey
 
 
 # -- comparison of two runs -----------------------------------------------------------------------

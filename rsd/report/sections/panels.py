@@ -16,7 +16,6 @@ from rsd.report.document import (
 )
 from rsd.report.panels import choose_frames, panel_figure
 from rsd.report.paper import PAPER_METHODS
-from rsd.report.results import Setting
 from rsd.report.sections._common import (
     CLEAN,
     HEADLINE_METHOD,
@@ -28,6 +27,7 @@ from rsd.report.tables import (
     RowKey,
     summarize_series,
 )
+from rsd.results.reader import Setting
 
 
 def _file_key(artifacts: Mapping[tuple[str, str, float], Path]) -> list[tuple[object, ...]]:

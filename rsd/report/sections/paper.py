@@ -24,7 +24,6 @@ from rsd.report.paper import (
     PAPER_STUDENTS,
     PAPER_TITLE,
 )
-from rsd.report.results import SeriesKey, Setting
 from rsd.report.sections._common import _anchor, _c, _Ctx, _setting_label, headline_setting
 from rsd.report.stats import Summary
 from rsd.report.tables import (
@@ -37,6 +36,7 @@ from rsd.report.verdict import (
     paper_verdict,
     verdict_spaces,
 )
+from rsd.results.reader import SeriesKey, Setting
 
 
 # -- paper reference ------------------------------------------------------------------------------

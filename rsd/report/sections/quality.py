@@ -22,7 +22,6 @@ from rsd.report.document import (
     Table,
 )
 from rsd.report.paper import PAPER_METHODS
-from rsd.report.results import SeriesKey, Setting
 from rsd.report.sections._common import (
     HEADLINE_METRIC,
     _anchor,
@@ -49,6 +48,7 @@ from rsd.report.verdict import (
     paired_by_frame,
     values_by_method,
 )
+from rsd.results.reader import SeriesKey, Setting
 
 
 def _quality_blocks(
@@ -311,14 +311,7 @@ def pseudo_label_section(
 
 def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Section:
     section = Section(title, anchor)
-    from rsd.bench.kitti import KITTI_STUDENT_PREFIX
-
-    # Students trained on KITTI pseudo-labels carry the prefix; the others trained on rendered frames.
-    students = [
-        s
-        for s in ctx.res.students()
-        if s.student_id.startswith(KITTI_STUDENT_PREFIX) == (dataset == "kitti")
-    ]
+    students = ctx.res.students(dataset=dataset)
     if students:
         rows = [
             [

@@ -20,6 +20,7 @@ from rsd.report.sections._common import _MAX_LISTED, _anchor, _c, _Ctx, _first_l
 from rsd.report.tables import (
     key_value_table,
 )
+from rsd.results.names import STAGES
 
 # -- run facts ------------------------------------------------------------------------------------
 _ENV_FIRST = (
@@ -168,12 +169,7 @@ def run_facts_section(ctx: _Ctx) -> Section:
     if lidar is not None:
         section.blocks.append(lidar)
     timings = ctx.res.stage_timings()
-    stage_rank = {
-        s: i
-        for i, s in enumerate(
-            ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report")
-        )
-    }
+    stage_rank = {s: i for i, s in enumerate(STAGES)}
     if timings:
         rows = [
             [
