@@ -29,7 +29,7 @@ from rsd.report.document import (
 from rsd.report.export import render_latex, table_csv, table_latex, tables_of
 from rsd.report.html import render_html
 from rsd.report.markdown import DETAILS_FILE, render_details_markdown, render_markdown
-from rsd.report.sections._common import _Ctx
+from rsd.report.sections._common import _Ctx, read_once
 from rsd.report.sections.breakdown import breakdown_section
 from rsd.report.sections.comparison import comparison_section
 from rsd.report.sections.kitti import kitti_section
@@ -107,7 +107,7 @@ def assemble_report(
     against_name: str = "other run",
 ) -> Report:
     """The report of one store as a :class:`~rsd.report.document.Report` (no files written)."""
-    return _assemble(_Ctx(res, _check_metrics(metrics)), against=against, against_name=against_name)
+    return _assemble(_Ctx(read_once(res), _check_metrics(metrics)), against=against, against_name=against_name)
 
 
 def _assemble(ctx: _Ctx, *, against: Results | None, against_name: str) -> Report:
@@ -246,7 +246,7 @@ def build_report(
     out = Path(out_dir)
     cache = out / CACHE_DIR
     with cached_summaries(cache / "summaries.json"), open_results(results_dir) as res:
-        ctx = _Ctx(res, _check_metrics(metrics), cache / "figures")
+        ctx = _Ctx(read_once(res), _check_metrics(metrics), cache / "figures")
         if against is not None:
             with open_results(against) as other:
                 report = _assemble(ctx, against=other, against_name=f"`{Path(against).name}`")

@@ -8,19 +8,29 @@ and a regenerated, committed report shows small diffs.
 from __future__ import annotations
 
 import io
-from collections.abc import Iterable, Sequence
+import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import matplotlib
+import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.lines import Line2D
 
 from rsd.report._format import method_order, metric_label, space_order
+from rsd.report.stats import Summary
 from rsd.report.stress import FitError, StressCurve
 
-__all__ = ["Style", "calibration_error_figure", "method_styles", "save_figure", "stress_figure"]
+__all__ = [
+    "Style",
+    "calibration_error_figure",
+    "distance_figure",
+    "method_styles",
+    "save_figure",
+    "stress_figure",
+]
 
 _SALT = "rsd-report"
 _LINESTYLES = {"depth": "-", "disparity": "--"}
@@ -209,6 +219,37 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
     handles, labels = _legend_entries(axes)
     space_keys = [Line2D([], [], color="0.3", ls=_LINESTYLES.get(sp, ":")) for sp in spaces]
     _legend_below(fig, [*handles, *space_keys], [*labels, *(f"{sp} fit (scale row)" for sp in spaces)])
+    return fig
+
+
+def distance_figure(
+    curves: Mapping[str, Sequence[tuple[float, float, Summary]]], *, metric: str, space: str
+) -> MplFigure:
+    """``metric`` per distance bin of exact depth, one line per method (the paper's five bold
+    with their 95 % bootstrap band). ``curves`` maps a method to ``(low m, high m, summary)``
+    per bin; a point sits at the bin's centre and its bin is shaded on the x axis grid."""
+    styles = method_styles(curves)
+    fig = MplFigure(figsize=(6.4, 3.9))
+    ax = fig.subplots()
+    edges: set[float] = set()
+    for method in _plot_order(curves):
+        pts = sorted(curves[method], key=lambda p: p[0])
+        st = styles[method]
+        x = [(lo + hi) / 2 if math.isfinite(hi) else lo * 1.25 for lo, hi, _ in pts]
+        edges |= {e for lo, hi, _ in pts for e in (lo, hi) if math.isfinite(e)}
+        ax.plot(x, [s.mean for *_, s in pts], marker=st.marker, ms=5 if st.emphasised else 3.5,
+                lw=st.width, ls=st.line, color=st.colour, label=method, zorder=3 if st.emphasised else 2)
+        if st.emphasised:
+            ax.fill_between(x, [s.low for *_, s in pts], [s.high for *_, s in pts], color=st.colour,
+                            alpha=0.12, lw=0)
+    for e in sorted(edges):
+        ax.axvline(e, color="0.85", lw=0.8, zorder=1)
+    ax.set_xlabel("exact depth (m); points at bin centres, grey lines at bin edges")
+    ax.set_ylabel(f"{metric_label(metric)} (no unit)")
+    ax.set_title(f"{metric_label(metric)} by distance, {space}-space fits", fontsize=9)
+    ax.grid(alpha=0.3, axis="y")
+    handles, labels = _legend_entries(np.array([ax]))
+    _legend_below(fig, handles, labels)
     return fig
 
 

@@ -9,7 +9,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from rsd.report import figures as figs
 from rsd.report import panels
@@ -109,6 +109,32 @@ def _code_digest() -> str:
 
 
 _CODE = _code_digest()
+
+
+class _ReadOnce:
+    """The store, with :meth:`~rsd.results.reader.Results.metric_series` read once per distinct
+    query (several sections ask the same one; each read is a scan of the metrics table). Every
+    other attribute is the store's. Callers get a fresh outer dict, so merging into it is safe."""
+
+    def __init__(self, res: Results) -> None:
+        self._res = res
+        self._memo: dict[str, dict[Any, Any]] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._res, name)
+
+    def metric_series(self, **kw: Any) -> dict[Any, Any]:
+        key = repr(
+            sorted((k, tuple(v) if isinstance(v, (list, tuple, set)) else v) for k, v in kw.items())
+        )
+        if key not in self._memo:
+            self._memo[key] = self._res.metric_series(**kw)
+        return dict(self._memo[key])
+
+
+def read_once(res: Results) -> Results:
+    """``res`` behind :class:`_ReadOnce` (typed as the store it stands for)."""
+    return res if isinstance(res, _ReadOnce) else cast(Results, _ReadOnce(res))
 
 
 @dataclass

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
+from rsd.report import figures as figs
 from rsd.report._format import (
     gt_label,
     gt_order,
@@ -9,11 +12,13 @@ from rsd.report._format import (
     region_sort_key,
 )
 from rsd.report.document import (
+    Block,
     Details,
     Note,
     Section,
     Table,
 )
+from rsd.report.paper import PAPER_SPACE
 from rsd.report.sections._common import (
     HEADLINE_METRIC,
     _anchor,
@@ -23,17 +28,69 @@ from rsd.report.sections._common import (
     _setting_label,
     _table_rows,
 )
+from rsd.report.stats import Summary, summarize
 from rsd.report.tables import (
+    RowKey,
     region_table,
     summarize_series,
 )
-from rsd.results.reader import Setting
+from rsd.results.reader import SeriesKey, Setting
 
 
 # -- breakdown by class and distance band ---------------------------------------------------------
 def _region_label(region: str) -> str:
     name = region.split(":", 1)[1]
     return f"{name.replace('-', '–')} m" if region.startswith("band:") else name
+
+
+def _band_edges(region: str) -> tuple[float, float] | None:
+    """``band:10-20`` → (10.0, 20.0); None for a name that is not two numbers."""
+    try:
+        lo, hi = region.split(":", 1)[1].split("-", 1)
+        return float(lo), float(hi)
+    except ValueError:
+        return None
+
+
+def _distance_figure(
+    ctx: _Ctx,
+    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
+    *,
+    gt: str,
+    metric: str,
+    rows: Sequence[RowKey],
+) -> list[Block]:
+    """Error vs distance: the paper's five methods in the headline fit space, per stored band."""
+    spaces = {r[1] for r in rows if r[0] != "baseline"}
+    space = PAPER_SPACE if PAPER_SPACE in spaces else (sorted(spaces)[0] if spaces else "-")
+    curves: dict[str, list[tuple[float, float, Summary]]] = {}
+    for key in series:
+        edges = _band_edges(key.region)
+        if key.gt != gt or key.metric != metric or edges is None:
+            continue
+        if (key.method, key.space) not in rows or (key.method != "baseline" and key.space != space):
+            continue
+        if key.method == "baseline" and any(
+            lo == edges[0] for lo, _, _ in curves.get("baseline", [])
+        ):
+            continue  # the baseline is the same in every space: one line
+        s = summarize([v for _, v in series[key]])
+        if s is not None:
+            curves.setdefault(key.method, []).append((*edges, s))
+    if not curves:
+        return []
+    caption = (
+        f"{metric_label(metric)} against {gt_label(gt)} per distance band of exact depth (the bands "
+        "the store holds), the paper's five methods in "
+        f"{space}-space fits; bands: 95 % bootstrap intervals over frames."
+    )
+    figure, _ = ctx.figure(
+        "error-vs-distance",
+        lambda: (figs.distance_figure(curves, metric=metric, space=space), None),
+        caption,
+        key=(curves, metric, space),
+    )
+    return [figure]
 
 
 def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Section:
@@ -90,6 +147,10 @@ def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Se
                         anchor=_anchor("breakdown", prefix, gt, metric) + suffix,
                     )
         first = tables.pop(main, None)
+        if prefix == "band:":
+            section.blocks += _distance_figure(
+                ctx, series, gt=main[0], metric=main[1], rows=paper_rows
+            )
         if first is not None:
             section.blocks.append(first)
         if tables:
