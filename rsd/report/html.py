@@ -39,6 +39,7 @@ nav { background: #f6f8fa; border: 1px solid #d0d7de; border-radius: 6px; paddin
 #reproducing-the-paper h2 { margin-top: 1rem; }
 #reproducing-the-paper p { margin: .4rem 0; font-size: .9rem; }
 #verdict td, #verdict th { padding: .15rem .4rem; }
+#verdict td.num { text-align: left; }
 table { border-collapse: collapse; margin: .4rem 0 1.2rem; font-size: .82rem; }
 caption { caption-side: top; text-align: left; font-weight: 600; padding: .3rem 0; }
 th, td { border: 1px solid #d0d7de; padding: .25rem .5rem; text-align: left; vertical-align: top; }
