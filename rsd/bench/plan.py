@@ -52,7 +52,7 @@ STAGE_VERSIONS: dict[str, str] = {
     "teachers": "3",
     "pseudo_labels": "3",
     "evaluation": "2",
-    "student": "2",  # 2: students.dataset
+    "student": "3",  # 2: students.dataset; 3: predictions on the preview test frames (artifacts)
     "report": "1",
 }
 
@@ -304,6 +304,7 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
     train = [f for f in suite.frames() if f.split == "train"]
     test = [f for f in suite.frames() if f.split == "test"]
     drives = sorted({(f.recipe, f.seed) for f in suite.frames()})
+    previews = preview_frames(suite)
     for source in st.label_sources:
         space = "-" if source in ("exact", "baseline") else st.space
         setting = OutlierSetting("none", 0.0) if source == "exact" else st.outlier
@@ -316,6 +317,7 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
             "drives": [[r, s] for r, s in drives],
             "train": [[f.recipe, f.seed, f.index, f.frame_id] for f in train],
             "test": [[f.recipe, f.seed, f.index, f.frame_id] for f in test],
+            "previews": sorted(f.frame_id for f in test if f.frame_id in previews),
             **{k: v for k, v in eval_params.items()},
         }
         inputs: dict[str, Any] = {"renders": tuple(plan.renders[d].key for d in drives)}

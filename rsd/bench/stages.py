@@ -409,7 +409,8 @@ def evaluate_prediction(ctx: StageContext) -> Rows:
 # -- student ---------------------------------------------------------------------------------------
 def train_student(ctx: StageContext) -> Rows:
     """Train a student on the train frames' labels (resuming from its checkpoint) and score it on
-    the test frames against every ground truth."""
+    the test frames against every ground truth; its predictions on the preview test frames
+    (``params["previews"]``) are artifacts of kind ``student:<label source>:<space>``."""
     p = ctx.params
     with torch_threads(p["threads"]):  # training and prediction: the suite's thread count
         return _train_and_score(ctx, p)
@@ -435,9 +436,17 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
     train_s = time.perf_counter() - start
     sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
     metrics: list[dict[str, Any]] = []
+    artifacts: list[dict[str, Any]] = []
+    previews = set(p.get("previews", ()))
     for j, (recipe, seed, index, frame_id) in enumerate(p["test"]):
         drive = drives[(recipe, seed)]
         pred = predict(result.model, drive.read_rgb(index))
+        if frame_id in previews:  # the report's Fig. 3-style panel: the student's prediction
+            relative = f"predictions/{j:06d}.npy"
+            (ctx.out / "predictions").mkdir(parents=True, exist_ok=True)
+            _save(ctx.out / relative, np.asarray(pred, dtype=np.float32))
+            kind = f"student:{p['label_source']}:{p['space']}"
+            artifacts.append(_artifact(ctx, frame_id, kind, relative, (p["outlier_model"], p["outlier_rate"])))
         gts = _ground_truths(ctx, drive, index, p["gt"], sensors[j : j + 1])
         identity = {
             "frame_id": frame_id, "subject": "student", "method": p["label_source"], "space": p["space"],
@@ -445,7 +454,10 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
             "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         }  # fmt: skip
         metrics += score_prediction(np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p)
-    return {"students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)], "metrics": metrics}
+    return {
+        "students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)],
+        "metrics": metrics, "artifacts": artifacts,
+    }  # fmt: skip
 
 
 def student_config(p: Mapping[str, Any]) -> Any:

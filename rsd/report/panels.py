@@ -84,13 +84,16 @@ def panel_figure(
     setting: Setting,
     methods: Sequence[str] | None = None,
     space: str | None = None,
+    label_kind: str = "pseudo_label",
 ) -> tuple[MplFigure, list[str]]:
     """The panel of one frame and the list of artifacts it could not show (missing or unreadable).
 
     ``artifacts`` is :meth:`rsd.results.reader.Results.artifacts` of the frame; pseudo-labels
     are the kinds ``pseudo_label:<method>:<space>`` at ``setting`` (or the clean one), of
     ``methods`` only when given (the report shows the paper's five), and of each method only
-    its fit ``space`` when given and stored (else every stored space).
+    its fit ``space`` when given and stored (else every stored space). With
+    ``label_kind="student"`` the lower rows are the students' predictions (kinds
+    ``student:<label source>:<space>``, the paper's Fig. 3), one per label source.
     """
     problems: list[str] = []
 
@@ -115,7 +118,7 @@ def panel_figure(
         ("metric teacher", load("teacher_metric")),
         ("relative teacher (normalised)", load("teacher_relative", relative=True)),
     ]
-    kinds = {k[0] for k in artifacts if k[0].startswith("pseudo_label:")}
+    kinds = {k[0] for k in artifacts if k[0].startswith(f"{label_kind}:")}
     parsed = sorted({tuple(k.split(":", 2)[1:]) for k in kinds if k.count(":") == 2})
     methods = [m for m in method_order(m for m, _ in parsed) if methods is None or m in methods]
     labels = []
@@ -123,7 +126,9 @@ def panel_figure(
         stored = space_order(s for mm, s in parsed if mm == m)
         for sp in [space] if space in stored else stored:
             name = m if sp == "-" else f"{m} ({sp})"
-            labels.append((name, load(f"pseudo_label:{m}:{sp}")))
+            if label_kind == "student":
+                name = f"student on {m} labels" + ("" if sp == "-" else f" ({sp})")
+            labels.append((name, load(f"{label_kind}:{m}:{sp}")))
 
     exact = inputs[1][1]
     shape = next((a.shape[:2] for _, a in inputs if a is not None), (1, 1))

@@ -199,6 +199,18 @@ def _table_rows(rows: Sequence[RowKey]) -> tuple[list[RowKey], list[RowKey]]:
     return paper, ([r for r in paper if r[0] == "baseline"] + others if others else [])
 
 
+def _file_key(artifacts: Mapping[tuple[str, str, float], Path]) -> list[tuple[object, ...]]:
+    """What a panel's pixels depend on: each artifact's path, size and modification time."""
+    out: list[tuple[object, ...]] = []
+    for k, path in sorted(artifacts.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
+        try:
+            st = path.stat()
+            out.append((*k, str(path), st.st_size, st.st_mtime_ns))
+        except OSError:
+            out.append((*k, str(path), None, None))
+    return out
+
+
 def headline_setting(settings: Sequence[Setting]) -> Setting | None:
     """``("none", 0)`` when stored, else the lowest rate (ties: model name); None when empty."""
     if not settings:

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from pathlib import Path
-
 from rsd.report._format import (
     fmt,
     metric_label,
@@ -21,6 +18,7 @@ from rsd.report.sections._common import (
     HEADLINE_METHOD,
     HEADLINE_METRIC,
     _Ctx,
+    _file_key,
     _setting_label,
 )
 from rsd.report.tables import (
@@ -28,18 +26,6 @@ from rsd.report.tables import (
     summarize_series,
 )
 from rsd.results.reader import Setting
-
-
-def _file_key(artifacts: Mapping[tuple[str, str, float], Path]) -> list[tuple[object, ...]]:
-    """What a panel's pixels depend on: each artifact's path, size and modification time."""
-    out: list[tuple[object, ...]] = []
-    for k, path in sorted(artifacts.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
-        try:
-            st = path.stat()
-            out.append((*k, str(path), st.st_size, st.st_mtime_ns))
-        except OSError:
-            out.append((*k, str(path), None, None))
-    return out
 
 
 # -- qualitative panels ---------------------------------------------------------------------------

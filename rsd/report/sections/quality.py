@@ -21,6 +21,7 @@ from rsd.report.document import (
     Section,
     Table,
 )
+from rsd.report.panels import panel_figure
 from rsd.report.paper import PAPER_METHODS
 from rsd.report.sections._common import (
     HEADLINE_METRIC,
@@ -28,6 +29,7 @@ from rsd.report.sections._common import (
     _baseline_of,
     _c,
     _Ctx,
+    _file_key,
     _first_line,
     _method_rows,
     _row_name,
@@ -387,7 +389,40 @@ def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Sect
     )
     section.blocks += blocks
     section.blocks += _student_verdict(series)
+    section.blocks += _student_panel(ctx, setting=setting)
     return section
+
+
+def _student_panel(ctx: _Ctx, *, setting: Setting) -> list[Block]:
+    """The paper's Fig. 3: one test frame's RGB and ground truths, then each student's prediction
+    and its error map (artifact kinds ``student:<label source>:<space>``, written by the bench's
+    student stage for the preview test frames); the first such frame by id."""
+    frames = [
+        f for f in ctx.res.frames_with_artifacts()
+        if any(k[0].startswith("student:") for k in ctx.res.artifacts(f))
+    ]  # fmt: skip
+    if not frames:
+        return [
+            Note(
+                "No student predictions among the artifacts (stores written before the student "
+                "stage saved them), so there is no student panel."
+            )
+        ]
+    frame_id = frames[0]
+    artifacts = ctx.res.artifacts(frame_id)
+    title = f"students on test frame {frame_id}"
+    figure, problems = ctx.figure(
+        "student-panel",
+        lambda: panel_figure(artifacts, title=title, setting=setting, label_kind="student"),
+        f"Students (the paper's Fig. 3) on test frame `{frame_id}`: RGB, ground truths and teachers, "
+        "then each student's prediction per label source with its error map against exact depth.",
+        key=(title, setting, _file_key(artifacts)),
+        svg=False,
+    )
+    blocks: list[Block] = [figure]
+    if problems:
+        blocks.append(Note(f"`{frame_id}`: " + "; ".join(problems) + "."))
+    return blocks
 
 
 def _student_verdict(series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]]) -> list[Block]:
