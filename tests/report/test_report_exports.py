@@ -98,3 +98,30 @@ def test_fit_error_axes_have_one_unit_each() -> None:
     assert len(labels) == 3  # scale, shift in depth (m), shift in disparity (1/m)
     for label in labels:
         assert sum(unit in label for unit in ("(no unit)", "(m)", "(1/m)")) == 1, label
+
+
+def test_student_panel_shows_each_students_prediction(tmp_path: Path) -> None:
+    import sqlite3
+
+    import numpy as np
+
+    from tests.factories import make_results_store
+
+    store = make_results_store(tmp_path / "r", outlier_models=(), artifact_frames=1)
+    before = build_report(store, tmp_path / "before")
+    assert "no student panel" in (before / "report.md").read_text(encoding="utf-8")
+    con = sqlite3.connect(store / "results.sqlite")
+    frame_id, depth = con.execute("SELECT frame_id, path FROM artifacts WHERE kind = 'depth'").fetchone()
+    exact = np.load(store / depth) if str(depth).endswith(".npy") else None
+    shape = exact.shape if exact is not None else (24, 64)
+    for source in ("baseline", "masked_ransac"):
+        path = store / "artifacts" / f"student-{source}.npy"
+        np.save(path, np.full(shape, 10.0 if source == "baseline" else 12.0, dtype=np.float32))
+        con.execute("INSERT INTO artifacts (frame_id, kind, outlier_model, outlier_rate, path) VALUES (?,?,?,?,?)",
+                    (frame_id, f"student:{source}:-", "none", 0.0, str(path.relative_to(store))))
+    con.commit()
+    con.close()
+    out = build_report(store, tmp_path / "after")
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "no student panel" not in md and "figures/student-panel.jpg" in md
+    assert (out / "figures" / "student-panel.jpg").is_file()
