@@ -35,9 +35,10 @@ from rsd.report.sections.comparison import comparison_section
 from rsd.report.sections.kitti import kitti_section
 from rsd.report.sections.panels import panel_section
 from rsd.report.sections.paper import paper_section, verdict_section
-from rsd.report.sections.quality import pseudo_label_section, student_section
+from rsd.report.sections.quality import pseudo_label_section
 from rsd.report.sections.run_facts import run_facts_section
 from rsd.report.sections.stress import stress_section
+from rsd.report.sections.students import student_section
 from rsd.report.stats import BOOTSTRAP_RESAMPLES, CONFIDENCE, cached_summaries
 from rsd.results.reader import Results, open_results
 

@@ -9,7 +9,8 @@ from rsd.report.document import (
 )
 from rsd.report.sections._common import _Ctx
 from rsd.report.sections.paper import paper_blocks
-from rsd.report.sections.quality import pseudo_label_section, student_section
+from rsd.report.sections.quality import pseudo_label_section
+from rsd.report.sections.students import student_section
 
 _KITTI_HELP = (
     "KITTI was not provided: this run has no frame with dataset 'kitti'. To add a real-KITTI "
