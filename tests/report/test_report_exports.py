@@ -60,6 +60,11 @@ def test_cli_format_option(full_store: Path, tmp_path: Path, capsys: pytest.Capt
 
 def test_warm_rebuild_draws_nothing_and_gives_the_same_bytes(full_store: Path, tmp_path: Path,
                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    import shutil
+
+    store = tmp_path / "store"  # a copy: this test touches an artifact file
+    shutil.copytree(full_store, store)
+    full_store = store
     out = build_report(full_store, tmp_path / "warm")
     first = {p.name: p.read_bytes() for p in (out / "figures").iterdir()}
     html = (out / "report.html").read_bytes()

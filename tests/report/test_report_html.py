@@ -32,7 +32,7 @@ def test_html_has_no_external_references(full_report: Path) -> None:
     for ref in refs:
         if ref.startswith("#"):
             assert ref[1:] in ids, f"dangling anchor {ref}"
-    assert page.count("data:image/png;base64,") == 2  # stress, fit error
+    assert page.count("data:image/png;base64,") == 3  # stress, fit error, error vs distance
     assert page.count("data:image/jpeg;base64,") == 3  # 3 panels
 
 
@@ -40,12 +40,12 @@ def test_markdown_references_figures_relatively(full_report: Path) -> None:
     text = (full_report / "report.md").read_text(encoding="utf-8")
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     links = re.findall(r"\]\((figures/[^)]+)\)", text)
-    assert len(images) == 5
+    assert len(images) == 6
     for ref in {*images, *links}:
         assert not ref.startswith(("/", "http")), ref
         assert (full_report / ref).is_file(), ref
     svgs = sorted(p.name for p in (full_report / "figures").glob("*.svg"))
-    assert svgs == ["fit-error.svg", "outlier-stress.svg"]
+    assert svgs == ["error-vs-distance.svg", "fit-error.svg", "outlier-stress.svg"]
 
 
 def _digest(folder: Path) -> dict[str, str]:
