@@ -113,9 +113,22 @@ class Plan:
 
 
 def preview_frames(suite: Suite) -> set[str]:
-    """Frame ids that get preview artifacts: the first ``artifacts.frames`` test frames (then train)."""
+    """Frame ids that get preview artifacts: ``artifacts.frames`` of them, spread over the drives.
+
+    Test frames come first, then train frames; within a split the drives (recipe, seed) take
+    turns in file order: each drive's first frame, then each drive's second frame, and so on. So
+    with at least as many previews as test drives, every test drive has a preview frame and the
+    report's best / median / worst panels can come from different drives.
+    """
+    ordered: list[FrameRef] = []
     frames = suite.frames()
-    ordered = [f for f in frames if f.split == "test"] + [f for f in frames if f.split != "test"]
+    for test in (True, False):
+        drives: dict[tuple[str, int], list[FrameRef]] = {}
+        for f in frames:
+            if (f.split == "test") == test:
+                drives.setdefault((f.recipe, f.seed), []).append(f)
+        for i in range(max((len(v) for v in drives.values()), default=0)):
+            ordered += [v[i] for v in drives.values() if i < len(v)]
     return {f.frame_id for f in ordered[: suite.artifacts.frames]}
 
 

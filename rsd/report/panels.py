@@ -8,13 +8,16 @@ on a second shared scale (0–0.5). The relative teacher is affine-invariant and
 scale: it is shown normalised to its own 1st–99th percentiles. Error maps are a picture of the
 stored pseudo-labels; the tables use only the stored per-frame metrics.
 
-Frame choice (:func:`choose_frames`): among frames with artifacts and a stored per-frame value
-of the headline method, the best, the median (lower median) and the worst by that value.
+Frame choice (:func:`choose_frames`): the test frames of every drive with a stored per-frame
+value of the headline method are ranked by that value; the best, the median (lower median) and
+the worst rank are each shown by the frame with images nearest in rank (best and worst: the
+best- and worst-ranked frames with images) (the bench spreads its
+preview frames over the test drives, :func:`rsd.bench.plan.preview_frames`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,27 +41,44 @@ _ERROR_CMAP = "inferno"
 
 @dataclass(frozen=True)
 class PanelFrame:
-    """A frame picked for a panel and why: ``role`` is 'best', 'median' or 'worst'."""
+    """A frame picked for a panel and why: ``role`` is 'best', 'median' or 'worst'.
+
+    ``rank`` is the frame's 1-based place among the ``of`` ranked frames (1 = best).
+    """
 
     frame_id: str
     role: str
     value: float
+    rank: int = 1
+    of: int = 1
 
 
-def choose_frames(values: Mapping[str, float], *, metric: str) -> list[PanelFrame]:
-    """Best, median and worst frame by ``metric`` (distinct frames; fewer when fewer exist)."""
+def choose_frames(
+    values: Mapping[str, float], *, metric: str, available: Collection[str] | None = None
+) -> list[PanelFrame]:
+    """Best, median and worst frame by ``metric`` (distinct frames; fewer when fewer exist).
+
+    Frames are ranked over every frame of ``values`` (e.g. all test frames of all drives). With
+    ``available`` (the frames that have images), 'best' and 'worst' are the best- and
+    worst-ranked available frames and 'median' the available frame between them nearest to the
+    full ranking's lower median (ties: the better rank); each pick carries its rank among all
+    frames, so it is placed against every frame and not only those with images.
+    """
     if not values:
         return []
     reverse = metric in HIGHER_IS_BETTER
     ranked = sorted(values.items(), key=lambda kv: (-kv[1] if reverse else kv[1], kv[0]))
-    picks = [("best", 0), ("median", (len(ranked) - 1) // 2), ("worst", len(ranked) - 1)]
-    out, seen = [], set()
-    for role, i in picks:
-        fid, v = ranked[i]
-        if fid not in seen:
-            seen.add(fid)
-            out.append(PanelFrame(fid, role, v))
-    return out
+    n = len(ranked)
+    pool = [i for i, (f, _) in enumerate(ranked) if available is None or f in available]
+    if not pool:
+        return []
+    chosen = [("best", pool[0])]
+    if len(pool) > 2:
+        inner = pool[1:-1]
+        chosen.append(("median", min(inner, key=lambda j: (abs(j - (n - 1) // 2), j))))
+    if len(pool) > 1:
+        chosen.append(("worst", pool[-1]))
+    return [PanelFrame(ranked[i][0], role, ranked[i][1], rank=i + 1, of=n) for role, i in chosen]
 
 
 def _pick(artifacts: Mapping[tuple[str, str, float], Path], kind: str, setting: Setting) -> Path | None:

@@ -89,3 +89,17 @@ def test_cli_help_has_an_example(capsys: pytest.CaptureFixture[str]) -> None:
         main(["report", "--help"])
     out = capsys.readouterr().out
     assert "--against" in out and "example:" in out
+
+
+def test_choose_frames_ranks_all_frames_and_shows_those_with_images() -> None:
+    # Ten frames (ranked j0 best .. j9 worst), images for three of them only.
+    values = {f"j{i}": 0.1 + 0.01 * i for i in range(10)}
+    picks = choose_frames(values, metric="abs_rel", available={"j3", "j5", "j7"})
+    assert [(p.role, p.frame_id, p.rank, p.of) for p in picks] == [
+        ("best", "j3", 4, 10), ("median", "j5", 6, 10), ("worst", "j7", 8, 10)
+    ]
+    # Before, the values were restricted to the frames with images: no rank among all frames.
+    two = choose_frames(values, metric="abs_rel", available={"j0", "j9"})
+    assert [(p.role, p.frame_id) for p in two] == [("best", "j0"), ("worst", "j9")]
+    assert choose_frames(values, metric="abs_rel", available=set()) == []
+    assert [p.role for p in choose_frames({"a": 0.1, "b": 0.2}, metric="abs_rel")] == ["best", "worst"]

@@ -55,24 +55,35 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
         ]
         method = min(candidates)[1] if candidates else None
     values: dict[str, float] = {}
+    test = _test_frames(ctx)
     if method is not None:
         for k, rows in series.items():
             if (k.method, k.space) == method:
-                values = {f: v for f, v in rows if v is not None and f in with_art}
-    picks = choose_frames(values, metric=HEADLINE_METRIC)
+                values = {
+                    f: v for f, v in rows if v is not None and (test is None or f in test or f in with_art)
+                }
+    picks = choose_frames(values, metric=HEADLINE_METRIC, available=with_art)
     if picks:
         assert method is not None
+        drives = {f.rsplit("/", 1)[0] for f in values}
+        shown = sum(f in with_art for f in values)
         section.blocks.append(
             Paragraph(
                 f"Frames chosen by the headline method **{method[0]} ({method[1]})**'s per-frame "
-                f"{metric_label(HEADLINE_METRIC)} against exact depth: best, median and worst of "
-                f"the {len(values)} frames with images; {_setting_label(setting)}. The paper's five "
+                f"{metric_label(HEADLINE_METRIC)} against exact depth, ranked over all "
+                f"{len(values)} test frames of {len(drives)} drive(s): the best- and worst-ranked "
+                f"frames with images and the one nearest the median ({shown} frames have images; "
+                f"rank 1 is the best); {_setting_label(setting)}. The paper's five "
                 f"methods in the headline method's fit space ({method[1]}); one colour scale for "
                 "every metric depth map and one for every error map."
             )
         )
         chosen = [
-            (p.frame_id, f"{p.role}: {p.frame_id} ({metric_label(HEADLINE_METRIC)} {fmt(p.value)})")
+            (
+                p.frame_id,
+                f"{p.role}: {p.frame_id} ({metric_label(HEADLINE_METRIC)} {fmt(p.value)}, "
+                f"rank {p.rank} of {p.of})",
+            )
             for p in picks
         ]
     else:
@@ -99,3 +110,14 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
         if problems:
             section.blocks.append(Note(f"`{frame_id}`: " + "; ".join(problems) + "."))
     return section
+
+
+def _test_frames(ctx: _Ctx) -> set[str] | None:
+    """Frame ids of the store's test split (``None`` when the store has no ``frames`` table)."""
+    if not ctx.res.has("frames"):
+        return None
+    cols, rows = ctx.res.table("frames")
+    if "split" not in cols:
+        return None
+    fid, split = cols.index("frame_id"), cols.index("split")
+    return {r[fid] for r in rows if r[split] == "test"}
