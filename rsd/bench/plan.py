@@ -58,7 +58,7 @@ STAGE_VERSIONS: dict[str, str] = {
     "render": "1",
     "sensors": "2",
     "teachers": "3",
-    "pseudo_labels": "4",
+    "pseudo_labels": "5",  # 5: calibration-scatter artifacts (scatter:<method>:<space>) of the preview frames
     "evaluation": "2",
     "student": "4",  # 2: students.dataset; 3: labels from the fused task, training states dropped when done; 4: predictions on the preview test frames (artifacts)
     "report": "1",

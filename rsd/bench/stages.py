@@ -44,6 +44,8 @@ from rsd.bench.tasks import StageContext
 from rsd.results import names
 
 __all__ = [
+    "SCATTER_METHOD",
+    "SCATTER_PIXELS",
     "SOURCE_FILE",
     "calibrate_frame",
     "evaluate_prediction",
@@ -56,6 +58,7 @@ __all__ = [
     "run_metric_teacher",
     "run_relative_teacher",
     "scan_lidar",
+    "scatter_sample",
     "score_prediction",
     "score_regions",
     "student_config",
@@ -414,7 +417,58 @@ def calibrate_frame(ctx: StageContext) -> Rows:
             _save(ctx.out / name, result.depth.astype(np.float16))
         if (method, space, region) in previews:
             artifacts.append(_artifact(ctx, p["frame_id"], f"pseudo_label:{method}:{space}", name, setting))
+            if method == SCATTER_METHOD:  # the report's calibration scatter
+                scatter = f"scatter_{method}_{space}_{region}.npz"
+                np.savez_compressed(ctx.out / scatter, **scatter_sample(metric, relative, result, truth, seed=seed))
+                artifacts.append(_artifact(ctx, p["frame_id"], f"scatter:{method}:{space}", scatter, setting))
     return {"calibrations": calibrations, "metrics": metrics, "artifacts": artifacts}
+
+
+#: The method whose preview fits get a calibration-scatter artifact (the paper's headline).
+SCATTER_METHOD = "masked_ransac"
+#: At most this many pixels in a scatter artifact.
+SCATTER_PIXELS = 5000
+
+
+def scatter_sample(
+    metric: NDArray[np.float32], relative: NDArray[np.float32], result: Any, truth: Mapping[str, Any], *, seed: int
+) -> dict[str, Any]:
+    """The arrays of a ``scatter:<method>:<space>`` artifact: one fit's points in its fit space.
+
+    A uniform subsample (at most :data:`SCATTER_PIXELS`, seeded) of the pixels with a finite
+    relative value and a finite metric depth > 0: ``metric`` (the metric teacher in the fit
+    space's unit, m or 1/m), ``relative`` (no unit), ``support`` (the fit used the pixel) and
+    ``inlier`` (a support pixel with ``|metric - (s·relative + t)| <= threshold``, the definition
+    of the row's ``inlier_fraction``); the fitted ``scale``, ``shift`` (the ``calibrations`` row;
+    NaN on fallback), the teacher's ``true_scale``, ``true_shift`` (NaN where it is not affine
+    in this space), ``threshold``, ``n_valid`` (pixels sampled from), ``space`` and ``unit``.
+    """
+    from rsd.calib.spaces import SPACES
+
+    fit_space = SPACES[result.space]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        valid = np.isfinite(relative) & np.isfinite(metric) & (metric > 0)
+    index = np.flatnonzero(valid)
+    if index.size > SCATTER_PIXELS:
+        index = np.sort(np.random.default_rng(seed).choice(index, SCATTER_PIXELS, replace=False))
+    rel = relative.ravel()[index].astype(np.float64)
+    target = fit_space.to_target(metric.ravel()[index].astype(np.float64))
+    support = result.support.ravel()[index] if result.support is not None else np.zeros(index.size, bool)
+    nan = float("nan")
+    scale = nan if result.scale is None else float(result.scale)
+    shift = nan if result.shift is None else float(result.shift)
+    threshold = nan if result.threshold is None else float(result.threshold)
+    inlier = support & (np.abs(target - (scale * rel + shift)) <= threshold)
+    true_scale, true_shift = _true_map(truth, result.space)
+    return {
+        "metric": target.astype(np.float32), "relative": rel.astype(np.float32),
+        "support": support.astype(bool), "inlier": inlier.astype(bool),
+        "scale": np.float64(scale), "shift": np.float64(shift),
+        "true_scale": np.float64(nan if true_scale is None else true_scale),
+        "true_shift": np.float64(nan if true_shift is None else true_shift),
+        "threshold": np.float64(threshold), "n_valid": np.int64(np.count_nonzero(valid)),
+        "space": np.str_(result.space), "unit": np.str_(fit_space.unit),
+    }  # fmt: skip
 
 
 # -- evaluation ------------------------------------------------------------------------------------

@@ -33,7 +33,7 @@ from rsd.report.sections._common import _Ctx, read_once
 from rsd.report.sections.breakdown import breakdown_section
 from rsd.report.sections.comparison import comparison_section
 from rsd.report.sections.kitti import kitti_section
-from rsd.report.sections.panels import panel_section
+from rsd.report.sections.panels import panel_section, scatter_section
 from rsd.report.sections.paper import paper_section, verdict_section
 from rsd.report.sections.quality import pseudo_label_section
 from rsd.report.sections.run_facts import run_facts_section
@@ -127,6 +127,7 @@ def _assemble(ctx: _Ctx, *, against: Results | None, against_name: str) -> Repor
     sections.append(paper_section(ctx))
     sections.append(stress_section(ctx, dataset="synthetic"))
     sections.append(panel_section(ctx, dataset="synthetic", setting=setting))
+    sections.append(scatter_section(ctx, setting=setting))
     sections.append(breakdown_section(ctx, dataset="synthetic", setting=setting))
     sections.append(kitti_section(ctx))
     sections.append(run_facts_section(ctx))

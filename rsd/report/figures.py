@@ -29,6 +29,7 @@ __all__ = [
     "distance_figure",
     "method_styles",
     "save_figure",
+    "scatter_figure",
     "stress_figure",
 ]
 
@@ -260,3 +261,60 @@ def _legend_below(fig: MplFigure, handles: list[Any], labels: list[str]) -> None
     rows = -(-len(labels) // ncol)
     fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, min(0.4, (0.25 * rows + 0.15) / height), 1, 1))
+
+
+_TARGET_LABEL = {"depth": "metric teacher depth (m)", "disparity": "metric teacher inverse depth (1/m)"}
+
+
+def scatter_figure(rows: Sequence[tuple[str, Sequence[Mapping[str, Any]]]]) -> MplFigure:
+    """The calibration scatter: the metric teacher vs the relative teacher in the fit space.
+
+    ``rows`` is ``[(row title, [sample, ...]), ...]``, one row per frame and one panel per
+    sample, each a ``scatter:<method>:<space>`` artifact's arrays
+    (:func:`rsd.bench.stages.scatter_sample`). A panel shows the sampled pixels outside the
+    support (grey), the support's outliers (orange) and inliers (blue), the fitted line
+    ``s·rel + t`` (solid) and the relative teacher's true map (dashed, where it is affine in
+    that space). The y axis has the space's unit (m or 1/m), the x axis none.
+    """
+    ncols = max((len(samples) for _, samples in rows), default=1)
+    fig = MplFigure(figsize=(3.4 * ncols + 0.6, 3.0 * len(rows) + 0.9))
+    axes = fig.subplots(len(rows), ncols, squeeze=False)
+    for i, (title, samples) in enumerate(rows):
+        for j in range(ncols):
+            ax = axes[i][j]
+            if j >= len(samples):
+                ax.set_axis_off()
+                continue
+            sm = samples[j]
+            rel, y = np.asarray(sm["relative"], float), np.asarray(sm["metric"], float)
+            support, inlier = np.asarray(sm["support"], bool), np.asarray(sm["inlier"], bool)
+            groups = (
+                (~support, "0.75", "not in the support"),
+                (support & ~inlier, "#E69F00", "support: outlier"),
+                (inlier, "#0072B2", "support: inlier"),
+            )
+            for mask, colour, label in groups:
+                ax.scatter(rel[mask], y[mask], s=3, c=colour, lw=0, label=label, rasterized=True)
+            if rel.size:
+                xs = np.array([float(rel.min()), float(rel.max())])
+                for s_key, t_key, colour, ls, label in (
+                    ("scale", "shift", "#D55E00", "-", "fitted s·rel + t"),
+                    ("true_scale", "true_shift", "#000000", "--", "true map"),
+                ):
+                    sc, sh = float(sm[s_key]), float(sm[t_key])
+                    if math.isfinite(sc) and math.isfinite(sh):
+                        ax.plot(xs, sc * xs + sh, color=colour, ls=ls, lw=1.4, label=label)
+                lo, hi = np.percentile(y, [0.5, 99.5])
+                pad = 0.05 * (hi - lo) if hi > lo else 1.0
+                ax.set_ylim(lo - pad, hi + pad)
+            space = str(sm["space"])
+            ax.set_xlabel("relative teacher (no unit)", fontsize=8)
+            ax.set_ylabel(_TARGET_LABEL.get(space, f"metric teacher ({sm['unit']})"), fontsize=8)
+            ax.set_title(f"{title}, {space} fit", fontsize=8)
+            ax.grid(alpha=0.3)
+    handles: dict[str, Any] = {}
+    for ax in axes.ravel():
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(lab, h)
+    _legend_below(fig, list(handles.values()), list(handles))
+    return fig

@@ -111,7 +111,7 @@ CREATE TABLE IF NOT EXISTS stage_timings (
 
 CREATE TABLE IF NOT EXISTS artifacts (   -- files the report may show (qualitative panels)
     frame_id TEXT NOT NULL,
-    kind     TEXT NOT NULL,              -- rgb | depth | lidar_raw | teacher_metric | teacher_relative | pseudo_label:<method>:<space> | semantics
+    kind     TEXT NOT NULL,              -- rgb | depth | lidar_raw | teacher_metric | teacher_relative | pseudo_label:<method>:<space> | student:<label source>:<space> | scatter:<method>:<space> (npz: fit-space points, support/inlier flags, fitted and true s,t) | semantics
     outlier_model TEXT NOT NULL DEFAULT 'none',
     outlier_rate  REAL NOT NULL DEFAULT 0,
     path     TEXT NOT NULL,              -- relative to the results directory or absolute

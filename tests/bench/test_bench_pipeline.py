@@ -50,6 +50,8 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
     assert summary.stages["pseudo_labels"].computed == 8
     assert summary.stages["evaluation"].computed == 4  # the metric teacher, once per frame
     assert (tmp_path / "report" / "report.md").is_file() and (tmp_path / "report" / "report.html").is_file()
+    report_md = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert "Calibration scatter of masked_ransac" in report_md and "figures/scatter.png" in report_md
 
     frames, settings = tiny_suite.frames(), tiny_suite.outlier_settings()
     methods, spaces = tiny_suite.calibration.methods, tiny_suite.calibration.spaces
@@ -104,6 +106,28 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
         assert {"rgb", "depth", "semantics", "lidar_raw", "teacher_metric", "teacher_relative",
                 "pseudo_label:masked_ransac:disparity"} <= kinds
         assert all(not Path(p).is_absolute() and (results / p).is_file() for _, p in arts)
+        # The calibration scatter of the preview frame: masked_ransac in each space, its fitted
+        # line the calibrations row's, its inlier flags the row's inlier fraction.
+        scatters = q("SELECT frame_id, kind, path FROM artifacts WHERE kind LIKE 'scatter:%'")
+        assert {k for _, k, _ in scatters} == {"scatter:masked_ransac:depth", "scatter:masked_ransac:disparity"}
+        for frame_id, kind, path in scatters:
+            space = kind.split(":")[2]
+            cal = q("SELECT scale, shift, true_scale, true_shift, inlier_fraction, n_support FROM calibrations "
+                    "WHERE frame_id = ? AND method = 'masked_ransac' AND space = ? AND outlier_model = 'none'",
+                    (frame_id, space))
+            assert len(cal) == 1
+            scale, shift, true_scale, true_shift, inlier_fraction, n_support = cal[0]
+            with np.load(results / path, allow_pickle=False) as z:
+                assert (float(z["scale"]), float(z["shift"])) == (scale, shift)
+                true = (float(z["true_scale"]), float(z["true_shift"]))
+                assert true == (true_scale, true_shift) or (true_scale is None and all(np.isnan(true)))
+                n = z["metric"].size
+                assert n == z["relative"].size == z["support"].size == z["inlier"].size
+                assert n == min(5000, int(z["n_valid"]))  # 64 x 24 pixels: none left out
+                assert int(z["support"].sum()) == n_support
+                assert not (z["inlier"] & ~z["support"]).any()
+                assert z["inlier"].sum() / z["support"].sum() == pytest.approx(inlier_fraction, abs=1e-9)
+                assert str(z["unit"]) == {"depth": "m", "disparity": "1/m"}[space]
         run = store.last_run()
         assert run is not None and run["status"] == "done" and run["config"] == tiny_suite.to_dict()
         assert {"commit", "numpy", "torch", "threads_per_task", "executor"} <= set(run["env"])

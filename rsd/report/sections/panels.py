@@ -1,16 +1,25 @@
-"""Qualitative panels (the paper's Fig. 2): best, median and worst frames."""
+"""Qualitative panels (the paper's Fig. 2): best, median and worst frames; the calibration scatter."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
 from rsd.report._format import (
     fmt,
+    method_order,
     metric_label,
+    space_order,
 )
 from rsd.report.document import (
+    Block,
     Note,
     Paragraph,
     Section,
 )
+from rsd.report.figures import scatter_figure
 from rsd.report.panels import choose_frames, panel_figure
 from rsd.report.paper import PAPER_METHODS
 from rsd.report.sections._common import (
@@ -121,3 +130,84 @@ def _test_frames(ctx: _Ctx) -> set[str] | None:
         return None
     fid, split = cols.index("frame_id"), cols.index("split")
     return {r[fid] for r in rows if r[split] == "test"}
+
+
+# -- calibration scatter --------------------------------------------------------------------------
+_SCATTER_KEYS = ("metric", "relative", "support", "inlier", "scale", "shift", "true_scale", "true_shift", "space", "unit")
+
+
+def _load_scatter(path: Path) -> dict[str, Any]:
+    with np.load(path, allow_pickle=False) as z:
+        missing = [k for k in _SCATTER_KEYS if k not in z.files]
+        if missing:
+            raise ValueError(f"no {', '.join(missing)}")
+        return {k: z[k] for k in _SCATTER_KEYS}
+
+
+def scatter_section(ctx: _Ctx, *, setting: Setting | None) -> Section:
+    """One frame per recipe (the first preview frame with ``scatter:<method>:<space>`` artifacts,
+    test frames first): the metric vs the relative teacher in each fit space, with the support,
+    the inliers, the fitted and the true line (:func:`rsd.report.figures.scatter_figure`)."""
+    section = Section("Calibration scatter", "scatter")
+    setting = setting or CLEAN
+    test = _test_frames(ctx)
+    frames = sorted(ctx.res.frames_with_artifacts(), key=lambda f: (test is not None and f not in test, f))
+    per_recipe: dict[str, tuple[str, str, list[tuple[str, Path]]]] = {}
+    for frame_id in frames:
+        recipe = frame_id.split("/", 1)[0]
+        if recipe in per_recipe:
+            continue
+        arts = ctx.res.artifacts(frame_id)
+        parsed = {tuple(k[0].split(":")[1:]) for k in arts if k[0].startswith("scatter:") and k[0].count(":") == 2}
+        if not parsed:
+            continue
+        method = method_order(m for m, _ in parsed)[0]
+        paths = []
+        for sp in space_order(s for m, s in parsed if m == method):
+            kind = f"scatter:{method}:{sp}"
+            key = next((k for k in ((kind, *setting), (kind, "none", 0.0)) if k in arts), None)
+            if key is not None:
+                paths.append((sp, arts[key]))
+        if paths:
+            per_recipe[recipe] = (frame_id, method, paths)
+    if not per_recipe:
+        section.blocks.append(
+            Note("The store records no calibration-scatter artifacts (`scatter:<method>:<space>`), so there is no scatter.")
+        )
+        return section
+    rows: list[tuple[str, list[dict[str, Any]]]] = []
+    problems: list[str] = []
+    for frame_id, method, paths in per_recipe.values():
+        samples = []
+        for sp, path in paths:
+            try:
+                samples.append(_load_scatter(path))
+            except (OSError, ValueError) as exc:
+                problems.append(f"`{frame_id}` {method} ({sp}): unreadable ({path.name}: {exc})")
+        if samples:
+            rows.append((f"{frame_id}, {method}", samples))
+    blocks: list[Block] = []
+    if rows:
+        methods = sorted({m for _, m, _ in per_recipe.values()})
+        caption = (
+            f"Calibration scatter of {', '.join(methods)}, one frame per recipe, "
+            f"{_setting_label(setting)}: the metric teacher in the fit space (depth in m, inverse "
+            "depth in 1/m) against the relative teacher (no unit) for a sample of at most 5,000 "
+            "pixels; grey pixels are outside the fit's support, orange support pixels are "
+            "outliers and blue ones inliers of the final fit (residual within the threshold); "
+            "the solid line is the fitted s·rel + t (the calibrations row), the dashed one the "
+            "relative teacher's true map (only in the space where it is affine)."
+        )
+        files = [(k, p) for *_, paths in per_recipe.values() for k, p in paths]
+        keyed = {(str(p), sp, 0.0): p for sp, p in files}
+        figure, _ = ctx.figure(
+            "scatter",
+            lambda: (scatter_figure(rows), None),
+            caption,
+            key=(caption, [t for t, _ in rows], _file_key(keyed)),
+        )
+        blocks.append(figure)
+    if problems:
+        blocks.append(Note("; ".join(problems) + "."))
+    section.blocks += blocks
+    return section
