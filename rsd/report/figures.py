@@ -315,6 +315,8 @@ def scatter_figure(rows: Sequence[tuple[str, Sequence[Mapping[str, Any]]]]) -> M
     handles: dict[str, Any] = {}
     for ax in axes.ravel():
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in handles and not isinstance(h, Line2D):  # a point group: a legible marker
+                h = Line2D([], [], ls="", marker="o", ms=5, color=h.get_facecolor()[0])
             handles.setdefault(lab, h)
     _legend_below(fig, list(handles.values()), list(handles))
     return fig
