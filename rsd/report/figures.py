@@ -277,7 +277,7 @@ def scatter_figure(rows: Sequence[tuple[str, Sequence[Mapping[str, Any]]]]) -> M
     that space). The y axis has the space's unit (m or 1/m), the x axis none.
     """
     ncols = max((len(samples) for _, samples in rows), default=1)
-    fig = MplFigure(figsize=(3.4 * ncols + 0.6, 3.0 * len(rows) + 0.9))
+    fig = MplFigure(figsize=(3.1 * ncols + 0.6, 2.5 * len(rows) + 0.9))
     axes = fig.subplots(len(rows), ncols, squeeze=False)
     for i, (title, samples) in enumerate(rows):
         for j in range(ncols):
