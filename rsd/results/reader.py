@@ -19,7 +19,7 @@ import importlib
 import json
 import sqlite3
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -158,6 +158,36 @@ def _json(text: str | None) -> dict[str, Any]:
     return value if isinstance(value, dict) else {}
 
 
+class _MetricIndex:
+    """The metric rows of a store in its order, grouped by ``(dataset, subject, metric, region)``.
+
+    ``rows[i]`` is ``(method, space, outlier_model, outlier_rate, gt, region, metric, frame_id,
+    value)`` with the rate and value as floats (value None where the store holds NULL); a group
+    lists its row numbers in ascending order, so merging groups and sorting the numbers gives the
+    rows in the store's order.
+    """
+
+    def __init__(self, rows: Iterable[tuple[Any, ...]], datasets: Mapping[str, str] | None = None) -> None:
+        self.rows: list[tuple[Any, ...]] = []
+        self.groups: dict[tuple[str, str, str, str], list[int]] = defaultdict(list)
+        self.settings: dict[tuple[str, str], set[Setting]] = defaultdict(set)
+        self.methods: dict[tuple[str, str], set[str]] = defaultdict(set)
+        datasets = datasets or {}
+        for method, space, model, rate, gt, region, metric, frame, value, subject in rows:
+            dataset = datasets.get(frame, "synthetic")  # frames absent from ``frames`` are synthetic
+            rate = float(rate)
+            self.groups[(dataset, subject, metric, region)].append(len(self.rows))
+            self.rows.append((method, space, model, rate, gt, region, metric, frame, None if value is None else float(value)))
+            pair = (dataset, subject)
+            self.settings[pair].add((model, rate))
+            self.methods[pair].add(method)
+
+    @property
+    def pairs(self) -> set[tuple[str, str]]:
+        """The ``(dataset, subject)`` pairs that have rows."""
+        return set(self.settings)
+
+
 class Results:
     """A read-only view of one results store.
 
@@ -281,32 +311,25 @@ class Results:
 
     def datasets(self) -> list[str]:
         """Datasets that have metric rows (frames absent from ``frames`` count as synthetic)."""
-        if "metrics" not in self.tables:
-            return []
-        rows = self._conn.execute(
-            "SELECT DISTINCT COALESCE(f.dataset, 'synthetic') FROM metrics m "
-            "LEFT JOIN frames f ON f.frame_id = m.frame_id ORDER BY 1"
-            if "frames" in self.tables
-            else "SELECT 'synthetic' FROM metrics LIMIT 1"
-        )
-        return [r[0] for r in rows]
+        return sorted({dataset for dataset, _ in self._metric_index.pairs})
 
     # -- metrics ----------------------------------------------------------------------------
-    def _metric_query(self, where: str) -> str:
+    @cached_property
+    def _metric_index(self) -> _MetricIndex:
+        """Every metric row, read once (one scan of the table instead of one per query)."""
+        if "metrics" not in self.tables:
+            return _MetricIndex([], {})
+        datasets: dict[str, str] = {}
         if "frames" in self.tables:
-            return (
-                f"SELECT {self._method('metrics', 'm')}, m.space, m.outlier_model, m.outlier_rate, m.gt, "
-                "m.region, m.metric, m.frame_id, m.value FROM metrics m LEFT JOIN frames f ON f.frame_id = m.frame_id "
-                f"WHERE COALESCE(f.dataset, 'synthetic') = ? AND {where} "
-                "ORDER BY 1, m.space, m.outlier_model, m.outlier_rate, m.gt, m.region, "
-                "m.metric, m.frame_id"
-            )
-        return (
+            datasets = dict(self._conn.execute("SELECT frame_id, dataset FROM frames WHERE dataset IS NOT NULL"))
+        sql = (
             f"SELECT {self._method('metrics', 'm')}, m.space, m.outlier_model, m.outlier_rate, m.gt, "
-            "m.region, m.metric, m.frame_id, m.value FROM metrics m WHERE ? = 'synthetic' AND "
-            f"{where} ORDER BY 1, m.space, m.outlier_model, m.outlier_rate, m.gt, m.region, "
-            "m.metric, m.frame_id"
+            "m.region, m.metric, m.frame_id, m.value, m.subject FROM metrics m"
         )
+        # Sorting in Python is ~10x cheaper than SQLite's ORDER BY here; the sort key is the store's
+        # order (method, space, setting, gt, region, metric, frame), unique per row.
+        rows = sorted(self._conn.execute(sql), key=lambda r: r[:8])
+        return _MetricIndex(rows, datasets)
 
     def metric_series(
         self,
@@ -325,60 +348,42 @@ class Results:
         frame, e.g. no valid pixel). Give ``region`` for one region, or ``region_prefix``
         (``"class:"``, ``"band:"``) with ``region=None`` for a family of regions.
         """
-        names = sorted(set(metrics))
+        names = set(metrics)
         if not names:
             return {}
-        clauses = ["m.subject = ?", f"m.metric IN ({', '.join('?' * len(names))})"]
-        params: list[Any] = [dataset, subject, *names]
-        if region is not None:
-            clauses.append("m.region = ?")
-            params.append(region)
-        if region_prefix is not None:
-            clauses.append("substr(m.region, 1, ?) = ?")
-            params.extend([len(region_prefix), region_prefix])
-        if setting is not None:
-            clauses.append("m.outlier_model = ? AND m.outlier_rate = ?")
-            params.extend([setting[0], float(setting[1])])
-        if gt is not None:
-            clauses.append("m.gt = ?")
-            params.append(gt)
+        index = self._metric_index
+        picked: list[int] = []
+        for (ds, subj, metric, reg), rows in index.groups.items():
+            if ds != dataset or subj != subject or metric not in names:
+                continue
+            if region is not None and reg != region:
+                continue
+            if region_prefix is not None and not reg.startswith(region_prefix):
+                continue
+            picked.extend(rows)
+        picked.sort()  # the store's order: method, space, setting, gt, region, metric, frame
         out: dict[SeriesKey, list[tuple[str, float | None]]] = defaultdict(list)
-        for r in self._rows("metrics", self._metric_query(" AND ".join(clauses)), params):
-            key = SeriesKey(r[0], r[1], r[2], float(r[3]), r[4], r[5], r[6])
-            out[key].append((r[7], None if r[8] is None else float(r[8])))
+        want = None if setting is None else (setting[0], float(setting[1]))
+        for i in picked:
+            r = index.rows[i]
+            if want is not None and (r[2], r[3]) != want:
+                continue
+            if gt is not None and r[4] != gt:
+                continue
+            key = SeriesKey(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
+            out[key].append((r[7], r[8]))
         return dict(out)
 
     def settings(self, *, subject: str, dataset: str) -> list[Setting]:
         """Outlier settings with metric rows for ``subject``, sorted by model then rate."""
-        if "frames" in self.tables:
-            sql = (
-                "SELECT DISTINCT m.outlier_model, m.outlier_rate FROM metrics m LEFT JOIN frames f "
-                "ON f.frame_id = m.frame_id WHERE COALESCE(f.dataset, 'synthetic') = ? "
-                "AND m.subject = ?"
-            )
-            rows = self._rows("metrics", sql, [dataset, subject])
-        elif dataset == "synthetic":
-            sql = "SELECT DISTINCT outlier_model, outlier_rate FROM metrics WHERE subject = ?"
-            rows = self._rows("metrics", sql, [subject])
-        else:
-            rows = []
-        return sorted({(r[0], float(r[1])) for r in rows})
+        return sorted(self._metric_index.settings.get((dataset, subject), ()))
 
     def methods(self, *, subject: str, dataset: str) -> list[str]:
         """Methods (label sources for students) with metric rows for ``subject``."""
-        if "frames" in self.tables:
-            sql = (
-                f"SELECT DISTINCT {self._method('metrics', 'm')} FROM metrics m LEFT JOIN frames f ON f.frame_id = m.frame_id "
-                "WHERE COALESCE(f.dataset, 'synthetic') = ? AND m.subject = ? ORDER BY 1"
-            )
-            return [r[0] for r in self._rows("metrics", sql, [dataset, subject])]
-        if dataset != "synthetic":
-            return []
-        sql = f"SELECT DISTINCT {self._method('metrics', 'm')} FROM metrics m WHERE subject = ? ORDER BY 1"
-        return [r[0] for r in self._rows("metrics", sql, [subject])]
+        return sorted(self._metric_index.methods.get((dataset, subject), ()))
 
     def subjects(self) -> list[str]:
-        return [r[0] for r in self._rows("metrics", "SELECT DISTINCT subject FROM metrics ORDER BY 1")]
+        return sorted({subject for _, subject in self._metric_index.pairs})
 
     # -- calibrations, students, artifacts --------------------------------------------------
     def calibrations(self, *, dataset: str | None = None) -> list[CalibrationRow]:
