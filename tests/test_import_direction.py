@@ -3,7 +3,7 @@
 The layers, lowest first (a unit is a top-level module or a subpackage of ``rsd``)::
 
     0  rsd (the package's __init__: the version), _validate, data (package data: suites, recipes)
-    1  _registry, _options   (the one registry type; typed options from mappings)
+    1  _registry, _options    (the one registry type; typed options built from mappings)
     2  _limits, _progress, io, camera, classes, crops        (foundation: no science, no I/O policy)
     3  scene            (recipes are rsd.scene.recipe: recipe -> scene is inside one package)
     4  render

@@ -6,8 +6,15 @@ estimate, like KITTI's annotated depth maps. Both are projected at KITTI's nativ
 resampled to the output image. See ``docs/noise.md``.
 """
 
-from rsd.sensors.annotated import CLEANING_RULES, consistency_filter, scan_annotated
-from rsd.sensors.drive import scan_drive, scan_drive_frame
+from rsd.sensors.annotated import (
+    CLEANING_RULES,
+    SWEEP_RULES,
+    consistency_filter,
+    extend_poses,
+    local_agreement,
+    scan_annotated,
+)
+from rsd.sensors.drive import drive_sweeps, scan_drive, scan_drive_frame
 from rsd.sensors.lidar import (
     KITTI_DENSITY,
     LIDAR_PRESETS,
@@ -30,6 +37,7 @@ from rsd.sensors.pattern import (
 from rsd.sensors.projection import (
     RESAMPLE_RULES,
     crop_density,
+    depth_spread,
     edge_errors,
     parallax_mask,
     pixel_of,
@@ -45,6 +53,7 @@ __all__ = [
     "LIDAR_PRESETS",
     "RESAMPLE_RULES",
     "STATUS_CODES",
+    "SWEEP_RULES",
     "LidarParams",
     "LidarScan",
     "ScanPattern",
@@ -54,10 +63,14 @@ __all__ = [
     "camera_depth_at",
     "consistency_filter",
     "crop_density",
+    "depth_spread",
+    "drive_sweeps",
     "edge_errors",
+    "extend_poses",
     "frame_rng",
     "hdl64e_elevations",
     "hdl64e_pattern",
+    "local_agreement",
     "native_camera",
     "parallax_mask",
     "pixel_of",

@@ -8,6 +8,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from rsd.results import names
+
 if TYPE_CHECKING:
     from rsd.calib import CalibrationOptions
 
@@ -62,11 +64,7 @@ class FrameRef:
     @property
     def frame_id(self) -> str:
         """``'<recipe>/s<seed>/f<index:06d>'``, the store's frame id."""
-        return f"{self.recipe}/s{self.seed}/f{self.index:06d}"
-
-    @property
-    def drive_id(self) -> str:
-        return f"{self.recipe}/s{self.seed}"
+        return names.frame_id(self.recipe, self.seed, self.index)
 
 
 @dataclass(frozen=True, order=True)
