@@ -60,7 +60,7 @@ STAGE_VERSIONS: dict[str, str] = {
     "teachers": "3",
     "pseudo_labels": "4",
     "evaluation": "2",
-    "student": "3",  # 2: students.dataset; 3: labels from the fused task, training states dropped when done
+    "student": "4",  # 2: students.dataset; 3: labels from the fused task, training states dropped when done; 4: predictions on the preview test frames (artifacts)
     "report": "1",
 }
 
@@ -296,6 +296,7 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
     train = [f for f in suite.frames() if f.split == "train"]
     test = [f for f in suite.frames() if f.split == "test"]
     drives = sorted({(f.recipe, f.seed) for f in suite.frames()})
+    previews = preview_frames(suite)
     for source in st.label_sources:
         space = "-" if source in ("exact", "baseline") else st.space
         setting = OutlierSetting("none", 0.0) if source == "exact" else st.outlier
@@ -308,6 +309,7 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
             "drives": [[r, s] for r, s in drives],
             "train": [[f.recipe, f.seed, f.index, f.frame_id] for f in train],
             "test": [[f.recipe, f.seed, f.index, f.frame_id] for f in test],
+            "previews": sorted(f.frame_id for f in test if f.frame_id in previews),
             **{k: v for k, v in eval_params.items()},
         }
         inputs: dict[str, Any] = {"renders": tuple(plan.renders[d].key for d in drives)}
