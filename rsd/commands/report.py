@@ -31,7 +31,7 @@ def register(subparsers: Any) -> None:
     add_out(p, help="output folder (default: RESULTS/report)")
     p.add_argument("--against", type=Path, default=None, metavar="OTHER",
                    help="another results directory to compare with")
-    p.add_argument("--format", dest="formats", default="md,html", metavar="LIST",
+    p.add_argument("--format", dest="formats", default="md,html",
                    help="comma-separated documents to write: md (report.md + details.md), html "
                         "(report.html), latex (report.tex); default md,html. Every table is also "
                         "written as tables/<id>.csv and tables/<id>.tex (booktabs)")
