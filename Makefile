@@ -32,6 +32,7 @@ test: setup
 
 lint: setup
 	$(VENV)/bin/ruff check rsd tests bench
+	$(VENV)/bin/ruff format --check rsd tests bench
 	$(VENV)/bin/mypy
 
 clean:
