@@ -18,6 +18,7 @@ __all__ = [
     "STORE_NAME",
     "frame_id",
     "student_id",
+    "table_order",
 ]
 
 #: The store's file inside a results directory.
@@ -25,8 +26,19 @@ STORE_NAME = "results.sqlite"
 #: The run lock's file inside a results directory.
 LOCK_NAME = ".lock"
 #: Written to ``meta.schema_version``; a store of another version is refused (use a new directory).
-#: 2: fit_region in calibrations and metrics, scale_error. 3: ``students.dataset``.
-SCHEMA_VERSION = "3"
+#: 2: fit_region in calibrations and metrics, scale_error. 3: ``students.dataset``. 4: ``metrics``
+#: is a WITHOUT ROWID table (its primary key is the table: 43 % smaller than a table plus a key index).
+SCHEMA_VERSION = "4"
+
+#: Row order of a whole-table dump: insertion order, or the primary key of a WITHOUT ROWID table.
+TABLE_ORDER: dict[str, str] = {
+    "metrics": "frame_id, subject, method, space, fit_region, outlier_model, outlier_rate, gt, region, metric",
+}
+
+
+def table_order(table: str) -> str:
+    """The ``ORDER BY`` of a whole-table dump of ``table`` (:data:`TABLE_ORDER`, else ``rowid``)."""
+    return TABLE_ORDER.get(table, "rowid")
 
 #: The bench stages, in run order (``tasks.stage``; tables and summaries list stages so).
 STAGES: tuple[str, ...] = ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report")

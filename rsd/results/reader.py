@@ -27,7 +27,7 @@ from types import TracebackType
 from typing import Any
 
 from rsd._validate import RsdInputError, check_choice
-from rsd.results.names import SCHEMA_VERSION, STORE_NAME
+from rsd.results.names import SCHEMA_VERSION, STORE_NAME, table_order
 
 __all__ = [
     "STORE_NAME",
@@ -464,7 +464,7 @@ class Results:
             :meth:`to_pandas` / :meth:`to_arrow` needs is not installed.
         """
         check_choice(name, sorted(t for t in self.tables if not t.startswith("sqlite_")), name="table")
-        return self.columns(name), list(self._conn.execute(f"SELECT * FROM {name} ORDER BY rowid"))
+        return self.columns(name), list(self._conn.execute(f"SELECT * FROM {name} ORDER BY {table_order(name)}"))
 
     def to_pandas(self, name: str) -> Any:
         """One table as a :class:`pandas.DataFrame` (needs pandas); see :meth:`table`."""

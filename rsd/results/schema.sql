@@ -82,7 +82,7 @@ CREATE TABLE IF NOT EXISTS metrics (
     value         REAL,                  -- NULL when undefined (no valid pixels)
     task_key      TEXT,                  -- the tasks row that wrote it (added; for pruning)
     PRIMARY KEY (frame_id, subject, method, space, fit_region, outlier_model, outlier_rate, gt, region, metric)
-);
+) WITHOUT ROWID;                         -- the key is the table (no second copy of it in an index)
 
 CREATE TABLE IF NOT EXISTS students (
     student_id   TEXT PRIMARY KEY,       -- '<label source>/<space>/<preset>' (names.student_id)

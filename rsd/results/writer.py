@@ -27,7 +27,7 @@ from typing import Any
 
 from rsd._validate import RsdInputError, _nearly_full, check_choice, output_error
 from rsd.io import json_text
-from rsd.results.names import SCHEMA_VERSION, STORE_NAME
+from rsd.results.names import SCHEMA_VERSION, STORE_NAME, table_order
 
 __all__ = [
     "RESULT_TABLES",
@@ -407,7 +407,7 @@ class ResultsStore:
         written = []
         for table in names:
             cols = self.columns(table)
-            cursor = self.conn.execute(f"SELECT * FROM {table} ORDER BY rowid")
+            cursor = self.conn.execute(f"SELECT * FROM {table} ORDER BY {table_order(table)}")
             path = out_dir / f"{table}.{format}"
             tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
             if format == "csv":

@@ -9,6 +9,7 @@ from types import ModuleType
 
 from tests.factories import make_results_store
 
+KEY = "frame_id, subject, method, space, fit_region, outlier_model, outlier_rate, gt, region, metric"
 SCRIPT = Path(__file__).resolve().parents[2] / "bench" / "compare_stores.py"
 
 
@@ -40,7 +41,7 @@ def test_a_changed_metric_value_is_a_difference(tmp_path: Path) -> None:
     a = make_results_store(tmp_path / "a", n_frames=2)
     b = make_results_store(tmp_path / "b", n_frames=2)
     con = sqlite3.connect(b / "results.sqlite")
-    con.execute("UPDATE metrics SET value = value * 1.000001 WHERE rowid = 1")
+    con.execute("UPDATE metrics SET value = value * 1.000001 WHERE (" + KEY + ") IN (SELECT " + KEY + " FROM metrics WHERE value IS NOT NULL LIMIT 1)")
     con.commit()
     con.close()
     assert compare.main([str(a), str(b)]) == 1
