@@ -21,10 +21,16 @@ def _with_scatter(store: Path, *, readable: bool = True) -> Path:
     relative = rng.uniform(1.0, 10.0, size=(40, 60)).astype(np.float32)
     metric = (2.0 * relative + 3.0).astype(np.float32)
     metric[rng.random(metric.shape) < 0.1] += 5.0  # outliers
-    result = calibrate(metric, relative, method="masked_ransac", space="depth", seed=0, iterations=50)
-    sample = scatter_sample(metric, relative, result, {"space": "depth", "scale": 2.0, "shift": 3.0}, seed=1)
+    result = calibrate(
+        metric, relative, method="masked_ransac", space="depth", seed=0, iterations=50
+    )
+    sample = scatter_sample(
+        metric, relative, result, {"space": "depth", "scale": 2.0, "shift": 3.0}, seed=1
+    )
     assert sample["metric"].size == 2400 and abs(float(sample["scale"]) - 2.0) < 1e-3
-    assert sample["inlier"].sum() / sample["support"].sum() == result.inlier_fraction < 1.0  # outliers flagged
+    assert (
+        sample["inlier"].sum() / sample["support"].sum() == result.inlier_fraction < 1.0
+    )  # outliers flagged
     assert 0 < sample["support"].sum() < sample["metric"].size  # a percentile support
     path = store / "artifacts" / "scatter.npz"
     if readable:
@@ -40,8 +46,14 @@ def _with_scatter(store: Path, *, readable: bool = True) -> Path:
 
 
 def _store(tmp_path: Path) -> Path:
-    return make_results_store(tmp_path / "r", outlier_models=(), artifact_frames=1, students=(),
-                              methods=("baseline", "masked_ransac"), spaces=("depth",))
+    return make_results_store(
+        tmp_path / "r",
+        outlier_models=(),
+        artifact_frames=1,
+        students=(),
+        methods=("baseline", "masked_ransac"),
+        spaces=("depth",),
+    )
 
 
 def test_scatter_figure_from_the_artifact(tmp_path: Path) -> None:

@@ -81,7 +81,7 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
                 f"Frames chosen by the headline method **{method[0]} ({method[1]})**'s per-frame "
                 f"{metric_label(HEADLINE_METRIC)} against exact depth, ranked over all "
                 f"{len(values)} test frames of {len(drives)} drive(s): the best- and worst-ranked "
-                f"frames with images and the one nearest the median ({shown} frames have images; "
+                f"frames with images and the one nearest the median ({shown} of them have images; "
                 f"rank 1 is the best); {_setting_label(setting)}. The paper's five "
                 f"methods in the headline method's fit space ({method[1]}); one colour scale for "
                 "every metric depth map and one for every error map."
