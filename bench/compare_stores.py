@@ -32,13 +32,35 @@ from typing import Any
 #: Table -> primary-key columns (schema.sql).
 KEYS = {
     "calibrations": ("frame_id", "method", "space", "fit_region", "outlier_model", "outlier_rate"),
-    "metrics": ("frame_id", "subject", "method", "space", "fit_region", "outlier_model", "outlier_rate", "gt",
-                "region", "metric"),
+    "metrics": (
+        "frame_id",
+        "subject",
+        "method",
+        "space",
+        "fit_region",
+        "outlier_model",
+        "outlier_rate",
+        "gt",
+        "region",
+        "metric",
+    ),
     "students": ("student_id",),
     "frames": ("frame_id",),
 }
 #: Columns that say when/where/how long, not what.
-IGNORED = {"calib_ms", "train_s", "task_key", "key", "run_id", "finished_at", "worker", "path", "run_dir", "wall_s", "cpu_s"}
+IGNORED = {
+    "calib_ms",
+    "train_s",
+    "task_key",
+    "key",
+    "run_id",
+    "finished_at",
+    "worker",
+    "path",
+    "run_dir",
+    "wall_s",
+    "cpu_s",
+}
 
 
 def _store(path: str) -> Path:
@@ -46,7 +68,9 @@ def _store(path: str) -> Path:
     return p / "results.sqlite" if p.is_dir() else p
 
 
-def _rows(conn: sqlite3.Connection, table: str) -> tuple[list[str], dict[tuple[Any, ...], tuple[Any, ...]]]:
+def _rows(
+    conn: sqlite3.Connection, table: str
+) -> tuple[list[str], dict[tuple[Any, ...], tuple[Any, ...]]]:
     cols = [r[1] for r in conn.execute(f"PRAGMA table_info({table})")]
     key = KEYS[table]
     values = [c for c in cols if c not in key and c not in IGNORED]
@@ -67,10 +91,15 @@ def _close(a: Any, b: Any, rtol: float, atol: float) -> tuple[bool, float]:
     return a == b, 0.0
 
 
-def compare(old: Path, new: Path, *, tables: list[str], rtol: float = 0.0, atol: float = 0.0) -> dict[str, Any]:
+def compare(
+    old: Path, new: Path, *, tables: list[str], rtol: float = 0.0, atol: float = 0.0
+) -> dict[str, Any]:
     """Per table: rows compared, only-old, only-new, differing rows and the largest difference per column."""
     report: dict[str, Any] = {}
-    with sqlite3.connect(f"file:{old}?mode=ro", uri=True) as a, sqlite3.connect(f"file:{new}?mode=ro", uri=True) as b:
+    with (
+        sqlite3.connect(f"file:{old}?mode=ro", uri=True) as a,
+        sqlite3.connect(f"file:{new}?mode=ro", uri=True) as b,
+    ):
         for table in tables:
             cols_a, rows_a = _rows(a, table)
             cols_b, rows_b = _rows(b, table)
@@ -87,7 +116,9 @@ def compare(old: Path, new: Path, *, tables: list[str], rtol: float = 0.0, atol:
                     if not ok:
                         bad = True
                         if len(examples) < 5:
-                            examples.append({"key": list(key), "column": c, "old": ra[ja], "new": rb[jb]})
+                            examples.append(
+                                {"key": list(key), "column": c, "old": ra[ja], "new": rb[jb]}
+                            )
                 differ += bad
             report[table] = {
                 "compared": len(rows_a.keys() & rows_b.keys()), "only_old": len(rows_a.keys() - rows_b.keys()),
@@ -100,7 +131,9 @@ def compare(old: Path, new: Path, *, tables: list[str], rtol: float = 0.0, atol:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("old")
     ap.add_argument("new")
     ap.add_argument("--rtol", type=float, default=0.0)
@@ -108,7 +141,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tables", default="calibrations,metrics,students,frames")
     ap.add_argument("--json", type=Path, help="also write the comparison as JSON")
     args = ap.parse_args(argv)
-    report = compare(_store(args.old), _store(args.new), tables=args.tables.split(","), rtol=args.rtol, atol=args.atol)
+    report = compare(
+        _store(args.old),
+        _store(args.new),
+        tables=args.tables.split(","),
+        rtol=args.rtol,
+        atol=args.atol,
+    )
     same = True
     for table, r in report.items():
         flag = "same" if not (r["only_old"] or r["only_new"] or r["differ"]) else "DIFFERENT"

@@ -77,10 +77,14 @@ def evaluate(params: MetricTeacherParams, frames: list, draws: int, seed: int) -
             pred, _ = emulate_metric(frame.depth, params, rng)
             rows.append(compute(pred, frame.depth, crop="garg"))
     agg = aggregate(rows, n_boot=1)
-    return {key: float(agg[key]["mean"] if isinstance(agg[key], dict) else agg[key]) for key in TARGETS}
+    return {
+        key: float(agg[key]["mean"] if isinstance(agg[key], dict) else agg[key]) for key in TARGETS
+    }
 
 
-def to_params(theta: np.ndarray, base: MetricTeacherParams, free: tuple[str, ...]) -> MetricTeacherParams:
+def to_params(
+    theta: np.ndarray, base: MetricTeacherParams, free: tuple[str, ...]
+) -> MetricTeacherParams:
     return replace(base, **{name: _decode(name, x) for name, x in zip(free, theta)})
 
 
@@ -89,9 +93,13 @@ def loss(figures: dict[str, float]) -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_frame_arguments(parser)
-    add_fit_arguments(parser, draws=3, iterations=150, out=REPO / "bench" / "results" / "fit_metric_teacher.json")
+    add_fit_arguments(
+        parser, draws=3, iterations=150, out=REPO / "bench" / "results" / "fit_metric_teacher.json"
+    )
     parser.add_argument("--free", nargs="+", default=list(FREE), help="parameters to fit")
     args = parser.parse_args()
     frames, described = load_frames(args)
@@ -109,16 +117,30 @@ def main() -> int:
             value = loss(evaluate(to_params(theta, base, free), frames, args.draws, args.seed))
             history.append(value)
             if len(history) % 10 == 0:
-                print(f"  eval {len(history)}: loss {min(history):.5f}", file=sys.stderr, flush=True)
+                print(
+                    f"  eval {len(history)}: loss {min(history):.5f}", file=sys.stderr, flush=True
+                )
             return value
 
-        result = minimize(objective, x0, method="Nelder-Mead",
-                          options={"maxiter": args.iterations, "xatol": 1e-3, "fatol": 1e-6})
+        result = minimize(
+            objective,
+            x0,
+            method="Nelder-Mead",
+            options={"maxiter": args.iterations, "xatol": 1e-3, "fatol": 1e-6},
+        )
         fitted = to_params(result.x, base, free)
         figures = evaluate(fitted, frames, args.draws, args.seed)
-    write_fit_report(args, described=described, n_frames=len(frames), targets=TARGETS, figures=figures,
-                     loss=loss(figures), params={k: getattr(fitted, k) for k in args.free},
-                     resolved=fitted.to_dict(), t0=t0)
+    write_fit_report(
+        args,
+        described=described,
+        n_frames=len(frames),
+        targets=TARGETS,
+        figures=figures,
+        loss=loss(figures),
+        params={k: getattr(fitted, k) for k in args.free},
+        resolved=fitted.to_dict(),
+        t0=t0,
+    )
     return 0
 
 

@@ -47,18 +47,24 @@ REPORTED = ("d1", "abs_rel", "rmse", "rmse_log")
 def aligned_depth(rel: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """Least-squares alignment of ``rel`` to ``1/depth`` on valid pixels (< 80 m), inverted."""
     valid = (depth > 1e-3) & (depth < 80.0)
-    fit = fit_scale_shift(rel[valid].astype(np.float64), 1.0 / depth[valid].astype(np.float64), estimator="lsq")
+    fit = fit_scale_shift(
+        rel[valid].astype(np.float64), 1.0 / depth[valid].astype(np.float64), estimator="lsq"
+    )
     disp = fit.scale * rel.astype(np.float64) + fit.shift
     return np.where(disp > 0, 1.0 / np.maximum(disp, 1e-6), 80.0).astype(np.float32)
 
 
-def evaluate(params: RelativeTeacherParams, frames: list, draws: int, seed: int) -> dict[str, float]:  # type: ignore[type-arg]
+def evaluate(
+    params: RelativeTeacherParams, frames: list, draws: int, seed: int
+) -> dict[str, float]:  # type: ignore[type-arg]
     rows = []
     for i, frame in enumerate(frames):
         for k in range(draws):
             rng = np.random.default_rng(np.random.SeedSequence([seed, i, k]))
             out = emulate_relative(frame.depth, params, rng, semantics=frame.semantics)
-            rows.append(compute(aligned_depth(out.prediction, frame.depth), frame.depth, crop="garg"))
+            rows.append(
+                compute(aligned_depth(out.prediction, frame.depth), frame.depth, crop="garg")
+            )
     agg = aggregate(rows, n_boot=1)
     return {key: float(agg[key]) for key in REPORTED}
 
@@ -72,9 +78,13 @@ def loss(figures: dict[str, float]) -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     add_frame_arguments(parser)
-    add_fit_arguments(parser, draws=2, iterations=80, out=REPO / "bench" / "results" / "fit_relative_teacher.json")
+    add_fit_arguments(
+        parser, draws=2, iterations=80, out=REPO / "bench" / "results" / "fit_relative_teacher.json"
+    )
     args = parser.parse_args()
     frames, described = load_frames(args)
     print(f"frames: {described}", file=sys.stderr)
@@ -84,13 +94,28 @@ def main() -> int:
         fitted = base
     else:
         x0 = np.log([base.noise_sigma, base.offset_sigma])
-        result = minimize(lambda th: loss(evaluate(to_params(th, base), frames, args.draws, args.seed)), x0,
-                          method="Nelder-Mead", options={"maxiter": args.iterations, "xatol": 1e-3, "fatol": 1e-7})
+        result = minimize(
+            lambda th: loss(evaluate(to_params(th, base), frames, args.draws, args.seed)),
+            x0,
+            method="Nelder-Mead",
+            options={"maxiter": args.iterations, "xatol": 1e-3, "fatol": 1e-7},
+        )
         fitted = to_params(result.x, base)
     figures = evaluate(fitted, frames, args.draws, args.seed)
-    write_fit_report(args, described=described, n_frames=len(frames), targets=TARGETS, figures=figures,
-                     loss=loss(figures), params={k: getattr(fitted, k) for k in ("noise_sigma", "offset_sigma", "field_sigma", "warp_gamma")},
-                     resolved=fitted.to_dict(), t0=t0)
+    write_fit_report(
+        args,
+        described=described,
+        n_frames=len(frames),
+        targets=TARGETS,
+        figures=figures,
+        loss=loss(figures),
+        params={
+            k: getattr(fitted, k)
+            for k in ("noise_sigma", "offset_sigma", "field_sigma", "warp_gamma")
+        },
+        resolved=fitted.to_dict(),
+        t0=t0,
+    )
     return 0
 
 

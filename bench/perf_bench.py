@@ -79,8 +79,16 @@ def _tree_mem(root_pid: int) -> tuple[int, int]:
     return total, total_anon
 
 
-def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | None = None, report: bool = False,
-              extra_args: Sequence[str] = (), root: Path = ROOT) -> dict[str, Any]:
+def run_bench(
+    suite: str | Path,
+    results: Path,
+    *,
+    workers: int,
+    cache: Path | None = None,
+    report: bool = False,
+    extra_args: Sequence[str] = (),
+    root: Path = ROOT,
+) -> dict[str, Any]:
     """One ``rsd bench run`` in a subprocess: wall time, peak tree RSS, per-stage timings.
 
     ``extra_args`` go to the command line as they are (e.g. ``["--kitti", ROOT]``); ``root`` is the
@@ -88,15 +96,27 @@ def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | N
     result has ``peak_anon_mib`` (the anonymous part), ``disk_mb`` (the results directory), ``tasks``
     and ``run_id``.
     """
-    cmd = [sys.executable, "-m", "rsd.cli", "bench", "run", str(suite), "--results", str(results),
-           "--workers", str(workers)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rsd.cli",
+        "bench",
+        "run",
+        str(suite),
+        "--results",
+        str(results),
+        "--workers",
+        str(workers),
+    ]
     cmd += ["--report-out", str(results / "report")] if report else ["--no-report"]
     if cache is not None:
         cmd += ["--cache", str(cache)]
     cmd += [str(a) for a in extra_args]
     env = {**os.environ, "RSD_PROGRESS": "0", "PYTHONPATH": str(root)}
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     peak = peak_anon = 0
     stop = threading.Event()
 
@@ -116,22 +136,34 @@ def run_bench(suite: str | Path, results: Path, *, workers: int, cache: Path | N
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{out}")
     con = sqlite3.connect(results / "results.sqlite")
-    run_id = con.execute("SELECT run_id FROM runs ORDER BY started_at DESC, rowid DESC LIMIT 1").fetchone()[0]
+    run_id = con.execute(
+        "SELECT run_id FROM runs ORDER BY started_at DESC, rowid DESC LIMIT 1"
+    ).fetchone()[0]
     stages = {
         stage: {"n_tasks": n, "span_s": span, "task_s": task_s, "cpu_s": cpu_s}
         for stage, n, span, task_s, cpu_s in con.execute(
-            "SELECT stage, n_tasks, wall_s, task_s, cpu_s FROM stage_timings WHERE run_id = ?", (run_id,)
+            "SELECT stage, n_tasks, wall_s, task_s, cpu_s FROM stage_timings WHERE run_id = ?",
+            (run_id,),
         )
     }
     n_frames = con.execute("SELECT COUNT(*) FROM frames").fetchone()[0]
     con.close()
     from rsd.bench.cost import disk_bytes
+
     for s in stages.values():
         s["frames_per_s"] = (n_frames / s["task_s"]) if s["task_s"] else None
         s["frames_per_cpu_s"] = (n_frames / s["cpu_s"]) if s["cpu_s"] else None
-    return {"wall_s": wall, "peak_rss_mib": peak / 2**20, "peak_anon_mib": peak_anon / 2**20, "frames": n_frames,
-            "workers": workers, "stages": stages, "run_id": run_id, "disk_mb": disk_bytes(results) / 1e6,
-            "tasks": sum(s["n_tasks"] for s in stages.values())}  # disk: what `du` counts
+    return {
+        "wall_s": wall,
+        "peak_rss_mib": peak / 2**20,
+        "peak_anon_mib": peak_anon / 2**20,
+        "frames": n_frames,
+        "workers": workers,
+        "stages": stages,
+        "run_id": run_id,
+        "disk_mb": disk_bytes(results) / 1e6,
+        "tasks": sum(s["n_tasks"] for s in stages.values()),
+    }  # disk: what `du` counts
 
 
 def doubled_suite(folder: Path) -> Path:
@@ -152,6 +184,7 @@ def doubled_suite(folder: Path) -> Path:
 
 def _as_toml(data: dict[str, Any], path: Path) -> Path:
     """Write the (flat-enough) suite layout as TOML: tables of scalars, lists and inline tables."""
+
     def value(v: Any) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
@@ -202,16 +235,27 @@ def _estimates(names: Sequence[str]) -> dict[str, float]:
     from rsd.bench.suite import suite_path
 
     m = load_measurements()
-    out = {n: estimate_cost(suite_shape(suite_path(n), m), workers=2, measurements=m).wall_s for n in names}
+    out = {
+        n: estimate_cost(suite_shape(suite_path(n), m), workers=2, measurements=m).wall_s
+        for n in names
+    }
     return out
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "perf_bench.json")
-    parser.add_argument("--keep", type=Path, help="keep the run folders here instead of a temporary folder")
-    parser.add_argument("--baseline", default=PREVIOUS_RUNNER, help="git revision of the previous runner")
-    parser.add_argument("--skip-baseline", action="store_true", help="do not run the previous runner")
+    parser.add_argument(
+        "--keep", type=Path, help="keep the run folders here instead of a temporary folder"
+    )
+    parser.add_argument(
+        "--baseline", default=PREVIOUS_RUNNER, help="git revision of the previous runner"
+    )
+    parser.add_argument(
+        "--skip-baseline", action="store_true", help="do not run the previous runner"
+    )
     parser.add_argument("--skip-sweep", action="store_true", help="do not run outlier-sweep")
     parser.add_argument("--markdown", action="store_true", help="print the README's table")
     args = parser.parse_args()
@@ -235,9 +279,13 @@ def main() -> int:
         for prefix, root in roots:
             results = work / f"{prefix}{tag}"
             shutil.rmtree(results, ignore_errors=True)
-            runs[f"{prefix}{tag}_cold"] = run_bench(suite, results, workers=2, report=True, root=root)
+            runs[f"{prefix}{tag}_cold"] = run_bench(
+                suite, results, workers=2, report=True, root=root
+            )
             if tag == "quick":
-                runs[f"{prefix}{tag}_warm"] = run_bench(suite, results, workers=2, report=True, root=root)
+                runs[f"{prefix}{tag}_warm"] = run_bench(
+                    suite, results, workers=2, report=True, root=root
+                )
 
     both("quick", "quick")
     if not args.skip_sweep:
@@ -245,13 +293,18 @@ def main() -> int:
     x2 = doubled_suite(work)
     runs["quick_x2_cold"] = run_bench(x2, work / "x2", workers=2)
     out["load_after"] = load_average()
-    out["peak_rss_mib"] = {"quick": runs["quick_cold"]["peak_rss_mib"], "quick_x2": runs["quick_x2_cold"]["peak_rss_mib"]}
+    out["peak_rss_mib"] = {
+        "quick": runs["quick_cold"]["peak_rss_mib"],
+        "quick_x2": runs["quick_x2_cold"]["peak_rss_mib"],
+    }
     out["estimate_vs_measured"] = {
         suite: {"estimate_s": est, "measured_s": runs[f"{tag}_cold"]["wall_s"],
                 "error": est / runs[f"{tag}_cold"]["wall_s"] - 1.0}
         for suite, tag, est in ((s, "quick" if s == "quick" else "sweep", out["estimate_before_s"][s]) for s in suites)
     }  # fmt: skip
-    out["standard_estimate_s"] = _estimates(["standard"])["standard"]  # calibrated by the runs above; not run
+    out["standard_estimate_s"] = _estimates(["standard"])[
+        "standard"
+    ]  # calibrated by the runs above; not run
     targets = []
     for name, run, key, bound, unit in TARGETS:
         if run not in runs:
@@ -260,18 +313,30 @@ def main() -> int:
         old = runs.get(f"old_{run}", {}).get(key)
         targets.append({"target": name, "value": value, "bound": bound, "unit": unit, "met": value <= bound,
                         "previous": old, "ratio_previous_over_new": (old / value) if old and value else None})  # fmt: skip
-    targets.append({"target": "standard cold (estimated from the measured rates, not run)",
-                    "value": out["standard_estimate_s"] / 60, "bound": 20.0, "unit": "min",
-                    "met": out["standard_estimate_s"] <= 1200, "previous": None, "ratio_previous_over_new": None})
+    targets.append(
+        {
+            "target": "standard cold (estimated from the measured rates, not run)",
+            "value": out["standard_estimate_s"] / 60,
+            "bound": 20.0,
+            "unit": "min",
+            "met": out["standard_estimate_s"] <= 1200,
+            "previous": None,
+            "ratio_previous_over_new": None,
+        }
+    )
     out["targets"] = targets
     out["task_counts"] = {r: runs[r]["tasks"] for r in runs}
 
     print(f"{'run':<18}{'frames':>7}{'tasks':>7}{'wall s':>9}{'peak MiB':>10}{'disk MB':>9}")
     for name, r in runs.items():
-        print(f"{name:<18}{r['frames']:>7}{r['tasks']:>7}{r['wall_s']:>9.1f}{r['peak_rss_mib']:>10.0f}{r['disk_mb']:>9.1f}")
+        print(
+            f"{name:<18}{r['frames']:>7}{r['tasks']:>7}{r['wall_s']:>9.1f}{r['peak_rss_mib']:>10.0f}{r['disk_mb']:>9.1f}"
+        )
     print("\nper stage (quick cold, 2 workers): tasks, summed task wall s and CPU s")
     for stage, s in runs["quick_cold"]["stages"].items():
-        print(f"  {stage:<14}{s['n_tasks']:>6} tasks {s['task_s']:>8.1f} task-s {s['cpu_s'] or 0:>8.1f} cpu-s")
+        print(
+            f"  {stage:<14}{s['n_tasks']:>6} tasks {s['task_s']:>8.1f} task-s {s['cpu_s'] or 0:>8.1f} cpu-s"
+        )
     load = f"load {load_before[0]:.1f} -> {out['load_after'][0]:.1f} on {os.cpu_count()} CPUs"
     if args.markdown:
         print(f"\n| target | bound | measured | previous runner | previous / new | ({load}) |")
@@ -282,9 +347,13 @@ def main() -> int:
             print(f"| {t['target']} | <= {t['bound']:g} {t['unit']} | {t['value']:.1f} {t['unit']} "
                   f"{'(met)' if t['met'] else '(missed)'} | {prev} | {ratio} | |")  # fmt: skip
     for suite, e in out["estimate_vs_measured"].items():
-        print(f"estimate before the runs: {suite} {e['estimate_s']:.0f} s vs measured {e['measured_s']:.0f} s "
-              f"({100 * e['error']:+.0f} %)")
-    print(f"standard (not run): estimated {out['standard_estimate_s'] / 60:.0f} min from the measured rates")
+        print(
+            f"estimate before the runs: {suite} {e['estimate_s']:.0f} s vs measured {e['measured_s']:.0f} s "
+            f"({100 * e['error']:+.0f} %)"
+        )
+    print(
+        f"standard (not run): estimated {out['standard_estimate_s'] / 60:.0f} min from the measured rates"
+    )
     print(f"{load} (higher than the CPU count = other work shared the machine)")
     args.json.write_text(json.dumps(out, indent=1, default=str))
     print(f"wrote {args.json}")

@@ -90,17 +90,34 @@ def _metadata(device: torch.device) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--device", default="cpu", help="cpu or cuda (default cpu)")
-    parser.add_argument("--batch-sizes", default="1,8,32", help="comma-separated batch sizes (default 1,8,32)")
-    parser.add_argument("--methods", default="masked_ransac,mse", help="comma-separated batched methods")
-    parser.add_argument("--size", default="1242x375", help="frame size WIDTHxHEIGHT (default 1242x375)")
+    parser.add_argument(
+        "--batch-sizes", default="1,8,32", help="comma-separated batch sizes (default 1,8,32)"
+    )
+    parser.add_argument(
+        "--methods", default="masked_ransac,mse", help="comma-separated batched methods"
+    )
+    parser.add_argument(
+        "--size", default="1242x375", help="frame size WIDTHxHEIGHT (default 1242x375)"
+    )
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats (default 5)")
     parser.add_argument("--warmup", type=int, default=1, help="untimed warm-up runs (default 1)")
-    parser.add_argument("--numpy-repeats", type=int, default=3, help="timed repeats of the numpy reference (0: skip)")
-    parser.add_argument("--threads", type=int, default=0, help="torch intra-op threads (default: torch's own)")
+    parser.add_argument(
+        "--numpy-repeats",
+        type=int,
+        default=3,
+        help="timed repeats of the numpy reference (0: skip)",
+    )
+    parser.add_argument(
+        "--threads", type=int, default=0, help="torch intra-op threads (default: torch's own)"
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "perf_calib_batched.json")
+    parser.add_argument(
+        "--out", type=Path, default=ROOT / "bench" / "results" / "perf_calib_batched.json"
+    )
     args = parser.parse_args(argv)
 
     if args.threads > 0:
@@ -110,7 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     sizes = [int(b) for b in args.batch_sizes.split(",")]
     methods = args.methods.split(",")
     meta = _metadata(device)
-    frames = [make_calibration_frame(height=height, width=width, seed=args.seed + i) for i in range(max(sizes))]
+    frames = [
+        make_calibration_frame(height=height, width=width, seed=args.seed + i)
+        for i in range(max(sizes))
+    ]
     metric_all = torch.from_numpy(np.stack([f.metric for f in frames])).to(device)
     relative_all = torch.from_numpy(np.stack([f.relative for f in frames])).to(device)
 
@@ -142,16 +162,25 @@ def main(argv: list[str] | None = None) -> int:
         t = row["batched"]
         spread = f"[{t['p25_ms']:.0f}, {t['p75_ms']:.0f}]"
         np_fps = f"{row['numpy_frames_per_s']:.1f}" if "numpy_frames_per_s" in row else "-"
-        print(f"{row['method']:<14}{row['batch']:>6}{t['median_ms']:>10.0f}{spread:>20}{t['frames_per_s']:>10.2f}{np_fps:>11}")
+        print(
+            f"{row['method']:<14}{row['batch']:>6}{t['median_ms']:>10.0f}{spread:>20}{t['frames_per_s']:>10.2f}{np_fps:>11}"
+        )
     print(f"load average before {meta['load'][0]:.2f}, after {meta['load_after'][0]:.2f} "
           f"({meta['cpu_count']} CPUs)")  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         "config": {
-            "device": str(device), "size": [width, height], "batch_sizes": sizes, "methods": methods,
-            "repeats": args.repeats, "warmup": args.warmup, "seed": args.seed,
-            "iterations": 1000, "sample_size": 50, "threshold": 0.1,
+            "device": str(device),
+            "size": [width, height],
+            "batch_sizes": sizes,
+            "methods": methods,
+            "repeats": args.repeats,
+            "warmup": args.warmup,
+            "seed": args.seed,
+            "iterations": 1000,
+            "sample_size": 50,
+            "threshold": 0.1,
         },
         "metadata": meta,
         "rows": rows,

@@ -91,8 +91,14 @@ def write_fixture(root: Path, n_test: int, n_train: int, train_sides: str) -> di
     write_kitti_root(root, [*test, *train], size=KITTI_SIZE)
     seconds = time.perf_counter() - start
     size = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
-    return {"test_frames": len(test), "train_frames": len(train), "train_sides": train_sides,
-            "size": list(KITTI_SIZE), "write_s": seconds, "disk_mib": size / 2**20}
+    return {
+        "test_frames": len(test),
+        "train_frames": len(train),
+        "train_sides": train_sides,
+        "size": list(KITTI_SIZE),
+        "write_s": seconds,
+        "disk_mib": size / 2**20,
+    }
 
 
 def kitti_suite(folder: Path, n_test: int, n_train: int, max_train: int) -> tuple[Path, str]:
@@ -108,7 +114,9 @@ def kitti_suite(folder: Path, n_test: int, n_train: int, max_train: int) -> tupl
 
     data = tomllib.loads((ROOT / "tests" / "bench" / "suites" / "tiny_kitti.toml").read_text())
     data["suite"]["name"] = f"perf_kitti_{n_test}x{n_train}"
-    data["suite"]["description"] = "bench/perf_kitti.py: tiny synthetic part + full-resolution KITTI fixture"
+    data["suite"]["description"] = (
+        "bench/perf_kitti.py: tiny synthetic part + full-resolution KITTI fixture"
+    )
     data["calibration"] = {
         "methods": METHODS, "spaces": ["depth"],
         "params": {"iterations": 1000, "sample_size": 50, "threshold": 0.1, "low": 10, "high": 90},
@@ -120,7 +128,10 @@ def kitti_suite(folder: Path, n_test: int, n_train: int, max_train: int) -> tupl
     data["kitti"].update(frames=n_test, train_split="eigen_train", train_frames=n_train)
     suite = suite_from_dict(data, source="perf_kitti")  # validated before the run
     path = _as_toml(suite.to_dict(), folder / f"{data['suite']['name']}.toml")
-    if suite_from_dict(tomllib.loads(path.read_text()), source=str(path)).content_hash != suite.content_hash:
+    if (
+        suite_from_dict(tomllib.loads(path.read_text()), source=str(path)).content_hash
+        != suite.content_hash
+    ):
         raise SystemExit(f"{path}: the written suite does not read back as the one built")
     return path, getattr(suite.kitti, "train_sides", "lr")
 
@@ -133,21 +144,35 @@ def kitti_figures(results: Path, run_id: str) -> dict[str, Any]:
     """Per-stage figures of the KITTI tasks of one run, the KITTI students and the cache's disk use."""
     con = sqlite3.connect(results / "results.sqlite")
     q = con.execute
-    n_test = q("SELECT COUNT(*) FROM frames WHERE dataset = 'kitti' AND split = 'test'").fetchone()[0]
-    n_train = q("SELECT COUNT(*) FROM frames WHERE dataset = 'kitti' AND split = 'train'").fetchone()[0]
+    n_test = q("SELECT COUNT(*) FROM frames WHERE dataset = 'kitti' AND split = 'test'").fetchone()[
+        0
+    ]
+    n_train = q(
+        "SELECT COUNT(*) FROM frames WHERE dataset = 'kitti' AND split = 'train'"
+    ).fetchone()[0]
     failed = q("SELECT stage, label, error FROM tasks WHERE status != 'done'").fetchall()
-    rows = q("SELECT key, stage, wall_s, cpu_s, finished_at FROM tasks WHERE run_id = ? AND label LIKE 'kitti%' "
-             "AND status = 'done'", (run_id,)).fetchall()
+    rows = q(
+        "SELECT key, stage, wall_s, cpu_s, finished_at FROM tasks WHERE run_id = ? AND label LIKE 'kitti%' "
+        "AND status = 'done'",
+        (run_id,),
+    ).fetchall()
     students = [
         {"student_id": sid, "status": status, "train_s": train_s, "n_train": n}
         for sid, status, train_s, n in q("SELECT student_id, status, train_s, n_train FROM students "
                                          "WHERE student_id LIKE 'kitti:%' ORDER BY student_id")
     ]  # fmt: skip
-    spans = {stage: span for stage, span in q("SELECT stage, wall_s FROM stage_timings WHERE run_id = ?", (run_id,))}
+    spans = {
+        stage: span
+        for stage, span in q("SELECT stage, wall_s FROM stage_timings WHERE run_id = ?", (run_id,))
+    }
     con.close()
     n_students = len(students)
-    frames_of = {"teachers": n_test + n_train, "pseudo_labels": n_test + n_train, "evaluation": n_test,
-                 "student": n_train * n_students}
+    frames_of = {
+        "teachers": n_test + n_train,
+        "pseudo_labels": n_test + n_train,
+        "evaluation": n_test,
+        "student": n_train * n_students,
+    }
     stages: dict[str, Any] = {}
     cache_bytes = 0
     for stage in STAGES:
@@ -186,11 +211,21 @@ def kitti_figures(results: Path, run_id: str) -> dict[str, Any]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--sizes", type=parse_sizes, default=parse_sizes("20x50,20x200,20x800"),
-                        help="KITTI sizes, evaluation x training frames, smallest first (default 20x50,20x200,20x800)")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--sizes",
+        type=parse_sizes,
+        default=parse_sizes("20x50,20x200,20x800"),
+        help="KITTI sizes, evaluation x training frames, smallest first (default 20x50,20x200,20x800)",
+    )
     parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "perf_kitti.json")
-    parser.add_argument("--keep", type=Path, help="keep the fixture and run folders here instead of a temporary folder")
+    parser.add_argument(
+        "--keep",
+        type=Path,
+        help="keep the fixture and run folders here instead of a temporary folder",
+    )
     args = parser.parse_args()
     from rsd.provenance import environment, load_average
 
@@ -202,13 +237,20 @@ def main() -> int:
     sides = {s for _, s in suites.values()}.pop()
     kitti = work / "kitti"
     shutil.rmtree(kitti, ignore_errors=True)
-    print(f"writing the KITTI fixture ({max_test} + {max_train} frames at {KITTI_SIZE[0]}x{KITTI_SIZE[1]}, "
-          f"training cameras {sides!r}) in {kitti} …", flush=True)
+    print(
+        f"writing the KITTI fixture ({max_test} + {max_train} frames at {KITTI_SIZE[0]}x{KITTI_SIZE[1]}, "
+        f"training cameras {sides!r}) in {kitti} …",
+        flush=True,
+    )
     fixture = write_fixture(kitti, max_test, max_train, sides)
     print(f"  {fixture['write_s']:.0f} s, {fixture['disk_mib']:.0f} MiB", flush=True)
 
-    out: dict[str, Any] = {"env": environment(full=True), "fixture": fixture,
-                           "sizes": [list(s) for s in sizes], "runs": {}}
+    out: dict[str, Any] = {
+        "env": environment(full=True),
+        "fixture": fixture,
+        "sizes": [list(s) for s in sizes],
+        "runs": {},
+    }
     runs = out["runs"]
     for n_test, n_train in sizes:
         name = f"{n_test}x{n_train}"
@@ -220,11 +262,15 @@ def main() -> int:
         r["load_after"] = load_average()
         r["kitti"] = kitti_figures(results, r["run_id"])
         if r["kitti"]["failed_tasks"]:
-            print(f"  {len(r['kitti']['failed_tasks'])} task(s) failed, e.g. {r['kitti']['failed_tasks'][0]}")
+            print(
+                f"  {len(r['kitti']['failed_tasks'])} task(s) failed, e.g. {r['kitti']['failed_tasks'][0]}"
+            )
         print(f"  {r['wall_s']:.0f} s, peak {r['peak_rss_mib']:.0f} MiB", flush=True)
         runs[name] = r
         if args.keep is None:
-            shutil.rmtree(results, ignore_errors=True)  # ~2 MB per pseudo-label: do not pile them up
+            shutil.rmtree(
+                results, ignore_errors=True
+            )  # ~2 MB per pseudo-label: do not pile them up
     out["load_after"] = load_average()
     small, large = runs[f"{sizes[0][0]}x{sizes[0][1]}"], runs[f"{sizes[-1][0]}x{sizes[-1][1]}"]
     out["peak_rss_ratio_large_vs_small"] = large["peak_rss_mib"] / small["peak_rss_mib"]
@@ -232,19 +278,27 @@ def main() -> int:
     n_small = small["kitti"]["kitti_test_frames"] + small["kitti"]["kitti_train_frames"]
     n_large = large["kitti"]["kitti_test_frames"] + large["kitti"]["kitti_train_frames"]
     out["frames_ratio_large_vs_small"] = n_large / n_small
-    growth = {k: 100 * (large[k] - small[k]) / (n_large - n_small) if n_large > n_small else None
-              for k in ("peak_rss_mib", "peak_anon_mib")}
+    growth = {
+        k: 100 * (large[k] - small[k]) / (n_large - n_small) if n_large > n_small else None
+        for k in ("peak_rss_mib", "peak_anon_mib")
+    }
     out["peak_rss_mib_per_100_frames"] = growth["peak_rss_mib"]
     out["peak_anon_mib_per_100_frames"] = growth["peak_anon_mib"]
 
-    print(f"\n{'size':<10}{'KITTI frames':>13}{'wall s':>8}{'peak MiB':>10}{'anon MiB':>10}{'cache MiB/frame':>17}"
-          f"{'MiB/student':>13}")
+    print(
+        f"\n{'size':<10}{'KITTI frames':>13}{'wall s':>8}{'peak MiB':>10}{'anon MiB':>10}{'cache MiB/frame':>17}"
+        f"{'MiB/student':>13}"
+    )
     for name, r in runs.items():
         k = r["kitti"]
-        print(f"{name:<10}{k['kitti_test_frames']:>6} + {k['kitti_train_frames']:<4}{r['wall_s']:>8.1f}"
-              f"{r['peak_rss_mib']:>10.0f}{r['peak_anon_mib']:>10.0f}{k['cache_mib_per_frame'] or 0:>17.2f}"
-              f"{k['student_cache_mib_per_student'] or 0:>13.1f}")
-    print("\nKITTI tasks per stage: frames / summed task s (student: training frames x students, 1 epoch)")
+        print(
+            f"{name:<10}{k['kitti_test_frames']:>6} + {k['kitti_train_frames']:<4}{r['wall_s']:>8.1f}"
+            f"{r['peak_rss_mib']:>10.0f}{r['peak_anon_mib']:>10.0f}{k['cache_mib_per_frame'] or 0:>17.2f}"
+            f"{k['student_cache_mib_per_student'] or 0:>13.1f}"
+        )
+    print(
+        "\nKITTI tasks per stage: frames / summed task s (student: training frames x students, 1 epoch)"
+    )
     for name, r in runs.items():
         print(f"  {name}")
         for stage, s in r["kitti"]["stages"].items():
@@ -252,16 +306,24 @@ def main() -> int:
             extra = ""
             if stage == "pseudo_labels" and s.get("frames_per_span_s"):
                 extra = f"  {s['frames_per_span_s']:.2f} frames/s of its {s['kitti_span_s']:.0f} s wall span"
-            print(f"    {stage:<14}{s['n_tasks']:>5} tasks {s['frames']:>5} frames {s['task_s']:>8.1f} task-s "
-                  f"{fps:>8.2f} frames/s{extra}")
+            print(
+                f"    {stage:<14}{s['n_tasks']:>5} tasks {s['frames']:>5} frames {s['task_s']:>8.1f} task-s "
+                f"{fps:>8.2f} frames/s{extra}"
+            )
         for st in r["kitti"]["students"]:
-            print(f"    {st['student_id']:<34} {st['status']:<5} train {st['train_s'] or 0:>6.1f} s on {st['n_train']} frames")
-    print(f"\npeak RSS {sizes[-1][0]}x{sizes[-1][1]} / {sizes[0][0]}x{sizes[0][1]}: "
-          f"{out['peak_rss_ratio_large_vs_small']:.2f}x (anonymous {out['peak_anon_ratio_large_vs_small']:.2f}x) "
-          f"for {out['frames_ratio_large_vs_small']:.2f}x the KITTI frames; "
-          f"{growth['peak_rss_mib'] or 0:+.1f} MiB (anonymous {growth['peak_anon_mib'] or 0:+.1f} MiB) per 100 frames")
-    print(f"load average before {out['env']['load'][0]:.1f}, after {out['load_after'][0]:.1f} "
-          f"on {os.cpu_count()} CPUs (higher than the CPU count = other work shared the machine)")
+            print(
+                f"    {st['student_id']:<34} {st['status']:<5} train {st['train_s'] or 0:>6.1f} s on {st['n_train']} frames"
+            )
+    print(
+        f"\npeak RSS {sizes[-1][0]}x{sizes[-1][1]} / {sizes[0][0]}x{sizes[0][1]}: "
+        f"{out['peak_rss_ratio_large_vs_small']:.2f}x (anonymous {out['peak_anon_ratio_large_vs_small']:.2f}x) "
+        f"for {out['frames_ratio_large_vs_small']:.2f}x the KITTI frames; "
+        f"{growth['peak_rss_mib'] or 0:+.1f} MiB (anonymous {growth['peak_anon_mib'] or 0:+.1f} MiB) per 100 frames"
+    )
+    print(
+        f"load average before {out['env']['load'][0]:.1f}, after {out['load_after'][0]:.1f} "
+        f"on {os.cpu_count()} CPUs (higher than the CPU count = other work shared the machine)"
+    )
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=1, default=str))
     print(f"wrote {args.json}")

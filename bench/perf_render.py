@@ -65,7 +65,9 @@ def _time(fn: Any, repeats: int, warmup: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--threads", type=int, default=0, help="Dr.Jit threads (0 = all cores)")
@@ -88,7 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     t_scene = time.perf_counter() - t0
     cameras = {(w, h): Camera.kitti(w, h) for w, h in ((1242, 375), (621, 188), (416, 128))}
     t0 = time.perf_counter()
-    renderers = {size: Renderer(scene, camera=cam, integrator=args.integrator, max_depth=args.max_depth) for size, cam in list(cameras.items())[:1]}
+    renderers = {
+        size: Renderer(scene, camera=cam, integrator=args.integrator, max_depth=args.max_depth)
+        for size, cam in list(cameras.items())[:1]
+    }
     t_mitsuba = time.perf_counter() - t0
     base = renderers[(1242, 375)]
     for size, cam in cameras.items():
@@ -108,7 +113,13 @@ def main(argv: list[str] | None = None) -> int:
         for size in cameras:
             for spp in (1, 4, 16):
                 r = renderers[size]
-                stats = _time(lambda k, r=r, spp=spp: r.mitsuba.render_rgb(r.camera, scene.world_from_cam(1 + k % 30), spp=spp, seed=k), max(3, args.repeats // 2), 1)
+                stats = _time(
+                    lambda k, r=r, spp=spp: r.mitsuba.render_rgb(
+                        r.camera, scene.world_from_cam(1 + k % 30), spp=spp, seed=k
+                    ),
+                    max(3, args.repeats // 2),
+                    1,
+                )
                 grid.append({"width": size[0], "height": size[1], "spp": spp, "rgb_only": stats})
     meta = {
         "benchmark": "perf_render",
@@ -128,19 +139,30 @@ def main(argv: list[str] | None = None) -> int:
     }
     out = {"meta": meta, "results": results, "grid": grid, "targets_s": TARGET_S}
     meta["load_after"] = load_average()
-    print(f"variant {choice.variant} ({choice.reason}); integrator {meta['integrator']}; threads {meta['threads']}; "
-          f"load {meta['load'][0]:.1f} before, {meta['load_after'][0]:.1f} after")
-    print(f"scene build {t_scene:.2f} s, Mitsuba scene {t_mitsuba:.2f} s, {scene.triangle_count} triangles")
-    print(f"{'case':<8} {'median s':>9} {'min s':>7} {'p25–p75 s':>13} {'fps':>6} {'cpu s':>6} {'target':>7}")
+    print(
+        f"variant {choice.variant} ({choice.reason}); integrator {meta['integrator']}; threads {meta['threads']}; "
+        f"load {meta['load'][0]:.1f} before, {meta['load_after'][0]:.1f} after"
+    )
+    print(
+        f"scene build {t_scene:.2f} s, Mitsuba scene {t_mitsuba:.2f} s, {scene.triangle_count} triangles"
+    )
+    print(
+        f"{'case':<8} {'median s':>9} {'min s':>7} {'p25–p75 s':>13} {'fps':>6} {'cpu s':>6} {'target':>7}"
+    )
     for name, s in results.items():
         ok = "ok" if s["median_s"] <= TARGET_S[name] else "MISS"
-        print(f"{name:<8} {s['median_s']:9.3f} {s['min_s']:7.3f} {s['p25_s']:6.3f}–{s['p75_s']:<6.3f} {s['fps_median']:6.2f} "
-              f"{s['cpu_median_s']:6.2f} {TARGET_S[name]:5.2f} {ok}")
+        print(
+            f"{name:<8} {s['median_s']:9.3f} {s['min_s']:7.3f} {s['p25_s']:6.3f}–{s['p75_s']:<6.3f} {s['fps_median']:6.2f} "
+            f"{s['cpu_median_s']:6.2f} {TARGET_S[name]:5.2f} {ok}"
+        )
     if grid:
         print("RGB only (median s):  " + "  ".join(f"spp {s}" for s in (1, 4, 16)))
         for size in cameras:
             row = [g for g in grid if (g["width"], g["height"]) == size]
-            print(f"  {size[0]}x{size[1]:<6} " + "  ".join(f"{g['rgb_only']['median_s']:6.3f}" for g in row))
+            print(
+                f"  {size[0]}x{size[1]:<6} "
+                + "  ".join(f"{g['rgb_only']['median_s']:6.3f}" for g in row)
+            )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -57,11 +57,17 @@ def _metadata(device: str, threads: int) -> dict[str, Any]:
 
 
 def _summary(values: list[float]) -> dict[str, Any]:
-    return {"median": statistics.median(values), "min": min(values), "max": max(values), "values": values}
+    return {
+        "median": statistics.median(values),
+        "min": min(values),
+        "max": max(values),
+        "values": values,
+    }
 
 
-def train_throughput(size: tuple[int, int], *, batch: int, device: str, warmup: int, steps: int,
-                     repeats: int) -> dict[str, Any]:
+def train_throughput(
+    size: tuple[int, int], *, batch: int, device: str, warmup: int, steps: int, repeats: int
+) -> dict[str, Any]:
     """Images/s of training steps of the default student at ``size``."""
     config = StudentConfig(input_height=size[0], input_width=size[1])
     model = build_student(config).to(device).train()
@@ -90,7 +96,12 @@ def train_throughput(size: tuple[int, int], *, batch: int, device: str, warmup: 
         if device.startswith("cuda"):
             torch.cuda.synchronize()
         rates.append(batch * steps / (time.perf_counter() - t0))
-    return {"size": list(size), "batch": batch, "parameters": count_parameters(model), "images_per_s": _summary(rates)}
+    return {
+        "size": list(size),
+        "batch": batch,
+        "parameters": count_parameters(model),
+        "images_per_s": _summary(rates),
+    }
 
 
 def quick_child(threads: int) -> None:
@@ -105,17 +116,31 @@ def quick_child(threads: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         t1 = time.perf_counter()
         cpu0 = time.process_time()
-        result = train(samples, Path(tmp) / "run", config=get_preset("quick"), threads=threads,
-                       device="cpu", show_progress=False)
+        result = train(
+            samples,
+            Path(tmp) / "run",
+            config=get_preset("quick"),
+            threads=threads,
+            device="cpu",
+            show_progress=False,
+        )
         t_train = time.perf_counter() - t1
         cpu_train = time.process_time() - cpu0
     usage = resource.getrusage(resource.RUSAGE_SELF)
-    print(json.dumps({
-        "frames_seconds": t_data, "train_seconds": t_train, "peak_rss_mib": usage.ru_maxrss / 1024,
-        "train_cpu_seconds": cpu_train, "load_average": load_average(),
-        "epochs": len(result.history), "final_loss": result.history[-1]["loss"],
-        "epoch_images_per_s": [r["images_per_s"] for r in result.history],
-    }))
+    print(
+        json.dumps(
+            {
+                "frames_seconds": t_data,
+                "train_seconds": t_train,
+                "peak_rss_mib": usage.ru_maxrss / 1024,
+                "train_cpu_seconds": cpu_train,
+                "load_average": load_average(),
+                "epochs": len(result.history),
+                "final_loss": result.history[-1]["loss"],
+                "epoch_images_per_s": [r["images_per_s"] for r in result.history],
+            }
+        )
+    )
 
 
 def quick_runs(threads: int, repeats: int) -> dict[str, Any]:
@@ -124,7 +149,10 @@ def quick_runs(threads: int, repeats: int) -> dict[str, Any]:
     for _ in range(repeats):
         out = subprocess.run(
             [sys.executable, __file__, "--quick-child", "--threads", str(threads)],
-            capture_output=True, text=True, check=True, env={**os.environ, "RSD_PROGRESS": "0"},
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "RSD_PROGRESS": "0"},
         )
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     return {
@@ -136,14 +164,20 @@ def quick_runs(threads: int, repeats: int) -> dict[str, Any]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
-    parser.add_argument("--device", default="cpu", help="cpu (throughput + quick) or cuda (paper-preset GPU check)")
+    parser.add_argument(
+        "--device", default="cpu", help="cpu (throughput + quick) or cuda (paper-preset GPU check)"
+    )
     parser.add_argument("--repeats", type=int, default=5, help="timed blocks per throughput size")
     parser.add_argument("--steps", type=int, default=3, help="training steps per timed block")
     parser.add_argument("--quick-repeats", type=int, default=2, help="quick-preset runs")
     parser.add_argument("--skip-quick", action="store_true", help="throughput only")
-    parser.add_argument("--json", type=Path, default=ROOT / "bench" / "results" / "perf_student.json")
+    parser.add_argument(
+        "--json", type=Path, default=ROOT / "bench" / "results" / "perf_student.json"
+    )
     parser.add_argument("--quick-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -158,27 +192,40 @@ def main() -> int:
             return 2
         paper = get_preset("paper")
         result["gpu_paper_preset"] = train_throughput(
-            paper.model.input_size, batch=paper.batch_size, device=args.device, warmup=5,
-            steps=10, repeats=args.repeats)
+            paper.model.input_size,
+            batch=paper.batch_size,
+            device=args.device,
+            warmup=5,
+            steps=10,
+            repeats=args.repeats,
+        )
         rate = result["gpu_paper_preset"]["images_per_s"]
-        print(f"paper preset (196x644, batch 32) on {result['meta']['gpu']}: "
-              f"{rate['median']:.1f} img/s (min {rate['min']:.1f}, max {rate['max']:.1f})")
+        print(
+            f"paper preset (196x644, batch 32) on {result['meta']['gpu']}: "
+            f"{rate['median']:.1f} img/s (min {rate['min']:.1f}, max {rate['max']:.1f})"
+        )
     else:
         result["throughput"] = [
-            train_throughput(size, batch=8, device="cpu", warmup=2, steps=args.steps, repeats=args.repeats)
+            train_throughput(
+                size, batch=8, device="cpu", warmup=2, steps=args.steps, repeats=args.repeats
+            )
             for size in ((128, 416), (196, 644))
         ]
         for row in result["throughput"]:
             r = row["images_per_s"]
-            print(f"train {row['size'][0]}x{row['size'][1]} batch {row['batch']}: {r['median']:.1f} img/s "
-                  f"(min {r['min']:.1f}, max {r['max']:.1f}), {row['parameters']:,} parameters")
+            print(
+                f"train {row['size'][0]}x{row['size'][1]} batch {row['batch']}: {r['median']:.1f} img/s "
+                f"(min {r['min']:.1f}, max {r['max']:.1f}), {row['parameters']:,} parameters"
+            )
         if not args.skip_quick:
             result["quick_preset"] = quick_runs(args.threads, args.quick_repeats)
             q = result["quick_preset"]
-            print(f"quick preset (100 frames 128x416, 8 epochs): train {q['train_seconds']['median']:.1f} s "
-                  f"(min {q['train_seconds']['min']:.1f}, max {q['train_seconds']['max']:.1f}), "
-                  f"CPU time {q['train_cpu_seconds']['median']:.1f} s; "
-                  f"peak RSS {q['peak_rss_mib']['max']:.0f} MiB")
+            print(
+                f"quick preset (100 frames 128x416, 8 epochs): train {q['train_seconds']['median']:.1f} s "
+                f"(min {q['train_seconds']['min']:.1f}, max {q['train_seconds']['max']:.1f}), "
+                f"CPU time {q['train_cpu_seconds']['median']:.1f} s; "
+                f"peak RSS {q['peak_rss_mib']['max']:.0f} MiB"
+            )
     result["meta"]["load_after"] = load_average()
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(result, indent=2) + "\n")

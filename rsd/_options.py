@@ -114,10 +114,14 @@ def _type_words(annotation: Any) -> str:
 def check_type(value: Any, annotation: Any, *, prefix: str = "") -> None:
     """Raise when ``value`` does not fit ``annotation`` (``int``, ``float``, ``bool``, ``str``, unions, tuples)."""
     if _type_ok(value, annotation) is False:
-        raise RsdInputError(f"{prefix}expected {_type_words(annotation)}, got {type(value).__name__} {value!r:.60}")
+        raise RsdInputError(
+            f"{prefix}expected {_type_words(annotation)}, got {type(value).__name__} {value!r:.60}"
+        )
 
 
-def locate_error(exc: Exception, keys: Iterable[str], *, source: str | None, table: str | None) -> RsdInputError:
+def locate_error(
+    exc: Exception, keys: Iterable[str], *, source: str | None, table: str | None
+) -> RsdInputError:
     """An error raised while building options, re-raised naming the key it is about.
 
     Messages that start with a key (``"iterations: expected ..."``, the form of
@@ -128,7 +132,7 @@ def locate_error(exc: Exception, keys: Iterable[str], *, source: str | None, tab
     for key in sorted(keys, key=len, reverse=True):
         for head in (f"{key}: ", f"field {key!r}: "):
             if text.startswith(head):
-                return kind(f"{located(source, table, key)}{text[len(head):]}")
+                return kind(f"{located(source, table, key)}{text[len(head) :]}")
     return kind(f"{located(source, table)}{text}")
 
 

@@ -14,7 +14,9 @@ T = TypeVar("T")
 __all__ = ["progress", "progress_bar"]
 
 
-def progress(iterable: Iterable[T], *, desc: str, total: int | None = None, **kwargs: Any) -> Iterator[T]:
+def progress(
+    iterable: Iterable[T], *, desc: str, total: int | None = None, **kwargs: Any
+) -> Iterator[T]:
     """Wrap ``iterable`` in a progress bar on stderr.
 
     Bars are shown on a terminal, or always when ``RSD_PROGRESS=1``; ``RSD_PROGRESS=0`` hides them.
@@ -22,7 +24,9 @@ def progress(iterable: Iterable[T], *, desc: str, total: int | None = None, **kw
     yield from progress_bar(iterable, desc=desc, total=total, **kwargs)
 
 
-def progress_bar(iterable: Iterable[T], *, desc: str, total: int | None = None, **kwargs: Any) -> tqdm:
+def progress_bar(
+    iterable: Iterable[T], *, desc: str, total: int | None = None, **kwargs: Any
+) -> tqdm:
     """Like :func:`progress`, but return the ``tqdm`` object itself (for ``set_postfix``).
 
     ``disable=True`` in ``kwargs`` hides the bar whatever ``RSD_PROGRESS`` says.

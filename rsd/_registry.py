@@ -84,7 +84,9 @@ class Registry(Mapping[str, T], Generic[T]):
             reg.register(name, item, lazy=False)
         return reg
 
-    def register(self, name: str, item: T | str, *, summary: str = "", lazy: bool | None = None) -> T | str:
+    def register(
+        self, name: str, item: T | str, *, summary: str = "", lazy: bool | None = None
+    ) -> T | str:
         """Register ``item`` under ``name``; a name may be registered only once.
 
         ``item`` may be a ``"module:attr"`` string, imported on first lookup (a lazy entry);

@@ -130,7 +130,9 @@ def check_array(
     try:
         arr = np.asarray(value)
     except Exception as exc:  # pragma: no cover - numpy raises many kinds here
-        raise RsdInputError(f"{prefix}{name}: expected an array, got {type(value).__name__}") from exc
+        raise RsdInputError(
+            f"{prefix}{name}: expected an array, got {type(value).__name__}"
+        ) from exc
     if ndim is not None:
         allowed = (ndim,) if isinstance(ndim, int) else ndim
         if arr.ndim not in allowed:
@@ -139,15 +141,21 @@ def check_array(
                 f"got shape {arr.shape}"
             )
     if shape is not None:
-        if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        if arr.ndim != len(shape) or any(
+            s is not None and s != a for s, a in zip(shape, arr.shape)
+        ):
             want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
             raise RsdInputError(f"{prefix}{name}: expected shape {want}, got {arr.shape}")
     if dtype_kind is not None and arr.dtype.kind not in dtype_kind:
-        raise RsdInputError(f"{prefix}{name}: expected dtype kind in {dtype_kind!r}, got {arr.dtype}")
+        raise RsdInputError(
+            f"{prefix}{name}: expected dtype kind in {dtype_kind!r}, got {arr.dtype}"
+        )
     return arr
 
 
-def check_choice(value: Any, choices: Iterable[Any], *, name: str, source: str | Path | None = None) -> Any:
+def check_choice(
+    value: Any, choices: Iterable[Any], *, name: str, source: str | Path | None = None
+) -> Any:
     """Check that ``value`` is one of ``choices``; the error lists the known ones."""
     known = list(choices)
     if value not in known:
@@ -181,7 +189,9 @@ def check_range(
     A value that is not a real number (a string, None, a bool) raises as well.
     """
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise RsdInputError(f"{where(source)}{name}: expected a number, got {type(value).__name__} {value!r:.40}")
+        raise RsdInputError(
+            f"{where(source)}{name}: expected a number, got {type(value).__name__} {value!r:.40}"
+        )
     v = value if isinstance(value, int | float) else float(value)  # numpy scalars, Fraction, ...
     lo_ok = low is None or (v > low if low_open else v >= low)
     hi_ok = high is None or (v < high if high_open else v <= high)

@@ -124,7 +124,9 @@ class Camera:
         dirs[..., 2] = 1.0
         return dirs
 
-    def project(self, points_cam: NDArray[np.floating]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def project(
+        self, points_cam: NDArray[np.floating]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Project camera-frame points to continuous image coordinates.
 
         Parameters
@@ -187,7 +189,9 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def world_from_cam_pose(
-    position: NDArray[np.floating] | tuple[float, float, float], yaw: float = 0.0, pitch: float = 0.0
+    position: NDArray[np.floating] | tuple[float, float, float],
+    yaw: float = 0.0,
+    pitch: float = 0.0,
 ) -> NDArray[np.float64]:
     """4×4 ``world_from_cam`` for a camera at ``position`` (world, metres), heading ``yaw``.
 

@@ -35,7 +35,14 @@ from rsd import __version__
 from rsd._limits import check_limit, check_memory
 from rsd._validate import RsdError, RsdInputError, output_error
 
-__all__ = ["OPTION_CHECKS", "OUTPUT_OPTIONS", "RESUMABLE_OUTPUTS", "build_parser", "check_options", "main"]
+__all__ = [
+    "OPTION_CHECKS",
+    "OUTPUT_OPTIONS",
+    "RESUMABLE_OUTPUTS",
+    "build_parser",
+    "check_options",
+    "main",
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,8 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"rsd {__version__}")
-    parser.add_argument("--debug", action="store_true",
-                        help="show the Python traceback of a failure (also: env RSD_DEBUG=1)")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show the Python traceback of a failure (also: env RSD_DEBUG=1)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     import rsd.commands as commands
 
@@ -67,8 +77,12 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_debug(parser: argparse.ArgumentParser, *, top: bool = False) -> None:
     """``--debug`` on every (sub-)command too, so ``rsd eval ... --debug`` works as well."""
     if not top:
-        parser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                            help="show the Python traceback of a failure (also: env RSD_DEBUG=1)")
+        parser.add_argument(
+            "--debug",
+            action="store_true",
+            default=argparse.SUPPRESS,
+            help="show the Python traceback of a failure (also: env RSD_DEBUG=1)",
+        )
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for child in dict.fromkeys(action.choices.values()):
@@ -109,7 +123,9 @@ def _check_seed(value: Any, option: str) -> None:
 def _check_max_depth(value: Any, option: str) -> None:
     # An int is a path length (render: -1 = unlimited, as in Mitsuba); a float is metres.
     if isinstance(value, int) and not (value >= 1 or value == -1):
-        raise RsdInputError(f"{option}: expected a path length >= 1 (or -1: unlimited), got {value}")
+        raise RsdInputError(
+            f"{option}: expected a path length >= 1 (or -1: unlimited), got {value}"
+        )
     if isinstance(value, float) and not (math.isfinite(value) and value > 0):
         raise RsdInputError(f"{option}: expected a positive depth in metres, got {value}")
 

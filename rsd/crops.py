@@ -19,9 +19,17 @@ __all__ = ["CROPS", "crop_bounds", "crop_mask", "register_crop"]
 #: Crop registry: name -> (top, bottom, left, right) fractions of (H, H, W, W), or None (no crop).
 CROPS: Registry[tuple[float, float, float, float] | None] = Registry("crop")
 # Garg et al. 2016, as monodepth2 evaluates KITTI (its "eigen" split evaluation).
-CROPS.register("garg", (0.40810811, 0.99189189, 0.03594771, 0.96405229), summary="Garg et al. 2016 (monodepth2)")
+CROPS.register(
+    "garg",
+    (0.40810811, 0.99189189, 0.03594771, 0.96405229),
+    summary="Garg et al. 2016 (monodepth2)",
+)
 # Eigen et al. 2014, as BTS / ZoeDepth / Depth Anything V2 evaluate with eigen_crop.
-CROPS.register("eigen", (0.3324324, 0.91351351, 0.0359477, 0.96405229), summary="Eigen et al. 2014 (BTS, ZoeDepth)")
+CROPS.register(
+    "eigen",
+    (0.3324324, 0.91351351, 0.0359477, 0.96405229),
+    summary="Eigen et al. 2014 (BTS, ZoeDepth)",
+)
 CROPS.register("none", None, summary="the whole image")
 
 
@@ -34,7 +42,9 @@ def register_crop(name: str, fractions: tuple[float, float, float, float] | None
         for label, f in zip(("top", "bottom", "left", "right"), (top, bottom, left, right)):
             check_range(f, name=f"crop {name!r} {label}", low=0.0, high=1.0)
         if not (top < bottom and left < right):
-            raise RsdInputError(f"crop {name!r}: expected top < bottom and left < right, got {fractions}")
+            raise RsdInputError(
+                f"crop {name!r}: expected top < bottom and left < right, got {fractions}"
+            )
         fractions = (top, bottom, left, right)
     CROPS.register(name, fractions)
 

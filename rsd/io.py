@@ -141,19 +141,31 @@ def sanitize_depth(
     n_bad = int(np.count_nonzero(bad))
     if n_bad:
         if nonfinite == "raise":
-            raise RsdInputError(f"{prefix}depth: expected finite values, got {n_bad} NaN/inf pixels")
+            raise RsdInputError(
+                f"{prefix}depth: expected finite values, got {n_bad} NaN/inf pixels"
+            )
         out = out.copy() if out is arr else out
         out[bad] = 0.0
-        warnings.warn(f"{prefix}{n_bad} NaN/inf depth pixels set to 0 (invalid)", DepthValueWarning, stacklevel=3)
+        warnings.warn(
+            f"{prefix}{n_bad} NaN/inf depth pixels set to 0 (invalid)",
+            DepthValueWarning,
+            stacklevel=3,
+        )
     if negative != "keep":
         neg = out < 0
         n_neg = int(np.count_nonzero(neg))
         if n_neg:
             if negative == "raise":
-                raise RsdInputError(f"{prefix}depth: expected values >= 0, got {n_neg} negative pixels")
+                raise RsdInputError(
+                    f"{prefix}depth: expected values >= 0, got {n_neg} negative pixels"
+                )
             out = out.copy() if out is arr else out
             out[neg] = 0.0
-            warnings.warn(f"{prefix}{n_neg} negative depth pixels set to 0 (invalid)", DepthValueWarning, stacklevel=3)
+            warnings.warn(
+                f"{prefix}{n_neg} negative depth pixels set to 0 (invalid)",
+                DepthValueWarning,
+                stacklevel=3,
+            )
     return out
 
 
@@ -183,7 +195,9 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def _check_written(tmp: Path, path: Path, verify: Callable[[Path], None] | None, *, nonempty: bool) -> None:
+def _check_written(
+    tmp: Path, path: Path, verify: Callable[[Path], None] | None, *, nonempty: bool
+) -> None:
     """fsync ``tmp`` and check it is not empty (and passes ``verify``); raise RsdOutputError."""
     with open(tmp, "rb+") as fh:
         os.fsync(fh.fileno())
@@ -220,7 +234,9 @@ def _atomic_target(
     except RsdOutputError:
         raise
     except FileExistsError as exc:  # mkdir: a parent path exists as a file
-        raise output_error(path, NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR))) from exc
+        raise output_error(
+            path, NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR))
+        ) from exc
     except OSError as exc:
         raise output_error(path, exc) from exc
     os.close(fd)
@@ -270,7 +286,9 @@ def _path(path: Any, *, name: str = "path") -> Path:
         value = os.fspath(path)
         if isinstance(value, str) and value:
             return Path(value)
-    raise RsdInputError(f"{name}: expected a file path (str or Path), got {type(path).__name__} {path!r:.40}")
+    raise RsdInputError(
+        f"{name}: expected a file path (str or Path), got {type(path).__name__} {path!r:.40}"
+    )
 
 
 def _existing(path: PathLike) -> Path:
@@ -298,7 +316,9 @@ def _read_exr(path: Path, channel: str) -> NDArray[Any]:
     except RsdInputError:
         raise
     except Exception as exc:  # the binding raises RuntimeError/ValueError/TypeError on bad files
-        raise RsdInputError(f"{path}: not a readable EXR file (corrupt or truncated?): {exc}") from exc
+        raise RsdInputError(
+            f"{path}: not a readable EXR file (corrupt or truncated?): {exc}"
+        ) from exc
     if pixels.dtype.kind != "f":
         raise RsdInputError(f"{path}: expected a float EXR channel {channel!r}, got {pixels.dtype}")
     return pixels
@@ -312,7 +332,9 @@ def _write_exr(tmp: Path, depth: NDArray[np.float32]) -> None:
         with OpenEXR.File(header, {"Z": np.ascontiguousarray(depth, dtype=np.float32)}) as f:
             f.write(str(tmp))
     except RuntimeError as exc:  # the binding's error for a failed write (full disk, I/O)
-        code = errno.ENOSPC if "No space left" in str(exc) or _nearly_full(tmp.parent) else errno.EIO
+        code = (
+            errno.ENOSPC if "No space left" in str(exc) or _nearly_full(tmp.parent) else errno.EIO
+        )
         raise OSError(code, os.strerror(code)) from exc
 
 
@@ -376,14 +398,24 @@ class DepthEncoding:
     channel: str = "Z"
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.png_scale, (int, float)) and self.png_scale > 0 and np.isfinite(self.png_scale)):
-            raise RsdInputError(f"depth encoding: png_scale must be a positive number, got {self.png_scale!r}")
+        if not (
+            isinstance(self.png_scale, (int, float))
+            and self.png_scale > 0
+            and np.isfinite(self.png_scale)
+        ):
+            raise RsdInputError(
+                f"depth encoding: png_scale must be a positive number, got {self.png_scale!r}"
+            )
         if not self.channel:
             raise RsdInputError("depth encoding: channel must be a non-empty EXR channel name")
 
     def to_dict(self) -> dict[str, Any]:
         """The ``"depth_encoding"`` entry of a sidecar."""
-        return {"png_scale": float(self.png_scale), "png_invalid": list(self.png_invalid), "channel": self.channel}
+        return {
+            "png_scale": float(self.png_scale),
+            "png_invalid": list(self.png_invalid),
+            "channel": self.channel,
+        }
 
     @classmethod
     def from_dict(cls, data: Any, *, source: PathLike | None = None) -> DepthEncoding:
@@ -468,7 +500,9 @@ def _read_npy(path: Path) -> NDArray[Any]:
     try:
         arr = np.load(path, allow_pickle=False)
     except Exception as exc:  # ValueError / EOFError / OSError / UnpicklingError on bad files
-        raise RsdInputError(f"{path}: not a readable .npy file (corrupt, truncated or pickled?): {exc}") from exc
+        raise RsdInputError(
+            f"{path}: not a readable .npy file (corrupt, truncated or pickled?): {exc}"
+        ) from exc
     if not isinstance(arr, np.ndarray):
         raise RsdInputError(f"{path}: expected a single .npy array, got {type(arr).__name__}")
     if arr.dtype.kind != "f":
@@ -587,7 +621,9 @@ def read_depth_stack(
                 names = list(archive.files)
                 key = "data" if "data" in names else (names[0] if len(names) == 1 else None)
                 if key is None:
-                    raise RsdInputError(f"{p}: expected an array named 'data' (or a single array), found {names}")
+                    raise RsdInputError(
+                        f"{p}: expected an array named 'data' (or a single array), found {names}"
+                    )
                 arr = archive[key]
         else:
             arr = loaded
@@ -601,7 +637,9 @@ def read_depth_stack(
             ) from exc
         raise RsdInputError(f"{p}: not a readable {ext} file: {exc}") from exc
     except Exception as exc:
-        raise RsdInputError(f"{p}: not a readable {ext} file (corrupt or truncated?): {exc}") from exc
+        raise RsdInputError(
+            f"{p}: not a readable {ext} file (corrupt or truncated?): {exc}"
+        ) from exc
     if arr.dtype == object:
         frames = list(arr)
     elif arr.ndim == 3:
@@ -613,7 +651,9 @@ def read_depth_stack(
         frame = np.asarray(frame)
         src = Path(f"{p}[{i}]")
         if frame.ndim != 2 or frame.dtype.kind != "f":
-            raise RsdInputError(f"{src}: expected a 2-D float depth map, got shape {frame.shape}, dtype {frame.dtype}")
+            raise RsdInputError(
+                f"{src}: expected a 2-D float depth map, got shape {frame.shape}, dtype {frame.dtype}"
+            )
         out.append(sanitize_depth(frame, nonfinite=nonfinite, negative=negative, source=src))
     return out
 
@@ -675,7 +715,9 @@ def read_rgb(path: PathLike, *, expected_shape: tuple[int, int] | None = None) -
         raise RsdInputError(f"{p}: expected an 8-bit RGB image, got {_describe_mode(img.mode)}")
     arr = np.asarray(img, dtype=np.uint8)
     if expected_shape is not None and arr.shape[:2] != tuple(expected_shape):
-        raise RsdInputError(f"{p}: expected size (H, W) = {tuple(expected_shape)}, got {arr.shape[:2]}")
+        raise RsdInputError(
+            f"{p}: expected size (H, W) = {tuple(expected_shape)}, got {arr.shape[:2]}"
+        )
     return arr
 
 
@@ -695,12 +737,16 @@ def write_rgb(path: PathLike, rgb: ArrayLike) -> Path:
     return p
 
 
-def read_labels(path: PathLike, *, expected_shape: tuple[int, int] | None = None) -> NDArray[np.uint8]:
+def read_labels(
+    path: PathLike, *, expected_shape: tuple[int, int] | None = None
+) -> NDArray[np.uint8]:
     """Read an 8-bit class-id PNG (grayscale or palette indices) as (H, W) uint8."""
     p = _existing(path)
     img = _open_png(p)
     if img.mode not in ("L", "P"):
-        raise RsdInputError(f"{p}: expected an 8-bit single-channel class-id PNG, got {_describe_mode(img.mode)}")
+        raise RsdInputError(
+            f"{p}: expected an 8-bit single-channel class-id PNG, got {_describe_mode(img.mode)}"
+        )
     arr = np.asarray(img, dtype=np.uint8)
     if expected_shape is not None and arr.shape != tuple(expected_shape):
         raise RsdInputError(f"{p}: expected shape {tuple(expected_shape)}, got {arr.shape}")
@@ -752,16 +798,22 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def json_text(obj: Any, *, indent: int | None = 2, sort_keys: bool = False, source: PathLike | None = None) -> str:
+def json_text(
+    obj: Any, *, indent: int | None = 2, sort_keys: bool = False, source: PathLike | None = None
+) -> str:
     """``obj`` as strict JSON text (RFC 8259): NaN and ±inf become ``null``.
 
     numpy scalars and arrays and paths are converted; anything else not JSON-serialisable
     raises :class:`~rsd._validate.RsdInputError` (naming ``source`` when given).
     """
     try:
-        return json.dumps(_finite(obj), indent=indent, default=_json_default, sort_keys=sort_keys, allow_nan=False)
+        return json.dumps(
+            _finite(obj), indent=indent, default=_json_default, sort_keys=sort_keys, allow_nan=False
+        )
     except (TypeError, ValueError) as exc:
-        raise RsdInputError(f"{where(None if source is None else Path(source))}cannot write as JSON: {exc}") from exc
+        raise RsdInputError(
+            f"{where(None if source is None else Path(source))}cannot write as JSON: {exc}"
+        ) from exc
 
 
 def write_json_atomic(path: PathLike, obj: Any, *, indent: int | None = 2) -> Path:
@@ -787,7 +839,9 @@ def read_json(path: PathLike) -> Any:
     try:
         return json.loads(p.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
-        raise RsdInputError(f"{p}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from exc
+        raise RsdInputError(
+            f"{p}: invalid JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
+        ) from exc
     except UnicodeDecodeError as exc:
         raise RsdInputError(f"{p}: not a UTF-8 text file") from exc
 
@@ -796,7 +850,9 @@ def read_json(path: PathLike) -> Any:
 # frame folders
 
 
-def list_frames(folder: PathLike, *, suffixes: Sequence[str] = tuple(DEPTH_FORMATS)) -> dict[str, Path]:
+def list_frames(
+    folder: PathLike, *, suffixes: Sequence[str] = tuple(DEPTH_FORMATS)
+) -> dict[str, Path]:
     """Files of ``folder`` with one of ``suffixes``, keyed by stem, sorted by stem.
 
     Hidden files (a leading dot, e.g. unfinished atomic writes) and sub-folders are ignored. Two

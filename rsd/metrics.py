@@ -291,7 +291,9 @@ def silog_dav2(
     """
     p, g = _valid_pairs(pred, gt, crop, min_depth, max_depth, mask)
     if p.size == 0:
-        warnings.warn("no valid ground-truth pixel; silog_dav2 is NaN", EmptyFrameWarning, stacklevel=2)
+        warnings.warn(
+            "no valid ground-truth pixel; silog_dav2 is NaN", EmptyFrameWarning, stacklevel=2
+        )
         return math.nan
     e = np.log(p) - np.log(g)
     mean_e = float(e.mean())
@@ -469,13 +471,20 @@ def paired_bootstrap(
     av = np.asarray(a, dtype=np.float64).ravel()
     bv = np.asarray(b, dtype=np.float64).ravel()
     if av.shape != bv.shape:
-        raise RsdInputError(f"paired_bootstrap: a and b need one value per frame each, got {av.size} and {bv.size}")
+        raise RsdInputError(
+            f"paired_bootstrap: a and b need one value per frame each, got {av.size} and {bv.size}"
+        )
     d = av - bv
     d = d[np.isfinite(d)]
     if d.size == 0:
         return PairedDifference(math.nan, math.nan, math.nan, 0, float(confidence))
-    lo, hi = _bootstrap_interval(d[:, None], confidence=float(confidence), n_boot=int(n_boot), seed=seed)
-    return PairedDifference(float(d.mean()), float(lo[0]), float(hi[0]), int(d.size), float(confidence))
+    lo, hi = _bootstrap_interval(
+        d[:, None], confidence=float(confidence), n_boot=int(n_boot), seed=seed
+    )
+    return PairedDifference(
+        float(d.mean()), float(lo[0]), float(hi[0]), int(d.size), float(confidence)
+    )
+
 
 # ---------------------------------------------------------------------------------------------
 # evaluation protocols for predictions that are not metric depth at the ground truth's size
@@ -501,7 +510,9 @@ def resize_bilinear(image: ArrayLike, shape: tuple[int, int]) -> NDArray[np.floa
     if arr.shape == (out_h, out_w):
         return arr.astype(np.float32)
 
-    def _axis(n_in: int, n_out: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
+    def _axis(
+        n_in: int, n_out: int
+    ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]:
         x = (np.arange(n_out, dtype=np.float64) + 0.5) * (n_in / n_out) - 0.5
         x = np.clip(x, 0.0, n_in - 1)
         lo = np.floor(x).astype(np.intp)

@@ -34,7 +34,16 @@ from rsd import __version__
 __all__ = ["FULL_KEYS", "KEYS", "PACKAGES", "environment", "git_commit", "load_average"]
 
 #: Distributions whose versions are recorded (``"not installed"`` when absent).
-PACKAGES: tuple[str, ...] = ("numpy", "scipy", "scikit-learn", "mitsuba", "drjit", "torch", "ray", "transformers")
+PACKAGES: tuple[str, ...] = (
+    "numpy",
+    "scipy",
+    "scikit-learn",
+    "mitsuba",
+    "drjit",
+    "torch",
+    "ray",
+    "transformers",
+)
 
 #: Keys :func:`environment` always returns, in order.
 KEYS: tuple[str, ...] = (
@@ -56,7 +65,9 @@ def git_commit(path: str | Path | None = None) -> str:
     cwd = Path(path) if path is not None else Path(__file__).resolve().parent
 
     def git(*args: str) -> str:
-        out = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, timeout=5, check=False)
+        out = subprocess.run(
+            ["git", *args], cwd=cwd, capture_output=True, text=True, timeout=5, check=False
+        )
         return out.stdout.strip() if out.returncode == 0 else ""
 
     try:

@@ -179,8 +179,13 @@ class AnalyticCaster:
     """
 
     def __init__(self, planes=None, boxes=None):  # type: ignore[no-untyped-def]
-        self.planes = [(np.asarray(p, float), np.asarray(n, float) / np.linalg.norm(n), c, a) for p, n, c, a in planes or []]
-        self.boxes = [(np.asarray(lo, float), np.asarray(hi, float), c, a) for lo, hi, c, a in boxes or []]
+        self.planes = [
+            (np.asarray(p, float), np.asarray(n, float) / np.linalg.norm(n), c, a)
+            for p, n, c, a in planes or []
+        ]
+        self.boxes = [
+            (np.asarray(lo, float), np.asarray(hi, float), c, a) for lo, hi, c, a in boxes or []
+        ]
 
     def cast(self, origins, directions):  # type: ignore[no-untyped-def]
         from rsd.render.raycast import RayHits
@@ -246,7 +251,9 @@ def step_caster(*, box_x: float = 5.0, edge_y: float = 0.2, wall_x: float = 30.0
     reaching 20 m to the left: a vertical occluding edge at a known place. A LiDAR right of the
     camera sees the wall just behind that edge, which the camera cannot."""
     caster = road_caster(wall_x=wall_x)
-    caster.boxes.append((np.array([box_x, edge_y, 0.0]), np.array([box_x + 2.0, edge_y + 20.0, 6.0]), 6, 0.5))
+    caster.boxes.append(
+        (np.array([box_x, edge_y, 0.0]), np.array([box_x + 2.0, edge_y + 20.0, 6.0]), 6, 0.5)
+    )
     return caster
 
 
@@ -268,7 +275,9 @@ def street_caster(*, seed: int = 0, length: float = 140.0) -> AnalyticCaster:
             y0, y1 = sorted((side * setback, side * (setback + 12.0)))
             boxes.append(((x, y0, 0.0), (x + width, y1, height), 3, float(rng.uniform(0.2, 0.6))))
             g0, g1 = sorted((side * setback, side * (setback - 0.05)))
-            boxes.append(((x + 1.0, g0, 2.0), (x + width - 1.0, g1, min(height - 1.0, 4.0)), 9, 0.1))
+            boxes.append(
+                ((x + 1.0, g0, 2.0), (x + width - 1.0, g1, min(height - 1.0, 4.0)), 9, 0.1)
+            )
             x += width + float(rng.uniform(0.0, 6.0))
         x = float(rng.uniform(3.0, 10.0))
         while x < length:
@@ -302,7 +311,9 @@ def render_depth_semantics(caster, camera, world_from_cam):  # type: ignore[no-u
     return depth.astype(np.float32), np.asarray(hits.class_id, dtype=np.uint8).reshape(camera.shape)
 
 
-def street_frames(n: int = 4, *, seed: int = 0, width: int = 1242, height: int = 375, step: float = 1.0):  # type: ignore[no-untyped-def]
+def street_frames(
+    n: int = 4, *, seed: int = 0, width: int = 1242, height: int = 375, step: float = 1.0
+):  # type: ignore[no-untyped-def]
     """``n`` frames ``step`` metres apart down :func:`street_caster` ``(seed)``.
 
     Returns ``(camera, caster, poses, depths, semantics)``: the camera (KITTI K scaled to the
@@ -317,7 +328,9 @@ def street_frames(n: int = 4, *, seed: int = 0, width: int = 1242, height: int =
     return camera, caster, poses, list(depths), list(labels)
 
 
-def road_depth(shape: tuple[int, int] = (375, 1242), *, seed: int = 0, sky_rows: float = 0.35) -> NDArray[np.float32]:
+def road_depth(
+    shape: tuple[int, int] = (375, 1242), *, seed: int = 0, sky_rows: float = 0.35
+) -> NDArray[np.float32]:
     """Dense z-depth of a flat road seen by a level camera, 0 (sky) above the horizon.
 
     Rows below the horizon get ``z = fy·h / (v + 0.5 - horizon)`` (KITTI-like fy scaled to the
@@ -377,7 +390,9 @@ def student_frames(
         for du in (0.25, 0.75):
             for dv in (0.25, 0.75):
                 rgb += _cast_student_scene(uu + du, vv + dv, scene)[1] / 4.0
-        rgb8 = np.clip(rgb * 255.0 + rng.normal(0.0, 3.0, rgb.shape), 0, 255).round().astype(np.uint8)
+        rgb8 = (
+            np.clip(rgb * 255.0 + rng.normal(0.0, 3.0, rgb.shape), 0, 255).round().astype(np.uint8)
+        )
         depth = np.where(np.isfinite(z) & (z <= max_depth), z, 0.0).astype(np.float32)
         frames.append((rgb8, depth))
     return frames
@@ -423,7 +438,11 @@ KITTI_FIXTURE_SIZE = (64, 24)
 
 
 def write_kitti_root(  # type: ignore[no-untyped-def]
-    root, frames, *, skip_relative: frozenset[int] = frozenset(), size: tuple[int, int] = KITTI_FIXTURE_SIZE
+    root,
+    frames,
+    *,
+    skip_relative: frozenset[int] = frozenset(),
+    size: tuple[int, int] = KITTI_FIXTURE_SIZE,
 ) -> None:
     """A KITTI root holding ``frames`` (:class:`rsd.datasets.kitti.KittiFrame`): calibration,
     images, annotated depth, and teacher predictions under ``predictions/metric`` (gt·1.1 with 2 %
@@ -439,7 +458,20 @@ def write_kitti_root(  # type: ignore[no-untyped-def]
         d = root / date
         d.mkdir(parents=True, exist_ok=True)
         p2 = [FX, 0, CX, 0.0, 0, FX, CY, 0.0, 0, 0, 1, 0]
-        p3 = [FX, 0, CX, -0.54 * FX, 0, FX, CY, 0.0, 0, 0, 1, 0]  # the right camera, 0.54 m baseline
+        p3 = [
+            FX,
+            0,
+            CX,
+            -0.54 * FX,
+            0,
+            FX,
+            CY,
+            0.0,
+            0,
+            0,
+            1,
+            0,
+        ]  # the right camera, 0.54 m baseline
         (d / "calib_cam_to_cam.txt").write_text(
             f"R_rect_00: 1 0 0 0 1 0 0 0 1\nP_rect_02: {' '.join(map(str, p2))}\nS_rect_02: {W} {H}\n"
             f"P_rect_03: {' '.join(map(str, p3))}\nS_rect_03: {W} {H}\n"
@@ -460,4 +492,7 @@ def write_kitti_root(  # type: ignore[no-untyped-def]
         (root / "predictions" / "relative").mkdir(parents=True, exist_ok=True)
         if i not in skip_relative:
             inv = np.where(dense > 0, 1.0 / np.where(dense > 0, dense, 1.0), 0.0)
-            np.save(root / "predictions" / "relative" / f"{f.file_stem}.npy", (3.0 * inv + 0.05).astype(np.float32))
+            np.save(
+                root / "predictions" / "relative" / f"{f.file_stem}.npy",
+                (3.0 * inv + 0.05).astype(np.float32),
+            )

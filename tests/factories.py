@@ -26,13 +26,17 @@ from rsd.testing import (  # noqa: F401  (shared with bench/; re-exported under 
 # --- depth maps and files for rsd.metrics / rsd.io / CLI tests -------------------------------
 
 
-def sparse_lidar(depth: NDArray[np.floating], *, density: float = 0.05, seed: int = 0) -> NDArray[np.float32]:
+def sparse_lidar(
+    depth: NDArray[np.floating], *, density: float = 0.05, seed: int = 0
+) -> NDArray[np.float32]:
     """Keep a seeded random ``density`` fraction of the pixels of ``depth``; zero the rest."""
     keep = np.random.default_rng(seed).random(depth.shape) < density
     return np.where(keep, depth, 0.0).astype(np.float32)
 
 
-def relative_inverse_depth(depth: NDArray[np.floating], *, scale: float = 0.5, shift: float = 0.005) -> NDArray[np.float32]:
+def relative_inverse_depth(
+    depth: NDArray[np.floating], *, scale: float = 0.5, shift: float = 0.005
+) -> NDArray[np.float32]:
     """Relative-teacher output affine in inverse depth: ``1/z = scale·rel + shift`` exactly.
 
     Pixels with ``z = 0`` (sky) get ``rel = 0``.
@@ -68,7 +72,9 @@ def make_box_scene(boxes, *, speed: float = 0.0, frames: int = 1):  # type: igno
     from rsd.scene.shapes import box
 
     grey = Material("grey", color=(0.5, 0.5, 0.5), pattern="concrete", texture_seed=1)
-    objects = [SceneObject(f"box{k}", box(lo, hi), int(cls), grey) for k, (lo, hi, cls) in enumerate(boxes)]
+    objects = [
+        SceneObject(f"box{k}", box(lo, hi), int(cls), grey) for k, (lo, hi, cls) in enumerate(boxes)
+    ]
     return Scene(recipe_name="test", seed=0, objects=objects, frames=frames, fps=10.0, speed=speed)
 
 
@@ -84,12 +90,19 @@ def make_flat_road_scene(length: float = 2000.0):  # type: ignore[no-untyped-def
 
 # --- results store (rsd.report): a small synthetic store written with rsd/results/schema.sql --
 
-_TASK_INSERT = ("INSERT INTO tasks (key, stage, label, status, error, wall_s, worker, run_id, finished_at) "
-                "VALUES (?,?,?,?,?,?,?,?,?)")
+_TASK_INSERT = (
+    "INSERT INTO tasks (key, stage, label, status, error, wall_s, worker, run_id, finished_at) "
+    "VALUES (?,?,?,?,?,?,?,?,?)"
+)
 REPORT_METHODS = ("baseline", "mse", "masked_mse", "ransac", "masked_ransac")
 # Mean AbsRel at 0 % outliers and its growth per unit outlier rate, per method (baseline flat).
-_REPORT_ABS_REL = {"baseline": (0.17, 0.0), "mse": (0.15, 1.2), "masked_mse": (0.134, 0.9),
-                   "ransac": (0.152, 0.25), "masked_ransac": (0.13, 0.2)}
+_REPORT_ABS_REL = {
+    "baseline": (0.17, 0.0),
+    "mse": (0.15, 1.2),
+    "masked_mse": (0.134, 0.9),
+    "ransac": (0.152, 0.25),
+    "masked_ransac": (0.13, 0.2),
+}
 
 
 def make_results_store(  # type: ignore[no-untyped-def]
@@ -146,19 +159,40 @@ def make_results_store(  # type: ignore[no-untyped-def]
         "calibration": {"methods": list(configured_methods or methods), "spaces": list(spaces)},
         "outliers": {"models": list(outlier_models), "rates": list(outlier_rates)},
     }
-    env = {"commit": "abc1234", "rsd": "0.1.0", "numpy": np.__version__, "mitsuba variant": "scalar_rgb",
-           "torch device": "cpu", "host": "testhost", "workers": 2}
+    env = {
+        "commit": "abc1234",
+        "rsd": "0.1.0",
+        "numpy": np.__version__,
+        "mitsuba variant": "scalar_rgb",
+        "torch device": "cpu",
+        "host": "testhost",
+        "workers": 2,
+    }
     conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
     conn.execute(
         "INSERT INTO runs (run_id, suite, suite_hash, command, config_json, env_json, started_at, "
         "finished_at, status) VALUES (?,?,?,?,?,?,?,?,?)",
-        (run_id, "test-suite", "deadbeef", "rsd bench run test-suite", json.dumps(config),
-         json.dumps(env), "2026-12-13T00:00:00Z", "2026-12-13T00:01:00Z", "done"),
+        (
+            run_id,
+            "test-suite",
+            "deadbeef",
+            "rsd bench run test-suite",
+            json.dumps(config),
+            json.dumps(env),
+            "2026-12-13T00:00:00Z",
+            "2026-12-13T00:01:00Z",
+            "done",
+        ),
     )
-    for stage, n, wall in (("render", n_frames, 12.5), ("pseudo_labels", n_frames * len(methods), 3.25),
-                           ("evaluation", n_frames, 1.5)):
-        conn.execute("INSERT INTO stage_timings (run_id, stage, n_tasks, wall_s) VALUES (?,?,?,?)",
-                     (run_id, stage, n, wall))
+    for stage, n, wall in (
+        ("render", n_frames, 12.5),
+        ("pseudo_labels", n_frames * len(methods), 3.25),
+        ("evaluation", n_frames, 1.5),
+    ):
+        conn.execute(
+            "INSERT INTO stage_timings (run_id, stage, n_tasks, wall_s) VALUES (?,?,?,?)",
+            (run_id, stage, n, wall),
+        )
     settings = [("none", 0.0)] + [(m, float(r)) for m in outlier_models for r in outlier_rates]
     frames = [(frame_id("urban", 7, i), "synthetic", i) for i in range(n_frames)]
     frames += [(f"kitti/2011_09_26_drive_0002/{i:010d}", "kitti", i) for i in range(kitti_frames)]
@@ -166,17 +200,37 @@ def make_results_store(  # type: ignore[no-untyped-def]
     failed_ids = {frames[i][0] for i in failed_frames}
 
     def values(abs_rel):  # type: ignore[no-untyped-def]
-        return {"abs_rel": abs_rel, "d1": 1 - 1.5 * abs_rel, "d2": 1 - 0.4 * abs_rel,
-                "d3": 1 - 0.1 * abs_rel, "rmse": 25 * abs_rel, "rmse_log": 1.2 * abs_rel,
-                "sq_rel": 3 * abs_rel**2, "n_valid": float(h * w // 2)}
+        return {
+            "abs_rel": abs_rel,
+            "d1": 1 - 1.5 * abs_rel,
+            "d2": 1 - 0.4 * abs_rel,
+            "d3": 1 - 0.1 * abs_rel,
+            "rmse": 25 * abs_rel,
+            "rmse_log": 1.2 * abs_rel,
+            "sq_rel": 3 * abs_rel**2,
+            "n_valid": float(h * w // 2),
+        }
 
     for fid, dataset, i in frames:
-        conn.execute("INSERT INTO frames (frame_id, dataset, recipe, seed, frame_index, split, width, "
-                     "height, path) VALUES (?,?,?,?,?,?,?,?,?)",
-                     (fid, dataset, "urban" if dataset == "synthetic" else None, 7, i,
-                      "test" if i % 2 else "train", w, h, "drives/urban_s7"))
-        conn.execute(_TASK_INSERT,
-                     (f"render-{fid}", "render", f"{fid} render", "done", None, 0.5, "w0", run_id, "t"))
+        conn.execute(
+            "INSERT INTO frames (frame_id, dataset, recipe, seed, frame_index, split, width, "
+            "height, path) VALUES (?,?,?,?,?,?,?,?,?)",
+            (
+                fid,
+                dataset,
+                "urban" if dataset == "synthetic" else None,
+                7,
+                i,
+                "test" if i % 2 else "train",
+                w,
+                h,
+                "drives/urban_s7",
+            ),
+        )
+        conn.execute(
+            _TASK_INSERT,
+            (f"render-{fid}", "render", f"{fid} render", "done", None, 0.5, "w0", run_id, "t"),
+        )
         factor = float(rng.uniform(0.8, 1.2))
         for model, rate in settings if dataset == "synthetic" else [("none", 0.0)]:
             for method in methods:
@@ -191,10 +245,24 @@ def make_results_store(  # type: ignore[no-untyped-def]
                             "outlier_rate, status, scale, shift, true_scale, true_shift, "
                             "inlier_fraction, n_support, n_invalidated, calib_ms, error) "
                             "VALUES (?,?,?,'uncapped',?,?,?,?,?,?,?,?,?,?,?,?)",
-                            (fid, method, space, model, rate, "failed" if failed else "ok",
-                             None if failed else 2.0 * (1 + err * factor), None if failed else 0.5 + err,
-                             2.0, 0.5, None if failed else 1 - rate, 100, 0, 1.5,
-                             "RsdError: no valid pixels" if failed else None))
+                            (
+                                fid,
+                                method,
+                                space,
+                                model,
+                                rate,
+                                "failed" if failed else "ok",
+                                None if failed else 2.0 * (1 + err * factor),
+                                None if failed else 0.5 + err,
+                                2.0,
+                                0.5,
+                                None if failed else 1 - rate,
+                                100,
+                                0,
+                                1.5,
+                                "RsdError: no valid pixels" if failed else None,
+                            ),
+                        )
                     if failed:
                         continue
                     ar = a0 * (1 + growth * rate * (0.5 if space == "disparity" else 1.0)) * factor
@@ -202,21 +270,53 @@ def make_results_store(  # type: ignore[no-untyped-def]
                         lidar_method = {"mse": "ransac", "ransac": "mse"}.get(method, method)
                         if gt != "exact" and lidar_method in _REPORT_ABS_REL:
                             b0, bg = _REPORT_ABS_REL[lidar_method]
-                            ar_gt = 1.1 * b0 * (1 + bg * rate * (0.5 if space == "disparity" else 1.0)) * factor
+                            ar_gt = (
+                                1.1
+                                * b0
+                                * (1 + bg * rate * (0.5 if space == "disparity" else 1.0))
+                                * factor
+                            )
                         else:
                             ar_gt = ar
-                        regions = [("all", 1.0)] + [(f"class:{c}", 1.0 + 0.3 * k) for k, c in enumerate(classes)]
-                        regions += [(f"band:{lo}-{hi}", 0.8 + 0.2 * k) for k, (lo, hi) in enumerate(bands)]
+                        regions = [("all", 1.0)] + [
+                            (f"class:{c}", 1.0 + 0.3 * k) for k, c in enumerate(classes)
+                        ]
+                        regions += [
+                            (f"band:{lo}-{hi}", 0.8 + 0.2 * k) for k, (lo, hi) in enumerate(bands)
+                        ]
                         for region, mult in regions:
                             for metric, v in values(ar_gt * mult).items():
                                 undefined = region == "class:glass" and i == 0
-                                metrics_rows.append((fid, "pseudo_label", method, space,
-                                                     "-" if method == "baseline" else "uncapped", model, rate, gt,
-                                                     region, metric, None if undefined else v))
+                                metrics_rows.append(
+                                    (
+                                        fid,
+                                        "pseudo_label",
+                                        method,
+                                        space,
+                                        "-" if method == "baseline" else "uncapped",
+                                        model,
+                                        rate,
+                                        gt,
+                                        region,
+                                        metric,
+                                        None if undefined else v,
+                                    )
+                                )
         if fid in failed_ids:
-            conn.execute(_TASK_INSERT,
-                         (f"pl-{fid}", "pseudo_labels", f"{fid} masked_ransac depth none 0", "failed",
-                          "Traceback (most recent call last):\nRsdError: no valid pixels", 0.1, "w1", run_id, "t"))
+            conn.execute(
+                _TASK_INSERT,
+                (
+                    f"pl-{fid}",
+                    "pseudo_labels",
+                    f"{fid} masked_ransac depth none 0",
+                    "failed",
+                    "Traceback (most recent call last):\nRsdError: no valid pixels",
+                    0.1,
+                    "w1",
+                    run_id,
+                    "t",
+                ),
+            )
         if dataset == "synthetic" and i % 2:  # students are evaluated on test frames
             for source in students:
                 if failed_student and source == students[-1]:
@@ -224,18 +324,45 @@ def make_results_store(  # type: ignore[no-untyped-def]
                 a0 = 0.151 if source == "baseline" else 0.115
                 for gt in gts:
                     for metric, v in values(a0 * factor * (1.05 if gt != "exact" else 1.0)).items():
-                        metrics_rows.append((fid, "student", source, "depth", "-", "none", 0.0, gt, "all", metric, v))
+                        metrics_rows.append(
+                            (
+                                fid,
+                                "student",
+                                source,
+                                "depth",
+                                "-",
+                                "none",
+                                0.0,
+                                gt,
+                                "all",
+                                metric,
+                                v,
+                            )
+                        )
     conn.executemany(
         "INSERT INTO metrics (frame_id, subject, method, space, fit_region, outlier_model, outlier_rate, gt, "
-        "region, metric, value) VALUES (?,?,?,?,?,?,?,?,?,?,?)", metrics_rows)
+        "region, metric, value) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+        metrics_rows,
+    )
     for k, source in enumerate(students):
         bad = failed_student and k == len(students) - 1
         conn.execute(
             "INSERT INTO students (student_id, dataset, label_source, space, preset, status, train_s, n_train, "
             "n_params, run_dir, error) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
-            (student_id(source, "depth", "tiny"), "synthetic", source, "depth", "tiny", "failed" if bad else "done",
-             None if bad else 42.0, n_frames // 2, 12345, f"students/{source}",
-             "RuntimeError: loss is NaN" if bad else None))
+            (
+                student_id(source, "depth", "tiny"),
+                "synthetic",
+                source,
+                "depth",
+                "tiny",
+                "failed" if bad else "done",
+                None if bad else 42.0,
+                n_frames // 2,
+                12345,
+                f"students/{source}",
+                "RuntimeError: loss is NaN" if bad else None,
+            ),
+        )
     art = root / "artifacts"
     for fid, _dataset, i in frames[: min(artifact_frames, n_frames)]:
         folder = art / f"f{i:06d}"
@@ -244,21 +371,31 @@ def make_results_store(  # type: ignore[no-untyped-def]
         depth = (5.0 + 60.0 * (1 - yy / h) + 2 * np.sin(xx / 5.0)).astype(np.float32)
         depth[: h // 5] = 0.0
         files = {"rgb": ("rgb.png", None)}
-        Image.fromarray((np.stack([xx * 4 % 256, yy * 10 % 256, (xx + yy) % 256], -1)).astype(np.uint8)).save(
-            folder / "rgb.png")
-        maps = {"depth": depth, "lidar_raw": np.where(rng.random((h, w)) < 0.1, depth, 0).astype(np.float32),
-                "teacher_metric": (depth * 1.1).astype(np.float32),
-                "teacher_relative": np.where(depth > 0, 1 / np.maximum(depth, 1e-3), 0).astype(np.float32)}
+        Image.fromarray(
+            (np.stack([xx * 4 % 256, yy * 10 % 256, (xx + yy) % 256], -1)).astype(np.uint8)
+        ).save(folder / "rgb.png")
+        maps = {
+            "depth": depth,
+            "lidar_raw": np.where(rng.random((h, w)) < 0.1, depth, 0).astype(np.float32),
+            "teacher_metric": (depth * 1.1).astype(np.float32),
+            "teacher_relative": np.where(depth > 0, 1 / np.maximum(depth, 1e-3), 0).astype(
+                np.float32
+            ),
+        }
         for method in methods:
             for space in [baseline_space] if method == "baseline" else list(spaces):
-                maps[f"pseudo_label:{method}:{space}"] = (depth * (1 + 0.1 * rng.random((h, w)))).astype(np.float32)
+                maps[f"pseudo_label:{method}:{space}"] = (
+                    depth * (1 + 0.1 * rng.random((h, w)))
+                ).astype(np.float32)
         for kind, arr in maps.items():
             name = kind.replace(":", "_") + ".npy"
             np.save(folder / name, arr)
             files[kind] = (name, None)
         for kind, (name, _) in files.items():
-            conn.execute("INSERT INTO artifacts (frame_id, kind, outlier_model, outlier_rate, path) VALUES (?,?,?,?,?)",
-                         (fid, kind, "none", 0.0, f"artifacts/f{i:06d}/{name}"))
+            conn.execute(
+                "INSERT INTO artifacts (frame_id, kind, outlier_model, outlier_rate, path) VALUES (?,?,?,?,?)",
+                (fid, kind, "none", 0.0, f"artifacts/f{i:06d}/{name}"),
+            )
     conn.commit()
     conn.close()
     return root
@@ -320,7 +457,15 @@ def make_separated_outlier_frame(
 # --- rendered drive folders without the renderer (rsd.datasets.kitti_export, rsd kitti CLI) -----
 
 
-def make_drive_folder(path, *, width: int = 96, height: int = 32, frames: int = 2, seed: int = 0, annotated: bool = False):  # type: ignore[no-untyped-def]
+def make_drive_folder(
+    path,
+    *,
+    width: int = 96,
+    height: int = 32,
+    frames: int = 2,
+    seed: int = 0,
+    annotated: bool = False,
+):  # type: ignore[no-untyped-def]
     """A drive folder in the documented layout (docs/dataset-layout.md), written without Mitsuba.
 
     Frames: a flat road below the horizon (:func:`road_depth`, sky = 0), an RGB image coding the
@@ -339,20 +484,42 @@ def make_drive_folder(path, *, width: int = 96, height: int = 32, frames: int = 
     for i in range(frames):
         depth = road_depth((height, width), seed=seed + i)
         yy, xx = np.mgrid[0:height, 0:width]
-        rgb = np.stack([xx * 255 // max(1, width - 1), yy * 255 // max(1, height - 1),
-                        np.clip(depth * 3, 0, 255)], axis=-1).astype(np.uint8)
+        rgb = np.stack(
+            [
+                xx * 255 // max(1, width - 1),
+                yy * 255 // max(1, height - 1),
+                np.clip(depth * 3, 0, 255),
+            ],
+            axis=-1,
+        ).astype(np.uint8)
         rgb[..., 2] ^= rng.integers(0, 8, (height, width), dtype=np.uint8)
         write_frame(root, i, rgb, depth, np.where(depth > 0, 1, 0).astype(np.uint8))
         if annotated:
             (root / "lidar" / "annotated").mkdir(parents=True, exist_ok=True)
-            np.save(root / "lidar" / "annotated" / f"{frame_name(i)}.npy", sparse_lidar(depth, density=0.3, seed=i))
-    write_json_atomic(root / "dataset.json", {"format": FORMAT, "frames": frames, "size": [width, height], "seed": seed})
-    write_json_atomic(root / "calib.json", {
-        "camera": camera.to_dict(),
-        "cam_from_lidar": cam_from_lidar_kitti().tolist(),
-        "frames": [{"index": i, "name": frame_name(i), "time": 0.1 * i,
-                    "world_from_cam": np.eye(4).tolist()} for i in range(frames)],
-    })
+            np.save(
+                root / "lidar" / "annotated" / f"{frame_name(i)}.npy",
+                sparse_lidar(depth, density=0.3, seed=i),
+            )
+    write_json_atomic(
+        root / "dataset.json",
+        {"format": FORMAT, "frames": frames, "size": [width, height], "seed": seed},
+    )
+    write_json_atomic(
+        root / "calib.json",
+        {
+            "camera": camera.to_dict(),
+            "cam_from_lidar": cam_from_lidar_kitti().tolist(),
+            "frames": [
+                {
+                    "index": i,
+                    "name": frame_name(i),
+                    "time": 0.1 * i,
+                    "world_from_cam": np.eye(4).tolist(),
+                }
+                for i in range(frames)
+            ],
+        },
+    )
     return camera
 
 
@@ -370,12 +537,25 @@ def write_street_drive(folder, *, n: int = 2, seed: int = 0, width: int = 207, h
     camera, _, poses, depths, labels = street_frames(n, seed=seed, width=width, height=height)
     for i in range(n):
         write_frame(root, i, np.full((height, width, 3), 128, np.uint8), depths[i], labels[i])
-    write_json_atomic(root / "dataset.json", {"format": FORMAT, "frames": n, "seed": seed, "recipe": None})
-    write_json_atomic(root / "calib.json", {
-        "camera": camera.to_dict(),
-        "cam_from_lidar": cam_from_lidar_kitti().tolist(),
-        "frames": [{"index": i, "name": f"{i:06d}", "time": 0.1 * i, "world_from_cam": poses[i].tolist()} for i in range(n)],
-    })
+    write_json_atomic(
+        root / "dataset.json", {"format": FORMAT, "frames": n, "seed": seed, "recipe": None}
+    )
+    write_json_atomic(
+        root / "calib.json",
+        {
+            "camera": camera.to_dict(),
+            "cam_from_lidar": cam_from_lidar_kitti().tolist(),
+            "frames": [
+                {
+                    "index": i,
+                    "name": f"{i:06d}",
+                    "time": 0.1 * i,
+                    "world_from_cam": poses[i].tolist(),
+                }
+                for i in range(n)
+            ],
+        },
+    )
     return root
 
 
@@ -385,12 +565,26 @@ def tiny_depth_anything(folder, *, depth_type: str = "relative"):  # type: ignor
     from transformers import DepthAnythingConfig, DepthAnythingForDepthEstimation, Dinov2Config
 
     torch.manual_seed(0)
-    backbone = Dinov2Config(hidden_size=32, num_hidden_layers=2, num_attention_heads=2, intermediate_size=64,
-                            image_size=56, patch_size=14, out_features=["stage1", "stage2"],
-                            reshape_hidden_states=False)
-    config = DepthAnythingConfig(backbone_config=backbone, reassemble_hidden_size=32, neck_hidden_sizes=[16, 32], reassemble_factors=[2, 1],
-                                 fusion_hidden_size=16, head_hidden_size=8, depth_estimation_type=depth_type,
-                                 max_depth=80)
+    backbone = Dinov2Config(
+        hidden_size=32,
+        num_hidden_layers=2,
+        num_attention_heads=2,
+        intermediate_size=64,
+        image_size=56,
+        patch_size=14,
+        out_features=["stage1", "stage2"],
+        reshape_hidden_states=False,
+    )
+    config = DepthAnythingConfig(
+        backbone_config=backbone,
+        reassemble_hidden_size=32,
+        neck_hidden_sizes=[16, 32],
+        reassemble_factors=[2, 1],
+        fusion_hidden_size=16,
+        head_hidden_size=8,
+        depth_estimation_type=depth_type,
+        max_depth=80,
+    )
     DepthAnythingForDepthEstimation(config).eval().save_pretrained(folder)
     (folder / "preprocessor_config.json").write_text(
         '{"size": {"height": 56, "width": 56}, "ensure_multiple_of": 14,'

@@ -6,7 +6,11 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-TEXTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "rsd").rglob("*.py"))]
+TEXTS = [
+    ROOT / "README.md",
+    *sorted((ROOT / "docs").glob("*.md")),
+    *sorted((ROOT / "rsd").rglob("*.py")),
+]
 
 
 def test_no_citation_of_files_that_are_not_in_the_repository() -> None:
@@ -16,7 +20,9 @@ def test_no_citation_of_files_that_are_not_in_the_repository() -> None:
         for name in ("DESIGN.md", "STYLE.md", "reference/ransac-scaled-depth-paper.txt"):
             if name in text and not (ROOT / name).exists():
                 cited.append(f"{path.relative_to(ROOT)}: {name}")
-        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text) if path.suffix == ".md" else []:
+        for target in (
+            re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text) if path.suffix == ".md" else []
+        ):
             if "://" not in target and not (path.parent / target).exists():
                 cited.append(f"{path.relative_to(ROOT)}: link {target}")
     assert not cited

@@ -101,7 +101,9 @@ def violations(root: Path) -> list[str]:
         module = module_name(path, root)
         src = unit_of(module)
         if src not in RANK:
-            found.append(f"{path.relative_to(root.parent)}: unit {src!r} is in no layer (add it to LAYERS)")
+            found.append(
+                f"{path.relative_to(root.parent)}: unit {src!r} is in no layer (add it to LAYERS)"
+            )
             continue
         text = path.read_text(encoding="utf-8")
         for target, line in imported_modules(text, module, is_package=path.name == "__init__.py"):
@@ -138,17 +140,28 @@ def _package(tmp_path: Path, files: dict[str, str]) -> Path:
     ("files", "expected"),
     [
         # upward, even lazily inside a function
-        ({"bench/runner.py": "def f():\n    from rsd.commands.info import collect\n"}, "layer 13 commands is above layer 12 bench"),
+        (
+            {"bench/runner.py": "def f():\n    from rsd.commands.info import collect\n"},
+            "layer 13 commands is above layer 12 bench",
+        ),
         # siblings
-        ({"report/build.py": "from rsd.bench.kitti import KITTI\n"}, "report and bench are siblings"),
+        (
+            {"report/build.py": "from rsd.bench.kitti import KITTI\n"},
+            "report and bench are siblings",
+        ),
         ({"bench/runner.py": "import rsd.report\n"}, "bench and report are siblings"),
         # relative import resolved to its unit
-        ({"sensors/projection.py": "from ..metrics import crop_mask\n"}, "layer 7 metrics is above layer 5 sensors"),
+        (
+            {"sensors/projection.py": "from ..metrics import crop_mask\n"},
+            "layer 7 metrics is above layer 5 sensors",
+        ),
         # a new unit must be placed
         ({"newthing.py": "import numpy\n"}, "unit 'newthing' is in no layer"),
     ],
 )
-def test_the_checker_flags_imports_against_the_layers(tmp_path: Path, files: dict[str, str], expected: str) -> None:
+def test_the_checker_flags_imports_against_the_layers(
+    tmp_path: Path, files: dict[str, str], expected: str
+) -> None:
     bad = violations(_package(tmp_path, files))
     assert len(bad) == 1 and expected in bad[0], bad
 

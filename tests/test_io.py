@@ -96,7 +96,9 @@ def test_png_known_values(tmp_path):
 
 def test_png_overflow_raises_or_clips(tmp_path):
     d = np.array([[10.0, 300.0]], dtype=np.float32)
-    with pytest.raises(RsdInputError, match=r"over\.png: 1 depths exceed the KITTI PNG maximum 255\.9961"):
+    with pytest.raises(
+        RsdInputError, match=r"over\.png: 1 depths exceed the KITTI PNG maximum 255\.9961"
+    ):
         write_depth(tmp_path / "over.png", d)
     assert not (tmp_path / "over.png").exists() and _no_temp_files(tmp_path)
     with pytest.warns(DepthValueWarning, match="clipped"):
@@ -162,8 +164,12 @@ def test_nonfinite_values_are_counted_zeroed_or_raised(tmp_path, ext):
         np.save(path, d)
     with pytest.warns(DepthValueWarning, match=rf"nan{ext}: 3 NaN/inf depth pixels set to 0"):
         back = read_depth(path)
-    assert np.isfinite(back).all() and back[0, 0] == back[1, 1] == back[2, 2] == 0 and back.sum() == 9
-    with pytest.raises(RsdInputError, match=rf"nan{ext}: depth: expected finite values, got 3 NaN/inf"):
+    assert (
+        np.isfinite(back).all() and back[0, 0] == back[1, 1] == back[2, 2] == 0 and back.sum() == 9
+    )
+    with pytest.raises(
+        RsdInputError, match=rf"nan{ext}: depth: expected finite values, got 3 NaN/inf"
+    ):
         read_depth(path, nonfinite="raise")
 
 
@@ -212,16 +218,22 @@ def test_unknown_policy_lists_known_ones(tmp_path):
 
 @pytest.mark.parametrize("ext", FORMATS)
 def test_truncated_file(tmp_path, ext):
-    path = write_depth(tmp_path / f"t{ext}", sparse_lidar(road_depth((120, 300), seed=1), density=0.5))
+    path = write_depth(
+        tmp_path / f"t{ext}", sparse_lidar(road_depth((120, 300), seed=1), density=0.5)
+    )
     data = path.read_bytes()
     path.write_bytes(data[: len(data) // 2])
     with pytest.raises(RsdInputError, match=rf"t{ext}: .*(corrupt|truncated)"):
         read_depth(path)
 
 
-@pytest.mark.parametrize("ext", [".exr", ".png"])  # .npy has no checksum: flipped bytes read as values
+@pytest.mark.parametrize(
+    "ext", [".exr", ".png"]
+)  # .npy has no checksum: flipped bytes read as values
 def test_corrupted_bytes_in_the_middle(tmp_path, ext):
-    path = write_depth(tmp_path / f"c{ext}", sparse_lidar(road_depth((120, 300), seed=1), density=0.5))
+    path = write_depth(
+        tmp_path / f"c{ext}", sparse_lidar(road_depth((120, 300), seed=1), density=0.5)
+    )
     data = bytearray(path.read_bytes())
     data[len(data) // 2 : len(data) // 2 + 64] = b"\xa5" * 64
     path.write_bytes(bytes(data))
@@ -247,13 +259,17 @@ def test_empty_file(tmp_path, ext):
 
 def test_8bit_png_as_depth(tmp_path):
     Image.fromarray(np.full((4, 5), 7, dtype=np.uint8)).save(tmp_path / "g8.png")
-    with pytest.raises(RsdInputError, match=r"g8\.png: expected a 16-bit single-channel PNG .* got 8-bit grayscale"):
+    with pytest.raises(
+        RsdInputError, match=r"g8\.png: expected a 16-bit single-channel PNG .* got 8-bit grayscale"
+    ):
         read_depth(tmp_path / "g8.png")
 
 
 def test_rgb_png_as_depth(tmp_path):
     Image.fromarray(np.zeros((4, 5, 3), dtype=np.uint8)).save(tmp_path / "rgb.png")
-    with pytest.raises(RsdInputError, match=r"rgb\.png: expected a 16-bit .* got RGB \(3 channels\)"):
+    with pytest.raises(
+        RsdInputError, match=r"rgb\.png: expected a 16-bit .* got RGB \(3 channels\)"
+    ):
         read_depth(tmp_path / "rgb.png")
 
 
@@ -268,7 +284,10 @@ def test_jpeg_named_png_as_depth(tmp_path):
     [
         (np.ones((3, 4), dtype=np.int32), "expected a float depth array, got dtype int32"),
         (np.ones((3, 4), dtype=bool), "expected a float depth array, got dtype bool"),
-        (np.ones((3, 4, 2), dtype=np.float32), r"expected a 2-D depth map \(H, W\), got shape \(3, 4, 2\)"),
+        (
+            np.ones((3, 4, 2), dtype=np.float32),
+            r"expected a 2-D depth map \(H, W\), got shape \(3, 4, 2\)",
+        ),
         (np.ones(5, dtype=np.float32), r"expected a 2-D depth map \(H, W\), got shape \(5,\)"),
     ],
 )
@@ -286,14 +305,18 @@ def test_pickled_npy_is_refused(tmp_path):
 
 def test_exr_integer_channel(tmp_path):
     _exr(tmp_path / "u.exr", {"Z": np.ones((2, 3), dtype=np.uint32)})
-    with pytest.raises(RsdInputError, match=r"u\.exr: expected a float EXR channel 'Z', got uint32"):
+    with pytest.raises(
+        RsdInputError, match=r"u\.exr: expected a float EXR channel 'Z', got uint32"
+    ):
         read_depth(tmp_path / "u.exr")
 
 
 def test_exr_without_z_channel_lists_the_channels(tmp_path):
     rgb = np.ones((2, 3), dtype=np.float32)
     _exr(tmp_path / "rgb.exr", {"R": rgb, "G": rgb, "B": rgb})
-    with pytest.raises(RsdInputError, match=r"rgb\.exr: expected an EXR channel 'Z', found \['B', 'G', 'R'\]"):
+    with pytest.raises(
+        RsdInputError, match=r"rgb\.exr: expected an EXR channel 'Z', found \['B', 'G', 'R'\]"
+    ):
         read_depth(tmp_path / "rgb.exr")
 
 
@@ -319,7 +342,9 @@ def test_missing_file_and_unknown_format(tmp_path):
     with pytest.raises(RsdInputError, match=r"nope\.exr: no such file"):
         read_depth(tmp_path / "nope.exr")
     (tmp_path / "d.tiff").write_bytes(b"")
-    with pytest.raises(RsdInputError, match=r"d\.tiff: unknown depth format '\.tiff'; known: \.exr, \.png, \.npy"):
+    with pytest.raises(
+        RsdInputError, match=r"d\.tiff: unknown depth format '\.tiff'; known: \.exr, \.png, \.npy"
+    ):
         read_depth(tmp_path / "d.tiff")
     with pytest.raises(RsdInputError, match="unknown depth format"):
         write_depth(tmp_path / "d.jpg", np.ones((2, 2)))
@@ -344,7 +369,9 @@ def test_rgb_round_trip_and_errors(tmp_path):
     with pytest.raises(RsdInputError, match=r"expected shape \(\*, \*, 3\)"):
         write_rgb(tmp_path / "x.png", rgb[..., 0])
     Image.fromarray(rgb[..., 0]).save(tmp_path / "gray.png")
-    with pytest.raises(RsdInputError, match=r"gray\.png: expected an 8-bit RGB image, got 8-bit grayscale"):
+    with pytest.raises(
+        RsdInputError, match=r"gray\.png: expected an 8-bit RGB image, got 8-bit grayscale"
+    ):
         read_rgb(tmp_path / "gray.png")
     (tmp_path / "trunc.png").write_bytes((tmp_path / "im.png").read_bytes()[:40])
     with pytest.raises(RsdInputError, match=r"trunc\.png"):
@@ -362,7 +389,10 @@ def test_labels_round_trip_and_errors(tmp_path):
     with pytest.raises(RsdInputError, match="dtype kind"):
         write_labels(tmp_path / "x.png", np.array([[0.5]]))
     write_rgb(tmp_path / "rgb.png", np.zeros((2, 3, 3), dtype=np.uint8))
-    with pytest.raises(RsdInputError, match=r"rgb\.png: expected an 8-bit single-channel class-id PNG, got RGB \(3 channels\)"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"rgb\.png: expected an 8-bit single-channel class-id PNG, got RGB \(3 channels\)",
+    ):
         read_labels(tmp_path / "rgb.png")
     write_depth(tmp_path / "d16.png", np.ones((2, 3)))
     with pytest.raises(RsdInputError, match="class-id PNG"):
@@ -370,10 +400,21 @@ def test_labels_round_trip_and_errors(tmp_path):
 
 
 def test_json_round_trip_with_numpy_values(tmp_path):
-    obj = {"scale": np.float32(1.5), "n": np.int64(3), "mask": np.array([True, False]), "path": Path("a/b"), "x": [1.0, float("nan")]}
+    obj = {
+        "scale": np.float32(1.5),
+        "n": np.int64(3),
+        "mask": np.array([True, False]),
+        "path": Path("a/b"),
+        "x": [1.0, float("nan")],
+    }
     write_json_atomic(tmp_path / "m.json", obj)
     back = read_json(tmp_path / "m.json")
-    assert back["scale"] == 1.5 and back["n"] == 3 and back["mask"] == [True, False] and back["path"] == "a/b"
+    assert (
+        back["scale"] == 1.5
+        and back["n"] == 3
+        and back["mask"] == [True, False]
+        and back["path"] == "a/b"
+    )
     assert back["x"] == [1.0, None]  # strict JSON: NaN is written as null
     assert _no_temp_files(tmp_path)
 
@@ -416,7 +457,10 @@ def test_list_and_match_frames(tmp_path):
     assert list(frames_a) == ["0001", "0002", "0003"]
     assert frames_a["0001"] == a / "0001.png"
     m = match_frames(frames_a, list_frames(b))
-    assert [(s, p.name, q.name) for s, p, q in m.pairs] == [("0001", "0001.png", "0001.exr"), ("0002", "0002.png", "0002.exr")]
+    assert [(s, p.name, q.name) for s, p, q in m.pairs] == [
+        ("0001", "0001.png", "0001.exr"),
+        ("0002", "0002.png", "0002.exr"),
+    ]
     assert m.only_left == ["0003"] and m.only_right == ["0004"] and not m.complete
     assert match_frames(frames_a, frames_a).complete
     assert list(list_frames(a, suffixes=(".exr",))) == []

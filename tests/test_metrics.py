@@ -60,7 +60,9 @@ def test_silog_dav2_is_the_other_definition():
     mean_e = (-LN2 + LN12 - LN125) / 4
     mean_e2 = (LN2**2 + LN12**2 + LN125**2) / 4
     assert silog_dav2(PRED, GT, crop="none") == pytest.approx(math.sqrt(mean_e2 - 0.5 * mean_e**2))
-    assert silog_dav2(PRED, GT, crop="none") != pytest.approx(compute(PRED, GT, crop="none")["silog"] / 100)
+    assert silog_dav2(PRED, GT, crop="none") != pytest.approx(
+        compute(PRED, GT, crop="none")["silog"] / 100
+    )
 
 
 def test_perfect_prediction():
@@ -182,9 +184,15 @@ def test_mask_that_removes_everything_is_an_empty_frame():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"pred": np.ones((3, 3)), "gt": np.ones((2, 2))}, r"pred: expected shape \(2, 2\), got \(3, 3\)"),
+        (
+            {"pred": np.ones((3, 3)), "gt": np.ones((2, 2))},
+            r"pred: expected shape \(2, 2\), got \(3, 3\)",
+        ),
         ({"pred": np.ones(4), "gt": np.ones(4)}, "gt: expected 2-D"),
-        ({"pred": np.ones((2, 2)), "gt": np.array([["a", "b"], ["c", "d"]])}, "gt: expected dtype kind"),
+        (
+            {"pred": np.ones((2, 2)), "gt": np.array([["a", "b"], ["c", "d"]])},
+            "gt: expected dtype kind",
+        ),
         ({"pred": PRED, "gt": GT, "mask": np.ones((2, 2))}, "mask: expected dtype kind"),
         ({"pred": PRED, "gt": GT, "mask": np.ones((3, 2), dtype=bool)}, "mask: expected shape"),
         ({"pred": PRED, "gt": GT, "min_depth": 0.0}, "min_depth"),
@@ -326,7 +334,9 @@ def test_aggregate_interval_covers_the_true_mean_about_95_percent():
     hits = 0
     for trial in range(200):
         values = rng.normal(1.0, 0.3, 40)
-        lo, hi = aggregate([_frame(v) for v in values], n_boot=500, seed=trial, keys=("abs_rel",))["abs_rel_ci"]
+        lo, hi = aggregate([_frame(v) for v in values], n_boot=500, seed=trial, keys=("abs_rel",))[
+            "abs_rel_ci"
+        ]
         hits += lo <= 1.0 <= hi
     assert 0.88 <= hits / 200 <= 0.99
 
@@ -365,7 +375,11 @@ def test_aggregate_of_real_compute_results():
 
 @pytest.mark.parametrize(
     ("kwargs", "match"),
-    [({"confidence": 1.0}, "confidence"), ({"confidence": 0.0}, "confidence"), ({"n_boot": 0}, "n_boot")],
+    [
+        ({"confidence": 1.0}, "confidence"),
+        ({"confidence": 0.0}, "confidence"),
+        ({"n_boot": 0}, "n_boot"),
+    ],
 )
 def test_aggregate_bad_options(kwargs, match):
     with pytest.raises(RsdInputError, match=match):

@@ -33,11 +33,29 @@ def test_the_wheel_carries_them(tmp_path: Path) -> None:
     shutil.copytree(ROOT / "rsd", src / "rsd", ignore=shutil.ignore_patterns("__pycache__"))
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                    "-w", str(tmp_path / "dist"), str(src)], check=True, timeout=600)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path / "dist"),
+            str(src),
+        ],
+        check=True,
+        timeout=600,
+    )
     (wheel,) = (tmp_path / "dist").glob("rsd-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    assert {"rsd/data/suites/quick.toml", "rsd/data/recipes/urban.toml", "rsd/results/schema.sql"} <= names
+    assert {
+        "rsd/data/suites/quick.toml",
+        "rsd/data/recipes/urban.toml",
+        "rsd/results/schema.sql",
+    } <= names
 
 
 @pytest.mark.slow
@@ -50,24 +68,63 @@ def test_the_installed_wheel_lists_and_runs_suites_from_an_empty_directory(tmp_p
     shutil.copytree(ROOT / "rsd", src / "rsd", ignore=shutil.ignore_patterns("__pycache__"))
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                    "-w", str(tmp_path / "dist"), str(src)], check=True, timeout=600)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path / "dist"),
+            str(src),
+        ],
+        check=True,
+        timeout=600,
+    )
     (wheel,) = (tmp_path / "dist").glob("rsd-*.whl")
     site = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
-                   check=True, timeout=600)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "-q",
+            "--target",
+            str(site),
+            str(wheel),
+        ],
+        check=True,
+        timeout=600,
+    )
     empty = tmp_path / "empty"
     empty.mkdir()
     env = {**os.environ, "PYTHONPATH": str(site), "RSD_BENCH_COSTS": "0"}
 
     def rsd(*args: str) -> str:
-        done = subprocess.run([sys.executable, "-m", "rsd", *args], cwd=empty, env=env, capture_output=True,
-                              text=True, timeout=900)
+        done = subprocess.run(
+            [sys.executable, "-m", "rsd", *args],
+            cwd=empty,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
         assert done.returncode == 0, done.stderr
         return done.stdout
 
-    where = subprocess.run([sys.executable, "-c", "import rsd; print(rsd.__file__)"], cwd=empty, env=env,
-                           capture_output=True, text=True, check=True).stdout
+    where = subprocess.run(
+        [sys.executable, "-c", "import rsd; print(rsd.__file__)"],
+        cwd=empty,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert Path(where.strip()).is_relative_to(site)  # the installed copy, not the checkout
     listed = rsd("bench", "list")
     for suite in ("quick", "standard", "outlier-sweep", "paper"):

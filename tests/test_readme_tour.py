@@ -48,7 +48,9 @@ def _tour_blocks() -> tuple[list[str], str]:
     return [ln for ln in lines if ln.startswith("rsd ")], python.group(1)
 
 
-def test_the_readme_tour_runs_and_gives_sane_numbers(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_readme_tour_runs_and_gives_sane_numbers(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.chdir(tmp_path)
     commands, python = _tour_blocks()
     assert len(commands) >= 8
@@ -81,9 +83,13 @@ def test_the_readme_tour_runs_and_gives_sane_numbers(tmp_path: Path, monkeypatch
     from rsd.io import read_depth
 
     name = sorted((tmp_path / "runs/urban0/depth").glob("*.exr"))[0].stem
-    metric = read_depth(next((tmp_path / "runs/urban0/teachers/metric-emulator/metric").glob(f"{name}.*")))
-    relative = read_depth(next((tmp_path / "runs/urban0/teachers/relative-emulator/relative").glob(f"{name}.*")),
-                          negative="keep")
+    metric = read_depth(
+        next((tmp_path / "runs/urban0/teachers/metric-emulator/metric").glob(f"{name}.*"))
+    )
+    relative = read_depth(
+        next((tmp_path / "runs/urban0/teachers/relative-emulator/relative").glob(f"{name}.*")),
+        negative="keep",
+    )
     gt = read_depth(tmp_path / "runs/urban0/depth" / f"{name}.exr")
     scope: dict[str, object] = {"metric": metric, "relative": relative, "gt": gt}
     exec(compile(python, "README.md (tour)", "exec"), scope)

@@ -31,7 +31,10 @@ def test_unknown_name_says_did_you_mean_and_lists_the_known() -> None:
     reg: Registry[int] = Registry("estimator")
     reg.register("ransac", 1)
     reg.register("msac", 2)
-    with pytest.raises(UnknownNameError, match=r"unknown estimator 'ransack' \(did you mean 'ransac'\?\); known: ransac, msac"):
+    with pytest.raises(
+        UnknownNameError,
+        match=r"unknown estimator 'ransack' \(did you mean 'ransac'\?\); known: ransac, msac",
+    ):
         reg["ransack"]
     with pytest.raises(KeyError):  # still a KeyError for Mapping users
         reg["zzz"]
@@ -51,7 +54,18 @@ def test_every_public_registry_is_the_one_type() -> None:
     from rsd.student.config import LOSSES, PRESETS
     from rsd.teachers import TEACHERS
 
-    for reg in (ESTIMATORS, FIT_REGIONS, METHODS, SPACES, SUPPORTS, CROPS, LOSSES, PRESETS, TEACHERS, EXECUTORS):
+    for reg in (
+        ESTIMATORS,
+        FIT_REGIONS,
+        METHODS,
+        SPACES,
+        SUPPORTS,
+        CROPS,
+        LOSSES,
+        PRESETS,
+        TEACHERS,
+        EXECUTORS,
+    ):
         assert isinstance(reg, Registry), reg
 
 
@@ -77,7 +91,9 @@ def test_loss_names_are_known_without_torch() -> None:
 def test_unknown_loss_suggests_the_close_one() -> None:
     from rsd.student.config import TrainConfig
 
-    with pytest.raises(RsdInputError, match=r"loss: unknown loss 'silg' \(did you mean 'silog'\?\)"):
+    with pytest.raises(
+        RsdInputError, match=r"loss: unknown loss 'silg' \(did you mean 'silog'\?\)"
+    ):
         TrainConfig(loss="silg")
 
 
@@ -85,9 +101,14 @@ def test_suite_and_recipe_lookups_say_did_you_mean() -> None:
     from rsd.bench.suite import suite_path
     from rsd.scene import load_recipe
 
-    with pytest.raises(RsdInputError, match=r"unknown suite 'quik' \(did you mean 'quick'\?\); known: .*quick"):
+    with pytest.raises(
+        RsdInputError, match=r"unknown suite 'quik' \(did you mean 'quick'\?\); known: .*quick"
+    ):
         suite_path("quik")
-    with pytest.raises(RsdInputError, match=r"recipe: unknown name 'urbn' \(did you mean 'urban'\?\); known: .*urban"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"recipe: unknown name 'urbn' \(did you mean 'urban'\?\); known: .*urban",
+    ):
         load_recipe("urbn")
 
 
@@ -99,9 +120,16 @@ def test_calibrate_keywords_and_options_are_one_thing() -> None:
     metric = np.linspace(2.0, 60.0, 40 * 50, dtype=np.float32).reshape(40, 50)
     relative = 1.0 / metric * 3.0 + 0.01
     a = calibrate(metric, relative, method="masked_mse", threshold=0.05, iterations=10)
-    b = calibrate(metric, relative, CalibrationOptions(method="masked_mse", threshold=0.05).updated(iterations=10))
+    b = calibrate(
+        metric,
+        relative,
+        CalibrationOptions(method="masked_mse", threshold=0.05).updated(iterations=10),
+    )
     assert np.array_equal(a.depth, b.depth) and a.threshold == b.threshold == 0.05
-    with pytest.raises(RsdInputError, match=r"field 'treshold': unknown calibration option \(did you mean 'threshold'\?\)"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"field 'treshold': unknown calibration option \(did you mean 'threshold'\?\)",
+    ):
         calibrate(metric, relative, treshold=0.1)
     with pytest.raises(RsdInputError, match=r"field 'iterations': expected an int, got float"):
         calibrate(metric, relative, iterations=2.5)

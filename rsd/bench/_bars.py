@@ -59,13 +59,19 @@ class Bars:
         self.lines = lines
         self._stream = stream
         self._clock = clock
-        self._interval = float(os.environ.get("RSD_PROGRESS_INTERVAL", LINE_INTERVAL_S)) if interval is None else interval
+        self._interval = (
+            float(os.environ.get("RSD_PROGRESS_INTERVAL", LINE_INTERVAL_S))
+            if interval is None
+            else interval
+        )
         self._overall: tqdm | None = None
         self._stages: dict[str, tqdm] = {}
         self._counts: dict[str, list[int]] = {}  # stage -> [done, total]
         self._last: dict[str, float] = {}
         self._start = 0.0
-        self._task_s: dict[str, list[float]] = {}  # stage -> [seconds of computed tasks, their count]
+        self._task_s: dict[
+            str, list[float]
+        ] = {}  # stage -> [seconds of computed tasks, their count]
         self._workers = 1
 
     @classmethod
@@ -148,7 +154,9 @@ class Bars:
         if not self.enabled:
             return
         stream = self._stream or sys.stderr
-        text = "building the report" if phase == "start" else f"report done in {seconds or 0.0:.1f} s"
+        text = (
+            "building the report" if phase == "start" else f"report done in {seconds or 0.0:.1f} s"
+        )
         print(f"progress report: {text}", file=stream, flush=True)
 
     def _line(self, stage: str, now: float) -> None:

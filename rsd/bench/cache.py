@@ -177,9 +177,18 @@ class StageCache:
             shutil.rmtree(work)
         os.replace(final, work)
 
-    def _seal(self, work: Path, stage: str, key: str, rows: dict[str, list[dict[str, Any]]], info: dict[str, Any]) -> None:
+    def _seal(
+        self,
+        work: Path,
+        stage: str,
+        key: str,
+        rows: dict[str, list[dict[str, Any]]],
+        info: dict[str, Any],
+    ) -> None:
         blob = json.dumps(rows, sort_keys=True).encode("utf-8")
-        (work / ROWS).write_bytes(gzip.compress(blob, compresslevel=6, mtime=0))  # mtime 0: same rows, same bytes
+        (work / ROWS).write_bytes(
+            gzip.compress(blob, compresslevel=6, mtime=0)
+        )  # mtime 0: same rows, same bytes
         (work / _PLAIN_ROWS).unlink(missing_ok=True)  # a resumed entry's older plain rows
         files = {}
         for path in sorted(work.rglob("*")):

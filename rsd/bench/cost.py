@@ -117,7 +117,16 @@ MIN_MODEL_WALL_S = 10.0  # bumped when PlanShape's fields or their meaning chang
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
 
-_STAGE_ORDER = ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report", "store")
+_STAGE_ORDER = (
+    "render",
+    "sensors",
+    "teachers",
+    "pseudo_labels",
+    "evaluation",
+    "student",
+    "report",
+    "store",
+)
 
 
 @dataclass(frozen=True)
@@ -196,8 +205,12 @@ def _model_cpu(shape: PlanShape) -> dict[str, float]:
         + shape.n_frames * (c["render_frame"] + c["render_per_spp"] * shape.spp) * scale,
         "sensors": n.get("sensors", 0) * c["sweep"] * shape.sweeps,
         "teachers": n.get("teachers", 0) * c["teachers"] * scale,
-        "pseudo_labels": (n.get("pseudo_labels", 0) * c["teachers"] + shape.n_fits * c["fit"]
-                          + shape.n_scored * c["score"]) * scale,
+        "pseudo_labels": (
+            n.get("pseudo_labels", 0) * c["teachers"]
+            + shape.n_fits * c["fit"]
+            + shape.n_scored * c["score"]
+        )
+        * scale,
         "evaluation": n.get("evaluation", 0) * c["evaluation"] * scale,
         "report": c["report"],
     }
@@ -215,7 +228,8 @@ def _model_disk(shape: PlanShape) -> dict[str, float]:
         "render": shape.n_frames * d["render_frame"] * scale,
         "sensors": n.get("sensors", 0) * shape.n_modes * d["sensors_mode"] * scale,
         "teachers": n.get("teachers", 0) * d["teachers"] * scale,
-        "pseudo_labels": (shape.n_labels + shape.n_previews / 2) * d["label"] * scale + shape.n_rows * d["row_cache"]
+        "pseudo_labels": (shape.n_labels + shape.n_previews / 2) * d["label"] * scale
+        + shape.n_rows * d["row_cache"]
         + shape.n_relative_previews * d["teachers"] * scale,
         "evaluation": n.get("evaluation", 0) * d["rows_evaluation"],
         "report": d["report"],
@@ -257,13 +271,19 @@ class Measurements:
     path: Path | None
     runs: list[dict[str, Any]] = field(default_factory=list)
     shapes: dict[str, dict[str, Any]] = field(default_factory=dict)
-    other_runs: list[dict[str, Any]] = field(default_factory=list)  # other machines' runs (kept, unused)
+    other_runs: list[dict[str, Any]] = field(
+        default_factory=list
+    )  # other machines' runs (kept, unused)
 
     def rate(self, stage: str, kind: str = "cpu") -> float | None:
         """Measured/predicted ratio of ``stage`` over the last runs that computed it, or None."""
         key = f"model_{kind}"
         floor = MIN_MODEL_CPU_S if kind == "cpu" else 0.0
-        got = [s for r in self.runs if (s := r.get("stages", {}).get(stage)) and s.get(key, 0.0) >= floor][-HISTORY:]
+        got = [
+            s
+            for r in self.runs
+            if (s := r.get("stages", {}).get(stage)) and s.get(key, 0.0) >= floor
+        ][-HISTORY:]
         measured = sum(s.get(kind, 0.0) for s in got)
         model = sum(s.get(key, 0.0) for s in got)
         return measured / model if got and model > 0 and measured > 0 else None
@@ -280,7 +300,11 @@ class Measurements:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
         shapes = dict(list(self.shapes.items())[-64:])
-        data = {"version": 1, "runs": (self.other_runs + self.runs)[-4 * HISTORY :], "shapes": shapes}
+        data = {
+            "version": 1,
+            "runs": (self.other_runs + self.runs)[-4 * HISTORY :],
+            "shapes": shapes,
+        }
         tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding="utf-8")
         os.replace(tmp, self.path)
@@ -370,7 +394,9 @@ def record_run(plan: Plan, summary: Any, cache: Any, *, workers: int) -> Path | 
                 entry["disk"] = float(disk_bytes(Path(summary.report_dir)))
                 entry["model_disk"] = model_disk["report"]
         else:
-            entry["disk"] = float(sum(disk_bytes(cache.entry(name, t.key)) for t in by_stage.get(name, [])))
+            entry["disk"] = float(
+                sum(disk_bytes(cache.entry(name, t.key)) for t in by_stage.get(name, []))
+            )
             entry["model_disk"] = model_disk[name]
         stages[name] = entry
     store = sum(disk_bytes(p) for p in Path(summary.results_dir).glob("results.sqlite*"))

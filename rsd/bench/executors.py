@@ -145,8 +145,10 @@ class LocalExecutor:
         for var in _THREAD_VARS:
             os.environ.setdefault(var, "1")
         self._pool = cf.ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(os.getpid(),),
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
         )
         self._futures: set[cf.Future[TaskResult]] = set()
 
@@ -201,7 +203,9 @@ def _ray_local_only(ray: Any) -> None:
         constants.ENABLE_RAY_CLUSTER = False
 
 
-def ray_init_kwargs(workers: int, *, address: str | None, runtime_env: dict[str, Any]) -> dict[str, Any]:
+def ray_init_kwargs(
+    workers: int, *, address: str | None, runtime_env: dict[str, Any]
+) -> dict[str, Any]:
     """The ``ray.init`` keyword arguments: a cluster (``address``) or a loopback-only local instance."""
     if address:
         return {"address": address, "runtime_env": runtime_env, "log_to_driver": False}
@@ -263,7 +267,9 @@ class RayExecutor:
             try:
                 out.append(self._ray.get(ref))
             except self._ray.exceptions.RayError as exc:
-                raise RsdError(f"a Ray worker failed outside the task ({exc}); rerun to resume") from exc
+                raise RsdError(
+                    f"a Ray worker failed outside the task ({exc}); rerun to resume"
+                ) from exc
         return out
 
     def close(self, *, cancel: bool = False) -> None:
@@ -289,11 +295,15 @@ def _ray(workers: int, *, address: str | None, threads: int) -> Executor:
 
 #: Executor factories by name: ``factory(workers, address=..., threads=...) -> Executor``.
 EXECUTORS: Registry[Any] = Registry("executor")
-EXECUTORS.register("local", _local, summary="inline when workers == 1, else a local process pool (default)")
+EXECUTORS.register(
+    "local", _local, summary="inline when workers == 1, else a local process pool (default)"
+)
 EXECUTORS.register("ray", _ray, summary="Ray tasks on a local instance or a cluster (--address)")
 
 
-def create_executor(kind: str = "local", *, workers: int = 1, address: str | None = None) -> Executor:
+def create_executor(
+    kind: str = "local", *, workers: int = 1, address: str | None = None
+) -> Executor:
     """An executor by name (:data:`EXECUTORS`): ``local`` (inline when ``workers == 1``, else a process pool) or ``ray``.
 
     Each task may use ``max(1, cpu_count // workers)`` torch threads; BLAS gets one thread.

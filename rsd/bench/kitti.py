@@ -90,7 +90,9 @@ class KittiPlan:
     notes: list[str] = field(default_factory=list)
     metric: dict[str, Task] = field(default_factory=dict)
     relative: dict[str, Task] = field(default_factory=dict)
-    labels: dict[tuple[str, str, str], Task] = field(default_factory=dict)  # (frame_id, method, space)
+    labels: dict[tuple[str, str, str], Task] = field(
+        default_factory=dict
+    )  # (frame_id, method, space)
     students: dict[str, Task] = field(default_factory=dict)  # label source -> task
     #: Frame names of the evaluation and training frames, in split order.
     test_frames: list[str] = field(default_factory=list)
@@ -123,7 +125,9 @@ def _split(root: Path, split: str) -> str | Path:
     return path if path.is_absolute() else root / path
 
 
-def _task(stage: str, label: str, fn: str, params: dict[str, Any], inputs: dict[str, Any], **kw: Any) -> Task:
+def _task(
+    stage: str, label: str, fn: str, params: dict[str, Any], inputs: dict[str, Any], **kw: Any
+) -> Task:
     from rsd.bench.plan import STAGE_VERSIONS
 
     params = {"dataset": "kitti", **params}
@@ -150,7 +154,9 @@ class _Planner:
         assert self.spec is not None
         self.kp = KittiPlan(Path(root))
         self.metric_dir = _folder(self.kp.root, self.spec.metric_predictions, "metric_predictions")
-        self.relative_dir = _folder(self.kp.root, self.spec.relative_predictions, "relative_predictions")
+        self.relative_dir = _folder(
+            self.kp.root, self.spec.relative_predictions, "relative_predictions"
+        )
         self.metric_files = list_frames(self.metric_dir)
         self.relative_files = list_frames(self.relative_dir)
         self._rows: set[str] = set()
@@ -168,18 +174,28 @@ class _Planner:
         """The frames of ``ds`` (at most ``limit``) that have both predictions; notes for the rest."""
         frames = list(ds.frames)
         if limit is not None and len(frames) > limit:
-            self.kp.notes.append(f"KITTI: [kitti] {key} = {limit}: the first {limit} of {len(frames)} usable frames")
+            self.kp.notes.append(
+                f"KITTI: [kitti] {key} = {limit}: the first {limit} of {len(frames)} usable frames"
+            )
             frames = frames[:limit]
-        for what, files, folder in (("metric", self.metric_files, self.metric_dir),
-                                    ("relative", self.relative_files, self.relative_dir)):
+        for what, files, folder in (
+            ("metric", self.metric_files, self.metric_dir),
+            ("relative", self.relative_files, self.relative_dir),
+        ):
             absent = [f.file_stem for f in frames if f.file_stem not in files]
             if absent:
-                shown = ", ".join(absent[:5]) + (f", … and {len(absent) - 5} more" if len(absent) > 5 else "")
+                shown = ", ".join(absent[:5]) + (
+                    f", … and {len(absent) - 5} more" if len(absent) > 5 else ""
+                )
                 self.kp.notes.append(
                     f"KITTI {ds.split!s}: {len(absent)} frame(s) have no {what} prediction in {folder}; "
                     f"skipped: {shown}"
                 )
-        return [f for f in frames if f.file_stem in self.metric_files and f.file_stem in self.relative_files]
+        return [
+            f
+            for f in frames
+            if f.file_stem in self.metric_files and f.file_stem in self.relative_files
+        ]
 
     def frame_row(self, ds: KittiDataset, f: KittiFrame, split: str) -> list[int]:
         width, height = ds.calibration(f).image_size
@@ -292,18 +308,24 @@ def _add_students(pl: _Planner, tests: list[list[Any]], eval_params: Mapping[str
     st = suite.student
     if spec.train_split is None:
         if st is not None:
-            kp.notes.append("KITTI: [kitti] has no train_split: the suite's students are not trained on KITTI "
-                            "(add train_split = \"eigen_train\" and its predictions; docs/kitti.md)")
+            kp.notes.append(
+                "KITTI: [kitti] has no train_split: the suite's students are not trained on KITTI "
+                '(add train_split = "eigen_train" and its predictions; docs/kitti.md)'
+            )
         return
     if st is None:
-        kp.notes.append(f"KITTI: [kitti] train_split = {spec.train_split!r} but the suite has no [student]: "
-                        "nothing is trained on it")
+        kp.notes.append(
+            f"KITTI: [kitti] train_split = {spec.train_split!r} but the suite has no [student]: "
+            "nothing is trained on it"
+        )
         return
     sources = []
     for s in st.label_sources:
         if s in _NO_KITTI_SOURCES:
-            kp.notes.append(f"KITTI: student label source {s!r} has no KITTI counterpart (no exact depth of real "
-                            "frames); no KITTI student for it")
+            kp.notes.append(
+                f"KITTI: student label source {s!r} has no KITTI counterpart (no exact depth of real "
+                "frames); no KITTI student for it"
+            )
         else:
             sources.append(s)
     if not tests:
@@ -313,9 +335,13 @@ def _add_students(pl: _Planner, tests: list[list[Any]], eval_params: Mapping[str
     ds = pl.dataset(spec.train_split, None, sides=spec.train_sides)
     train = pl.usable(ds, spec.train_frames, "train_frames")
     if not train:
-        kp.notes.append(f"KITTI: no usable training frame in {spec.train_split!s}: no student is trained on KITTI")
+        kp.notes.append(
+            f"KITTI: no usable training frame in {spec.train_split!s}: no student is trained on KITTI"
+        )
         return
-    kp.notes.append(f"KITTI: {len(train)} training frame(s) pseudo-labeled for {len(sources)} student(s)")
+    kp.notes.append(
+        f"KITTI: {len(train)} training frame(s) pseudo-labeled for {len(sources)} student(s)"
+    )
     shapes = [pl.frame_row(ds, f, "train") for f in train]
     kp.train_frames = [f.name for f in train]
     train_rows = [[f.name, _stamp(f.image_path(kp.root))] for f in train]
@@ -323,7 +349,9 @@ def _add_students(pl: _Planner, tests: list[list[Any]], eval_params: Mapping[str
         # As for synthetic students: baseline labels are the metric teacher (fit space irrelevant).
         space = "-" if source == "baseline" else st.space
         label_space = st.space if source != "baseline" else suite.calibration.spaces[0]
-        labels = tuple(pl.label(f, shape, source, label_space).key for f, shape in zip(train, shapes))
+        labels = tuple(
+            pl.label(f, shape, source, label_space).key for f, shape in zip(train, shapes)
+        )
         params = {
             "label_source": source, "space": space, "preset": st.preset, "overrides": dict(st.params),
             "threads": st.threads, "seed": derive_seed(suite.seed, "student", "kitti", source, space, st.preset),
@@ -357,7 +385,9 @@ def load_kitti_prediction(ctx: StageContext) -> Rows:
         )
     bad = int((~np.isfinite(pred)).sum())
     if bad:
-        raise RsdInputError(f"{path}: {p['kind']} prediction has {bad} NaN/inf pixels; expected finite values")
+        raise RsdInputError(
+            f"{path}: {p['kind']} prediction has {bad} NaN/inf pixels; expected finite values"
+        )
     if p["kind"] == "relative":
         truth = {"space": p["space"], "scale": None, "shift": None}
         (ctx.out / "truth.json").write_text(json.dumps(truth, sort_keys=True), encoding="utf-8")
@@ -376,13 +406,19 @@ def read_kitti_gt(params: Mapping[str, Any]) -> NDArray[np.float32]:
     return project_velodyne(read_velodyne(path), calib)
 
 
-def _score(pred: NDArray[np.float32], gt: NDArray[np.float32], p: Mapping[str, Any],
-           identity: Mapping[str, Any]) -> list[dict[str, Any]]:
+def _score(
+    pred: NDArray[np.float32],
+    gt: NDArray[np.float32],
+    p: Mapping[str, Any],
+    identity: Mapping[str, Any],
+) -> list[dict[str, Any]]:
     """Metric rows of one prediction on a KITTI frame: overall and per distance band of the suite."""
     from rsd.metrics import EmptyFrameWarning, compute
 
     if pred.shape != gt.shape:
-        raise RsdInputError(f"{identity['frame_id']}: prediction {pred.shape} and ground truth {gt.shape} differ in shape")
+        raise RsdInputError(
+            f"{identity['frame_id']}: prediction {pred.shape} and ground truth {gt.shape} differ in shape"
+        )
     regions: list[tuple[str, NDArray[np.bool_] | None]] = [("all", None)]
     regions += [(f"band:{lo:g}-{hi:g}", (gt >= lo) & (gt < hi)) for lo, hi in p["bands"]]
     keep = set(p["metrics"])
@@ -411,8 +447,13 @@ def evaluate_kitti(ctx: StageContext) -> Rows:
         pred = np.load(folder / "label.npy", allow_pickle=False)
     else:
         pred = read_teacher_output(folder, "metric")
-    identity = {"frame_id": p["frame_id"], "subject": p["subject"], "method": p["method"], "space": p["space"],
-                "fit_region": p["fit_region"]}
+    identity = {
+        "frame_id": p["frame_id"],
+        "subject": p["subject"],
+        "method": p["method"],
+        "space": p["space"],
+        "fit_region": p["fit_region"],
+    }
     return {"metrics": _score(pred, read_kitti_gt(p), p, identity)}
 
 
@@ -429,7 +470,9 @@ class KittiTrainSamples:
         Each frame's label (``label.npy`` of its pseudo-label task, metres, 0 = invalid).
     """
 
-    def __init__(self, names: Sequence[str], images: Sequence[Path], labels: Sequence[Path]) -> None:
+    def __init__(
+        self, names: Sequence[str], images: Sequence[Path], labels: Sequence[Path]
+    ) -> None:
         if not len(names) == len(images) == len(labels):
             raise ValueError(f"{len(names)} names, {len(images)} images and {len(labels)} labels")
         self.names, self.images, self.labels = list(names), list(images), list(labels)
@@ -476,8 +519,13 @@ def train_kitti_student(ctx: StageContext) -> Rows:
         for name, _index, image, gt_params in p["test"]:
             pred = np.asarray(predict(result.model, read_rgb(Path(image[0]))), np.float32)
             gt = read_kitti_gt({**gt_params, "gt_source": p["gt_source"]})
-            identity = {"frame_id": name, "subject": "student", "method": p["label_source"], "space": p["space"],
-                        "fit_region": "-"}
+            identity = {
+                "frame_id": name,
+                "subject": "student",
+                "method": p["label_source"],
+                "space": p["space"],
+                "fit_region": "-",
+            }
             metrics += _score(pred, gt, p, identity)
     shutil.rmtree(spill, ignore_errors=True)  # the resized frames: only needed while training
     student = student_row(ctx, result.model, n_train=len(samples), train_s=train_s, dataset="kitti")

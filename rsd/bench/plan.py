@@ -95,9 +95,14 @@ class Plan:
             render = self.renders[(f.recipe, f.seed)]
             rows.append(
                 {
-                    "frame_id": f.frame_id, "dataset": "synthetic", "recipe": f.recipe,
-                    "seed": f.seed, "frame_index": f.index, "split": f.split,
-                    "width": self.suite.width, "height": self.suite.height,
+                    "frame_id": f.frame_id,
+                    "dataset": "synthetic",
+                    "recipe": f.recipe,
+                    "seed": f.seed,
+                    "frame_index": f.index,
+                    "split": f.split,
+                    "width": self.suite.width,
+                    "height": self.suite.height,
                     "path": str(cache_entry("render", render.key)),
                 }
             )
@@ -132,7 +137,9 @@ def preview_frames(suite: Suite) -> set[str]:
     return {f.frame_id for f in ordered[: suite.artifacts.frames]}
 
 
-def _task(stage: str, label: str, fn: str, params: Mapping[str, Any], inputs: Mapping[str, Any], **kw: Any) -> Task:
+def _task(
+    stage: str, label: str, fn: str, params: Mapping[str, Any], inputs: Mapping[str, Any], **kw: Any
+) -> Task:
     return Task(
         key=task_key(stage, STAGE_VERSIONS[stage], params, inputs),
         stage=stage,
@@ -165,8 +172,11 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
     previews = preview_frames(suite)
     settings = suite.outlier_settings()
     eval_params = {
-        "gt": list(ev.gt), "metrics": list(ev.metrics), "crop": ev.crop,
-        "classes": list(ev.classes), "bands": [list(b) for b in ev.bands],
+        "gt": list(ev.gt),
+        "metrics": list(ev.metrics),
+        "crop": ev.crop,
+        "classes": list(ev.classes),
+        "bands": [list(b) for b in ev.bands],
         "breakdown_gt": list(ev.breakdown_gt),
     }
 
@@ -175,19 +185,28 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
             return eval_params
         return {**eval_params, "breakdown_gt": []}
 
-
     for d in suite.drives:
         for seed in d.seeds:
             params = {
-                "recipe": d.recipe, "seed": seed, "frames": d.frames, "width": suite.width,
-                "height": suite.height, "spp": suite.spp,
+                "recipe": d.recipe,
+                "seed": seed,
+                "frames": d.frames,
+                "width": suite.width,
+                "height": suite.height,
+                "spp": suite.spp,
                 "previews": sorted(
                     i for i in range(d.frames) if names.frame_id(d.recipe, seed, i) in previews
                 ),
             }
             plan.renders[(d.recipe, seed)] = plan.add(
-                _task("render", f"{d.recipe}/s{seed} ({d.frames} frames)", "render_drive", params, {},
-                      resumable=True)
+                _task(
+                    "render",
+                    f"{d.recipe}/s{seed} ({d.frames} frames)",
+                    "render_drive",
+                    params,
+                    {},
+                    resumable=True,
+                )
             )
 
     frames = suite.frames()
@@ -195,32 +214,53 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
         render = plan.renders[(f.recipe, f.seed)]
         if suite.sensors:
             params = {
-                **_frame_params(f), "modes": list(suite.sensors), "params": dict(suite.sensor_params),
+                **_frame_params(f),
+                "modes": list(suite.sensors),
+                "params": dict(suite.sensor_params),
                 "seed": derive_seed(suite.seed, "lidar", f.recipe, f.seed),
                 "preview": f.frame_id in previews,
             }
             plan.sensors[f.frame_id] = plan.add(
-                _task("sensors", f"{f.frame_id} lidar {'+'.join(suite.sensors)}", "scan_lidar", params,
-                      {"render": render.key})
+                _task(
+                    "sensors",
+                    f"{f.frame_id} lidar {'+'.join(suite.sensors)}",
+                    "scan_lidar",
+                    params,
+                    {"render": render.key},
+                )
             )
         mt = suite.metric_teacher
         params = {
-            **_frame_params(f), "teacher": mt.preset, "params": dict(mt.params),
+            **_frame_params(f),
+            "teacher": mt.preset,
+            "params": dict(mt.params),
             "seed": derive_seed(suite.seed, "teacher_metric", f.frame_id),
             "preview": f.frame_id in previews,
         }
         plan.metric[f.frame_id] = plan.add(
-            _task("teachers", f"{f.frame_id} metric {mt.preset}", "run_metric_teacher", params,
-                  {"render": render.key})
+            _task(
+                "teachers",
+                f"{f.frame_id} metric {mt.preset}",
+                "run_metric_teacher",
+                params,
+                {"render": render.key},
+            )
         )
 
     headline_region = suite.calibration.fit_regions[0]
-    fits = [(m, sp, r) for m in suite.calibration.methods for sp in suite.calibration.spaces
-            for r in suite.calibration.fit_regions
-            if m != "baseline" or r == headline_region]  # baseline: the metric teacher unchanged, one region
+    fits = [
+        (m, sp, r)
+        for m in suite.calibration.methods
+        for sp in suite.calibration.spaces
+        for r in suite.calibration.fit_regions
+        if m != "baseline" or r == headline_region
+    ]  # baseline: the metric teacher unchanged, one region
     kept = _student_labels(suite)
     rt = suite.relative_teacher
-    pairs = sorted({(m, sp) for m, sp, _ in fits}, key=lambda ms: (suite.calibration.methods.index(ms[0]), ms[1]))
+    pairs = sorted(
+        {(m, sp) for m, sp, _ in fits},
+        key=lambda ms: (suite.calibration.methods.index(ms[0]), ms[1]),
+    )
     for f in frames:
         fid = f.frame_id
         render = plan.renders[(f.recipe, f.seed)]
@@ -228,11 +268,24 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
         if suite.sensors:
             base["sensors"] = plan.sensors[fid].key
         rows_of = {"frame_id": fid, "index": f.index}
-        params = {**rows_of, **eval_params, "subject": "teacher_metric", "method": "-", "space": "-",
-                  "fit_region": "-", "outlier_model": "none", "outlier_rate": 0.0}
+        params = {
+            **rows_of,
+            **eval_params,
+            "subject": "teacher_metric",
+            "method": "-",
+            "space": "-",
+            "fit_region": "-",
+            "outlier_model": "none",
+            "outlier_rate": 0.0,
+        }
         plan.add(
-            _task("evaluation", f"{fid} teacher_metric", "evaluate_prediction", params,
-                  {**base, "prediction": plan.metric[fid].key})
+            _task(
+                "evaluation",
+                f"{fid} teacher_metric",
+                "evaluate_prediction",
+                params,
+                {**base, "prediction": plan.metric[fid].key},
+            )
         )
         # The same calibration seed at every setting of a frame: a sweep varies the outliers only.
         seeds = {ms: derive_seed(suite.seed, "calib", fid, *ms) for ms in pairs}
@@ -245,15 +298,27 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
             # One fused task per frame and setting: every fit, its label scored in memory.
             preview = fid in previews and (suite.artifacts.all_outliers or s.model == "none")
             params = {
-                **rows_of, **eval_at(s), "outlier_model": s.model, "outlier_rate": s.rate,
-                "relative_teacher": relative, "preview_relative": preview,
-                "calib": dict(suite.calibration.params), "fits": fit_list,
-                "keep": sorted([m, sp, r] for m, sp, r in fits if (fid, s, m, sp, r) in kept) if kept else [],
+                **rows_of,
+                **eval_at(s),
+                "outlier_model": s.model,
+                "outlier_rate": s.rate,
+                "relative_teacher": relative,
+                "preview_relative": preview,
+                "calib": dict(suite.calibration.params),
+                "fits": fit_list,
+                "keep": sorted([m, sp, r] for m, sp, r in fits if (fid, s, m, sp, r) in kept)
+                if kept
+                else [],
                 "previews": [[m, sp, r] for m, sp, r in fits if preview and r == headline_region],
             }
             task = plan.add(
-                _task("pseudo_labels", f"{fid} relative {rt.preset} + {len(fits)} fits {s.label}", "calibrate_frame",
-                      params, {**base, "metric": plan.metric[fid].key})
+                _task(
+                    "pseudo_labels",
+                    f"{fid} relative {rt.preset} + {len(fits)} fits {s.label}",
+                    "calibrate_frame",
+                    params,
+                    {**base, "metric": plan.metric[fid].key},
+                )
             )
             for m, sp, r in fits:
                 plan.labels[(fid, s, m, sp, r)] = task
@@ -276,7 +341,11 @@ def _student_labels(suite: Suite) -> set[tuple[str, OutlierSetting, str, str, st
         if source == "exact":
             continue
         space = st.space if source != "baseline" else suite.calibration.spaces[0]
-        out |= {(f.frame_id, st.outlier, source, space, region) for f in suite.frames() if f.split == "train"}
+        out |= {
+            (f.frame_id, st.outlier, source, space, region)
+            for f in suite.frames()
+            if f.split == "train"
+        }
     return out
 
 
@@ -314,10 +383,16 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
         space = "-" if source in ("exact", "baseline") else st.space
         setting = OutlierSetting("none", 0.0) if source == "exact" else st.outlier
         params = {
-            "label_source": source, "space": space, "preset": st.preset, "overrides": dict(st.params),
-            "fit_region": "-" if source in ("exact", "baseline") else suite.calibration.fit_regions[0],
+            "label_source": source,
+            "space": space,
+            "preset": st.preset,
+            "overrides": dict(st.params),
+            "fit_region": "-"
+            if source in ("exact", "baseline")
+            else suite.calibration.fit_regions[0],
             "threads": st.threads,
-            "outlier_model": setting.model, "outlier_rate": setting.rate,
+            "outlier_model": setting.model,
+            "outlier_rate": setting.rate,
             "seed": derive_seed(suite.seed, "student", source, space, st.preset),
             "drives": [[r, s] for r, s in drives],
             "train": [[f.recipe, f.seed, f.index, f.frame_id] for f in train],
@@ -329,11 +404,19 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
         if source != "exact":
             lab_space = st.space if source != "baseline" else suite.calibration.spaces[0]
             region = suite.calibration.fit_regions[0]
-            inputs["labels"] = tuple(plan.labels[(f.frame_id, setting, source, lab_space, region)].key for f in train)
+            inputs["labels"] = tuple(
+                plan.labels[(f.frame_id, setting, source, lab_space, region)].key for f in train
+            )
             params["label_file"] = label_file(source, lab_space, region)
         if plan.sensors:
             inputs["sensors"] = tuple(plan.sensors[f.frame_id].key for f in test)
         plan.students[source] = plan.add(
-            _task("student", f"student {source}/{space}/{st.preset}", "train_student", params, inputs,
-                  resumable=True)
+            _task(
+                "student",
+                f"student {source}/{space}/{st.preset}",
+                "train_student",
+                params,
+                inputs,
+                resumable=True,
+            )
         )

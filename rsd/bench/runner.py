@@ -74,7 +74,9 @@ def collect_env(executor: Executor | None = None) -> dict[str, Any]:
 
     env = environment(full=True)
     if executor is not None:
-        env.update(executor=executor.name, workers=executor.workers, threads_per_task=executor.threads)
+        env.update(
+            executor=executor.name, workers=executor.workers, threads_per_task=executor.threads
+        )
     return env
 
 
@@ -111,8 +113,14 @@ def run_report(
 
 
 def _report_stage(
-    build: ReportBuilder, summary: RunSummary, store: ResultsStore, results_dir: Path, out_dir: Path,
-    suite_hash: str, *, bars: Bars | None = None,
+    build: ReportBuilder,
+    summary: RunSummary,
+    store: ResultsStore,
+    results_dir: Path,
+    out_dir: Path,
+    suite_hash: str,
+    *,
+    bars: Bars | None = None,
 ) -> None:
     """Build the report as the run's last stage and account for it in ``summary``."""
     st = summary.stages.setdefault("report", StageSummary(total=1))
@@ -139,7 +147,9 @@ def report_key(suite_hash: str, out_dir: Path) -> str:
     """The ``report`` task's key: one per suite configuration and output folder."""
     from rsd.bench.plan import STAGE_VERSIONS
 
-    return task_key("report", STAGE_VERSIONS["report"], {"out": str(out_dir)}, {"suite": suite_hash})
+    return task_key(
+        "report", STAGE_VERSIONS["report"], {"out": str(out_dir)}, {"suite": suite_hash}
+    )
 
 
 def new_run_id() -> str:
@@ -234,7 +244,9 @@ def run_suite(
         keep = [t.key for t in plan.tasks] + [report_key(suite.content_hash, out_dir)]
         check_owner(store, suite, keep, replace=replace)
         pruned = store.prune(keep)
-        store.sync_frames(plan.frame_rows(lambda stage, key: relative_to(cache.entry(stage, key), results_dir)))
+        store.sync_frames(
+            plan.frame_rows(lambda stage, key: relative_to(cache.entry(stage, key), results_dir))
+        )
         exe = create_executor(executor, workers=workers, address=address)
         run_id = new_run_id()
         summary = RunSummary(run_id, results_dir, pruned=pruned, notes=list(plan.notes))
@@ -263,12 +275,16 @@ def run_suite(
             # Closed before the report is built, so the report shows this run's status and times.
             store.finish_run(run_id, status=status, stage_walls=stage_walls(summary))
             if report is not None and status != "interrupted":
-                _report_stage(report, summary, store, results_dir, out_dir, suite.content_hash, bars=shown)
+                _report_stage(
+                    report, summary, store, results_dir, out_dir, suite.content_hash, bars=shown
+                )
                 summary.wall_s = time.perf_counter() - started
                 store.finish_run(run_id, status=summary.status, stage_walls=stage_walls(summary))
     from rsd.bench.cost import record_run
 
-    record_run(plan, summary, cache, workers=workers)  # the per-stage rates of `rsd bench list --count`
+    record_run(
+        plan, summary, cache, workers=workers
+    )  # the per-stage rates of `rsd bench list --count`
     return summary
 
 
@@ -276,7 +292,9 @@ class ResultsOwnedError(RsdInputError):
     """The results directory holds results of another suite (or configuration) a run would delete."""
 
 
-def check_owner(store: ResultsStore, suite: Suite, keep_keys: Sequence[str], *, replace: bool) -> None:
+def check_owner(
+    store: ResultsStore, suite: Suite, keep_keys: Sequence[str], *, replace: bool
+) -> None:
     """Refuse a run that would delete results of another suite or suite configuration.
 
     A results directory belongs to one suite configuration. Results of tasks not in
@@ -326,7 +344,9 @@ def check_suite_limits(suite: Suite) -> None:
             value = suite.student.params.get(key)
             if isinstance(value, int | float) and not isinstance(value, bool):
                 if not math.isfinite(value):
-                    raise RsdInputError(f"{src}: student.params.{key}: expected a finite number, got {value}")
+                    raise RsdInputError(
+                        f"{src}: student.params.{key}: expected a finite number, got {value}"
+                    )
                 check_limit(name, math.ceil(value), option=f"{src}: student.params.{key}")
 
 
@@ -355,7 +375,9 @@ class StageStatus:
         return self.total - self.done
 
 
-def suite_status(results_dir: str | Path) -> tuple[dict[str, Any], dict[str, StageStatus], list[tuple[str, str, str]]]:
+def suite_status(
+    results_dir: str | Path,
+) -> tuple[dict[str, Any], dict[str, StageStatus], list[tuple[str, str, str]]]:
     """What is done and left in a results directory, per stage, for its latest run's suite.
 
     Returns ``(last run, {stage: StageStatus}, failed tasks as (stage, label, error))``.
@@ -380,5 +402,7 @@ def suite_status(results_dir: str | Path) -> tuple[dict[str, Any], dict[str, Sta
         st.failed += status.get(t.key) == "failed"
     with ResultsStore(results_dir, readonly=True) as store:
         reports = store.query("SELECT status FROM tasks WHERE stage = 'report'")
-    out["report"] = StageStatus(total=1, done=int(("done",) in reports), failed=int(("failed",) in reports))
+    out["report"] = StageStatus(
+        total=1, done=int(("done",) in reports), failed=int(("failed",) in reports)
+    )
     return run, out, failed

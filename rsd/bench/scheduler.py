@@ -99,7 +99,9 @@ class RunSummary:
         for stage, label, error in self.failures[:10]:
             lines.append(f"  FAILED {stage} {label}: {error}")
         if len(self.failures) > 10:
-            lines.append(f"  ... and {len(self.failures) - 10} more ('rsd bench status' lists them)")
+            lines.append(
+                f"  ... and {len(self.failures) - 10} more ('rsd bench status' lists them)"
+            )
         if self.report_dir is not None:
             lines.append(f"  report: {self.report_dir / 'report.md'} (and report.html)")
         return "\n".join(lines)
@@ -170,7 +172,9 @@ def _run_order(tasks: Sequence[Task]) -> list[Task]:
     """Graph order with long, resumable tasks (renders, students) first among the ready ones: a
     student then trains on one worker while the others evaluate, instead of starting last."""
     ordered = order_tasks(tasks)
-    return order_tasks([t for t in ordered if t.resumable] + [t for t in ordered if not t.resumable])
+    return order_tasks(
+        [t for t in ordered if t.resumable] + [t for t in ordered if not t.resumable]
+    )
 
 
 class _Schedule:
@@ -215,7 +219,11 @@ class _Schedule:
             return False
         start = time.perf_counter()
         rows = self.cache.rows(task.stage, task.key)
-        self.record(task, TaskResult(task.key, "done", rows, None, time.perf_counter() - start, "cache", False), cached=True)
+        self.record(
+            task,
+            TaskResult(task.key, "done", rows, None, time.perf_counter() - start, "cache", False),
+            cached=True,
+        )
         return True
 
     def record(self, task: Task, result: TaskResult, *, cached: bool) -> None:
@@ -308,9 +316,19 @@ def run_tasks(
         if t.key not in todo:
             summary.stages[t.stage].earlier += 1
     bars = bars or Bars.disabled()
-    bars.open({s: (v.total, v.earlier) for s, v in summary.stages.items()}, workers=getattr(executor, "workers", 1))
+    bars.open(
+        {s: (v.total, v.earlier) for s, v in summary.stages.items()},
+        workers=getattr(executor, "workers", 1),
+    )
     schedule = _Schedule(
-        ordered, todo, store=store, cache=cache, results_dir=results_dir, run_id=run_id, summary=summary, bars=bars
+        ordered,
+        todo,
+        store=store,
+        cache=cache,
+        results_dir=results_dir,
+        run_id=run_id,
+        summary=summary,
+        bars=bars,
     )
     max_in_flight = max(2, 2 * executor.workers)
     stopping = False
@@ -337,7 +355,9 @@ def run_tasks(
 _ENTRY_PATHS = {"artifacts": "path", "students": "run_dir"}
 
 
-def _localize(rows: Mapping[str, list[dict[str, Any]]], entry: Path, results_dir: Path) -> dict[str, list[dict[str, Any]]]:
+def _localize(
+    rows: Mapping[str, list[dict[str, Any]]], entry: Path, results_dir: Path
+) -> dict[str, list[dict[str, Any]]]:
     """Rows with entry-relative paths turned into paths relative to the results directory."""
     out = dict(rows)
     for table, column in _ENTRY_PATHS.items():

@@ -123,7 +123,13 @@ def _drive(folder: Path) -> Any:
     return _drive_reader(str(folder), stamp)
 
 
-def _artifact(ctx: StageContext, frame_id: str, kind: str, relative: str, setting: tuple[str, float] = ("none", 0.0)) -> dict[str, Any]:
+def _artifact(
+    ctx: StageContext,
+    frame_id: str,
+    kind: str,
+    relative: str,
+    setting: tuple[str, float] = ("none", 0.0),
+) -> dict[str, Any]:
     return {
         "frame_id": frame_id, "kind": kind, "outlier_model": setting[0],
         "outlier_rate": float(setting[1]), "path": ctx.artifact_path(relative),
@@ -140,7 +146,14 @@ def render_drive(ctx: StageContext) -> Rows:
 
     p = ctx.params
     camera = Camera.kitti().scaled(p["width"], p["height"])
-    render(ctx.out, load_recipe(p["recipe"]), seed=p["seed"], frames=p["frames"], camera=camera, spp=p["spp"])
+    render(
+        ctx.out,
+        load_recipe(p["recipe"]),
+        seed=p["seed"],
+        frames=p["frames"],
+        camera=camera,
+        spp=p["spp"],
+    )
     rows = []
     for i in p["previews"]:
         frame_id = names.frame_id(p["recipe"], p["seed"], i)
@@ -196,8 +209,19 @@ def scan_lidar(ctx: StageContext) -> Rows:
         _save(ctx.out / f"lidar_{mode}.npy", scan.depth.astype(np.float32))
         _save(ctx.out / f"parallax_{mode}.npy", scan.parallax)
         summary = scan.metadata()
-        keys = ("density_garg", "density_full", "pixels", "parallax_pixels", "through_glass_pixels", "points",
-                "artefacts", "native_shape", "native_density_garg", "native_density_full", "resample")
+        keys = (
+            "density_garg",
+            "density_full",
+            "pixels",
+            "parallax_pixels",
+            "through_glass_pixels",
+            "points",
+            "artefacts",
+            "native_shape",
+            "native_density_garg",
+            "native_density_full",
+            "resample",
+        )
         meta[mode] = {k: summary[k] for k in keys}
         share, near = edge_errors(scan.depth, exact)
         meta[mode]["edge_errors"] = {"share": share, "points": near}
@@ -259,12 +283,16 @@ def relative_teacher_output(
 
         raise RsdInputError(
             f"relative teacher {p['teacher']!r} declares its output affine in {out.space}, but the suite's "
-            f"teachers.relative_output is {p['params']['space']!r}; set relative_output = \"{out.space}\""
+            f'teachers.relative_output is {p["params"]["space"]!r}; set relative_output = "{out.space}"'
         )
     outliers = out.outliers if out.outliers is not None else np.zeros(out.prediction.shape, bool)
     truth: dict[str, Any] = {"space": out.space, "scale": None, "shift": None}
     if out.affine is not None:
-        truth = {"space": out.affine.space, "scale": float(out.affine.scale), "shift": float(out.affine.shift)}
+        truth = {
+            "space": out.affine.space,
+            "scale": float(out.affine.scale),
+            "shift": float(out.affine.shift),
+        }
     return np.asarray(out.prediction, dtype=np.float32), np.asarray(outliers, dtype=bool), truth
 
 
@@ -274,7 +302,9 @@ def run_relative_teacher(ctx: StageContext) -> Rows:
     (the fused pseudo-label task computes it in memory, :func:`calibrate_frame`)."""
     p = ctx.params
     setting = (p["outlier_model"], p["outlier_rate"])
-    relative, outliers, truth = relative_teacher_output(p, _drive(ctx.input("render")), p["index"], setting)
+    relative, outliers, truth = relative_teacher_output(
+        p, _drive(ctx.input("render")), p["index"], setting
+    )
     _save(ctx.out / "relative.npy", relative)
     _save(ctx.out / "outliers.npy", outliers)
     (ctx.out / "truth.json").write_text(json.dumps(truth, sort_keys=True), encoding="utf-8")
@@ -307,23 +337,42 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
         from rsd.metrics import valid_mask
 
         drive = _drive(ctx.input("render"))
-        extra["region"] = valid_mask(np.asarray(drive.read_depth(p["index"]), np.float32), crop=p.get("crop", "garg"))
-    result = _calibrate(metric, relative, method=p["method"], space=p["space"], region=region, seed=p["seed"],
-                        calib=p["calib"], extra=extra)
+        extra["region"] = valid_mask(
+            np.asarray(drive.read_depth(p["index"]), np.float32), crop=p.get("crop", "garg")
+        )
+    result = _calibrate(
+        metric,
+        relative,
+        method=p["method"],
+        space=p["space"],
+        region=region,
+        seed=p["seed"],
+        calib=p["calib"],
+        extra=extra,
+    )
     _save(ctx.out / "label.npy", result.depth.astype(np.float32))
     row = _calibration_row(p, result, truth, method=p["method"], space=p["space"], region=region)
     rows: Rows = {"calibrations": [row]}
     if p["preview"]:
         kind = f"pseudo_label:{p['method']}:{p['space']}"
         rows["artifacts"] = [
-            _artifact(ctx, p["frame_id"], kind, "label.npy", (p["outlier_model"], p["outlier_rate"]))
+            _artifact(
+                ctx, p["frame_id"], kind, "label.npy", (p["outlier_model"], p["outlier_rate"])
+            )
         ]
     return rows
 
 
 def _calibrate(
-    metric: NDArray[np.float32], relative: NDArray[np.float32], *, method: str, space: str, region: str,
-    seed: int, calib: Mapping[str, Any], extra: Mapping[str, Any],
+    metric: NDArray[np.float32],
+    relative: NDArray[np.float32],
+    *,
+    method: str,
+    space: str,
+    region: str,
+    seed: int,
+    calib: Mapping[str, Any],
+    extra: Mapping[str, Any],
 ) -> Any:
     from rsd.calib import calibrate
 
@@ -334,7 +383,13 @@ def _calibrate(
 
 
 def _calibration_row(
-    p: Mapping[str, Any], result: Any, truth: Mapping[str, Any], *, method: str, space: str, region: str
+    p: Mapping[str, Any],
+    result: Any,
+    truth: Mapping[str, Any],
+    *,
+    method: str,
+    space: str,
+    region: str,
 ) -> dict[str, Any]:
     """The ``calibrations`` row of one fit (with its error against the teacher's true map)."""
     true_scale, true_shift = _true_map(truth, space)
@@ -380,7 +435,9 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     setting = (p["outlier_model"], p["outlier_rate"])
     metric = read_teacher_output(ctx.input("metric"), "metric")
     drive = _drive(ctx.input("render"))
-    relative, outliers, truth = relative_teacher_output(p["relative_teacher"], drive, p["index"], setting)
+    relative, outliers, truth = relative_teacher_output(
+        p["relative_teacher"], drive, p["index"], setting
+    )
     artifacts = []
     if p["preview_relative"]:
         _save(ctx.out / "relative.npy", relative)
@@ -389,38 +446,62 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     gts = _ground_truths(ctx, drive, p["index"], p["gt"], sensors)
     clean = ~outliers if p["outlier_model"] != "none" else None
     regions = region_masks(gts, drive.read_semantics(p["index"]), params=p, clean=clean)
-    who = {"frame_id": p["frame_id"], "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"]}
+    who = {
+        "frame_id": p["frame_id"],
+        "outlier_model": p["outlier_model"],
+        "outlier_rate": p["outlier_rate"],
+    }
     metrics: list[dict[str, Any]] = []
     if truth.get("scale") is not None:  # a teacher without a known true map has no oracle
-        oracle = {**who, "subject": "teacher_relative", "method": "oracle", "space": truth["space"], "fit_region": "-"}
+        oracle = {
+            **who,
+            "subject": "teacher_relative",
+            "method": "oracle",
+            "space": truth["space"],
+            "fit_region": "-",
+        }
         metrics += score_regions(_oracle(relative, truth), gts, regions, identity=oracle, params=p)
     keep = {tuple(k) for k in p["keep"]}
     previews = {tuple(k) for k in p["previews"]}
     extra: dict[str, Any] = {}
     calibrations = []
     for method, space, region, seed in p["fits"]:
-        if region == "eval" and "region" not in extra:  # the oracle region: crop and valid exact depth
+        if (
+            region == "eval" and "region" not in extra
+        ):  # the oracle region: crop and valid exact depth
             from rsd.metrics import valid_mask
 
             exact = np.asarray(drive.read_depth(p["index"]), np.float32)
             extra["region"] = valid_mask(exact, crop=p["crop"])
         result = _calibrate(metric, relative, method=method, space=space, region=region, seed=seed,
                             calib=p["calib"], extra=extra if region == "eval" else {})  # fmt: skip
-        calibrations.append(_calibration_row(p, result, truth, method=method, space=space, region=region))
+        calibrations.append(
+            _calibration_row(p, result, truth, method=method, space=space, region=region)
+        )
         identity = {**who, "subject": "pseudo_label", "method": method, "space": space,
                     "fit_region": region if method != "baseline" else "-"}  # fmt: skip
         metrics += score_regions(result.depth, gts, regions, identity=identity, params=p)
         name = label_file(method, space, region)
         if (method, space, region) in keep:  # a student trains on it: bit-identical float32
             _save(ctx.out / name, result.depth.astype(np.float32))
-        elif (method, space, region) in previews:  # a panel shows it: float16 (relative error <= 2^-11)
+        elif (
+            method,
+            space,
+            region,
+        ) in previews:  # a panel shows it: float16 (relative error <= 2^-11)
             _save(ctx.out / name, result.depth.astype(np.float16))
         if (method, space, region) in previews:
-            artifacts.append(_artifact(ctx, p["frame_id"], f"pseudo_label:{method}:{space}", name, setting))
+            artifacts.append(
+                _artifact(ctx, p["frame_id"], f"pseudo_label:{method}:{space}", name, setting)
+            )
             if method == SCATTER_METHOD:  # the report's calibration scatter
                 scatter = f"scatter_{method}_{space}_{region}.npz"
-                np.savez_compressed(ctx.out / scatter, **scatter_sample(metric, relative, result, truth, seed=seed))
-                artifacts.append(_artifact(ctx, p["frame_id"], f"scatter:{method}:{space}", scatter, setting))
+                np.savez_compressed(
+                    ctx.out / scatter, **scatter_sample(metric, relative, result, truth, seed=seed)
+                )
+                artifacts.append(
+                    _artifact(ctx, p["frame_id"], f"scatter:{method}:{space}", scatter, setting)
+                )
     return {"calibrations": calibrations, "metrics": metrics, "artifacts": artifacts}
 
 
@@ -431,7 +512,12 @@ SCATTER_PIXELS = 5000
 
 
 def scatter_sample(
-    metric: NDArray[np.float32], relative: NDArray[np.float32], result: Any, truth: Mapping[str, Any], *, seed: int
+    metric: NDArray[np.float32],
+    relative: NDArray[np.float32],
+    result: Any,
+    truth: Mapping[str, Any],
+    *,
+    seed: int,
 ) -> dict[str, Any]:
     """The arrays of a ``scatter:<method>:<space>`` artifact: one fit's points in its fit space.
 
@@ -453,7 +539,9 @@ def scatter_sample(
         index = np.sort(np.random.default_rng(seed).choice(index, SCATTER_PIXELS, replace=False))
     rel = relative.ravel()[index].astype(np.float64)
     target = fit_space.to_target(metric.ravel()[index].astype(np.float64))
-    support = result.support.ravel()[index] if result.support is not None else np.zeros(index.size, bool)
+    support = (
+        result.support.ravel()[index] if result.support is not None else np.zeros(index.size, bool)
+    )
     nan = float("nan")
     scale = nan if result.scale is None else float(result.scale)
     shift = nan if result.shift is None else float(result.shift)
@@ -473,14 +561,19 @@ def scatter_sample(
 
 # -- evaluation ------------------------------------------------------------------------------------
 def _regions(
-    gt: NDArray[np.float32], semantics: NDArray[np.uint8], classes: Iterable[str], bands: Iterable[Sequence[float]],
+    gt: NDArray[np.float32],
+    semantics: NDArray[np.uint8],
+    classes: Iterable[str],
+    bands: Iterable[Sequence[float]],
     clean: NDArray[np.bool_] | None = None,
 ) -> list[tuple[str, NDArray[np.bool_] | None]]:
     from rsd.classes import CLASS_NAMES
 
     ids = {name: cid for cid, name in CLASS_NAMES.items()}
     out: list[tuple[str, NDArray[np.bool_] | None]] = [("all", None)]
-    if clean is not None:  # pixels the relative teacher did not corrupt: robustness without the damage
+    if (
+        clean is not None
+    ):  # pixels the relative teacher did not corrupt: robustness without the damage
         out.append(("clean", clean))
     out += [(f"class:{name}", semantics == ids[name]) for name in classes]
     for lo, hi in bands:
@@ -557,7 +650,9 @@ def score_prediction(
     return score_regions(pred, gts, regions, identity=identity, params=params)
 
 
-def _ground_truths(ctx: StageContext, drive: Any, index: int, names: Sequence[str], sensors: Sequence[Path]) -> dict[str, NDArray[np.float32]]:
+def _ground_truths(
+    ctx: StageContext, drive: Any, index: int, names: Sequence[str], sensors: Sequence[Path]
+) -> dict[str, NDArray[np.float32]]:
     out = {}
     for name in names:
         if name == "exact":
@@ -604,7 +699,9 @@ def evaluate_prediction(ctx: StageContext) -> Rows:
     clean = None
     if p["outlier_model"] != "none" and "relative" in ctx.spec.input_dirs:
         clean = ~_load(ctx.input("relative") / "outliers.npy")
-    rows = score_prediction(pred, gts, drive.read_semantics(p["index"]), identity=identity, params=p, clean=clean)
+    rows = score_prediction(
+        pred, gts, drive.read_semantics(p["index"]), identity=identity, params=p, clean=clean
+    )
     return {"metrics": rows}
 
 
@@ -628,8 +725,16 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
     samples = []
     for j, (recipe, seed, index, frame_id) in enumerate(p["train"]):
         drive = drives[(recipe, seed)]
-        label = drive.read_depth(index) if labels is None else _load(labels[j] / p.get("label_file", "label.npy"))
-        samples.append(StudentSample(rgb=drive.read_rgb(index), label=np.asarray(label, np.float32), name=frame_id))
+        label = (
+            drive.read_depth(index)
+            if labels is None
+            else _load(labels[j] / p.get("label_file", "label.npy"))
+        )
+        samples.append(
+            StudentSample(
+                rgb=drive.read_rgb(index), label=np.asarray(label, np.float32), name=frame_id
+            )
+        )
     start = time.perf_counter()
     result = train(
         samples, ctx.out / "run", config=student_config(p), resume=True, show_progress=False,
@@ -648,14 +753,18 @@ def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
             (ctx.out / "predictions").mkdir(parents=True, exist_ok=True)
             _save(ctx.out / relative, np.asarray(pred, dtype=np.float32))
             kind = f"student:{p['label_source']}:{p['space']}"
-            artifacts.append(_artifact(ctx, frame_id, kind, relative, (p["outlier_model"], p["outlier_rate"])))
+            artifacts.append(
+                _artifact(ctx, frame_id, kind, relative, (p["outlier_model"], p["outlier_rate"]))
+            )
         gts = _ground_truths(ctx, drive, index, p["gt"], sensors[j : j + 1])
         identity = {
             "frame_id": frame_id, "subject": "student", "method": p["label_source"], "space": p["space"],
             "fit_region": p.get("fit_region", "-"),
             "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
         }  # fmt: skip
-        metrics += score_prediction(np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p)
+        metrics += score_prediction(
+            np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p
+        )
     _drop_train_states(ctx.out / "run")
     return {
         "students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)],
@@ -679,7 +788,9 @@ def student_config(p: Mapping[str, Any]) -> Any:
     return get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
 
 
-def student_row(ctx: StageContext, model: Any, *, n_train: int, train_s: float, dataset: str = "synthetic") -> dict[str, Any]:
+def student_row(
+    ctx: StageContext, model: Any, *, n_train: int, train_s: float, dataset: str = "synthetic"
+) -> dict[str, Any]:
     """The ``students`` row of a trained student task (``dataset``: the frames it trained on)."""
     from rsd.student.model import count_parameters
 

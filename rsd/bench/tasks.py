@@ -173,7 +173,8 @@ def _error_summary(exc: BaseException) -> str:
     tb = traceback.extract_tb(exc.__traceback__)
     where = f" (at {Path(tb[-1].filename).name}:{tb[-1].lineno} in {tb[-1].name})" if tb else ""
     if isinstance(exc, OSError) and (
-        exc.errno in (errno.ENOSPC, errno.EDQUOT) or (exc.errno is None and " requested and " in str(exc))
+        exc.errno in (errno.ENOSPC, errno.EDQUOT)
+        or (exc.errno is None and " requested and " in str(exc))
     ):  # numpy's tofile says "N requested and M written" on a full disk, without an errno
         return f"disk full (no space left on the device): {type(exc).__name__}: {exc}{where}"
     return f"{type(exc).__name__}: {exc}{where}"
@@ -215,7 +216,13 @@ def execute_task(spec: TaskSpec) -> TaskResult:
                           time.process_time() - cpu)  # fmt: skip
     except Exception as exc:
         return TaskResult(
-            task.key, "failed", {}, _error_summary(exc), time.perf_counter() - start, worker, True,
+            task.key,
+            "failed",
+            {},
+            _error_summary(exc),
+            time.perf_counter() - start,
+            worker,
+            True,
             time.process_time() - cpu,
         )
 
@@ -226,7 +233,9 @@ def _call(fn: StageFunction, spec: TaskSpec, out: Path) -> Rows:
     return {table: list(table_rows) for table, table_rows in (rows or {}).items()}
 
 
-def input_dirs(task: Task, cache: StageCache, stage_of: Mapping[str, str]) -> dict[str, str | tuple[str, ...]]:
+def input_dirs(
+    task: Task, cache: StageCache, stage_of: Mapping[str, str]
+) -> dict[str, str | tuple[str, ...]]:
     """Map a task's inputs to the cache folders of the upstream tasks."""
     out: dict[str, str | tuple[str, ...]] = {}
     for name, value in task.inputs.items():
@@ -235,4 +244,3 @@ def input_dirs(task: Task, cache: StageCache, stage_of: Mapping[str, str]) -> di
         else:
             out[name] = tuple(str(cache.entry(stage_of[k], k)) for k in value)
     return out
-

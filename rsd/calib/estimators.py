@@ -192,7 +192,8 @@ def _fit_lsq(
     if big > _OVERFLOW:  # the sums of squares would overflow float64: say so, not "constant"
         return ScaleShift.failure(
             f"values of magnitude {big:.3g} overflow float64 in the sums of squares; rescale the inputs",
-            estimator="lsq", n_points=n,
+            estimator="lsq",
+            n_points=n,
         )
     fit = lsq_fit(x, y)
     if fit is None:

@@ -100,7 +100,9 @@ class CalibrationOptions:
         seed = self.seed
         if not isinstance(seed, np.random.Generator) and seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-                raise RsdInputError(f"seed: expected an int or numpy.random.Generator, got {seed!r}")
+                raise RsdInputError(
+                    f"seed: expected an int or numpy.random.Generator, got {seed!r}"
+                )
             check_range(seed, name="seed", low=0)
         check_range(self.metric_cap, name="metric_cap", low=0.0, low_open=True)
         if self.threshold is not None:
@@ -117,7 +119,11 @@ class CalibrationOptions:
     @property
     def inlier_threshold(self) -> float:
         """``threshold``, or the space's default threshold when it is ``None``."""
-        return SPACES[self.space].default_threshold if self.threshold is None else float(self.threshold)
+        return (
+            SPACES[self.space].default_threshold
+            if self.threshold is None
+            else float(self.threshold)
+        )
 
     @property
     def fit_config(self) -> FitConfig:
@@ -169,7 +175,9 @@ class CalibrationOptions:
         )  # fmt: skip
 
     @classmethod
-    def resolve(cls, options: CalibrationOptions | None, overrides: Mapping[str, Any]) -> CalibrationOptions:
+    def resolve(
+        cls, options: CalibrationOptions | None, overrides: Mapping[str, Any]
+    ) -> CalibrationOptions:
         """``options`` (default: the defaults) with keyword ``overrides``: what the engines take."""
         start = options if options is not None else _DEFAULTS
         if not overrides:
@@ -224,7 +232,8 @@ _DEFAULTS = CalibrationOptions()
 
 
 @functools.lru_cache(maxsize=256)
-def _resolve_cached(key: tuple[CalibrationOptions, tuple[tuple[str, type, Any], ...]]) -> CalibrationOptions:
+def _resolve_cached(
+    key: tuple[CalibrationOptions, tuple[tuple[str, type, Any], ...]],
+) -> CalibrationOptions:
     start, items = key
     return CalibrationOptions.from_mapping({k: v for k, _, v in items}, base=start)
-

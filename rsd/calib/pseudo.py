@@ -337,7 +337,11 @@ def calibrate(
         if n_valid:
             reason = "no support pixels"
         else:
-            reason = "no valid pixels" if not any_valid else f"no valid pixels in fit region {fit_region!r}"
+            reason = (
+                "no valid pixels"
+                if not any_valid
+                else f"no valid pixels in fit region {fit_region!r}"
+            )
         fit = ScaleShift.failure(reason, estimator=meth.estimator, n_points=0)
     else:
         fit = _fit_checked(x, y, meth.estimator, cfg, rng)
@@ -359,7 +363,9 @@ def calibrate(
 
     depth, n_nonpositive, n_overflow = _apply(fit, rel, fit_space.inverse)
     n_clipped = 0
-    if opts.clip_to_cap:  # nothing above the metric teacher's range (disparity fits of sky give 1e5 m)
+    if (
+        opts.clip_to_cap
+    ):  # nothing above the metric teacher's range (disparity fits of sky give 1e5 m)
         above = depth > np.float32(metric_cap)
         n_clipped = int(np.count_nonzero(above))
         if n_clipped:

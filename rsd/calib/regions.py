@@ -38,14 +38,22 @@ from numpy.typing import NDArray
 from rsd._validate import RsdInputError
 from rsd.calib._registry import Registry
 
-__all__ = ["DEFAULT_FIT_REGION", "DEFAULT_METRIC_CAP", "FIT_REGIONS", "FitRegion", "fit_region_mask"]
+__all__ = [
+    "DEFAULT_FIT_REGION",
+    "DEFAULT_METRIC_CAP",
+    "FIT_REGIONS",
+    "FitRegion",
+    "fit_region_mask",
+]
 
 #: The metric teacher's cap assumed by ``uncapped``, metres (KITTI's evaluation cap).
 DEFAULT_METRIC_CAP = 80.0
 #: The fit region of :func:`rsd.calib.calibrate` when none is given.
 DEFAULT_FIT_REGION = "uncapped"
 
-RegionFn = Callable[[NDArray[np.floating], NDArray[np.bool_], float, "NDArray[np.bool_] | None"], NDArray[np.bool_]]
+RegionFn = Callable[
+    [NDArray[np.floating], NDArray[np.bool_], float, "NDArray[np.bool_] | None"], NDArray[np.bool_]
+]
 
 
 @dataclass(frozen=True)
@@ -70,16 +78,31 @@ class FitRegion:
     summary: str
 
 
-def _all(metric: NDArray[np.floating], valid: NDArray[np.bool_], cap: float, region: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+def _all(
+    metric: NDArray[np.floating],
+    valid: NDArray[np.bool_],
+    cap: float,
+    region: NDArray[np.bool_] | None,
+) -> NDArray[np.bool_]:
     return valid
 
 
-def _uncapped(metric: NDArray[np.floating], valid: NDArray[np.bool_], cap: float, region: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+def _uncapped(
+    metric: NDArray[np.floating],
+    valid: NDArray[np.bool_],
+    cap: float,
+    region: NDArray[np.bool_] | None,
+) -> NDArray[np.bool_]:
     with np.errstate(invalid="ignore"):
         return valid & (metric < np.float32(cap))
 
 
-def _eval(metric: NDArray[np.floating], valid: NDArray[np.bool_], cap: float, region: NDArray[np.bool_] | None) -> NDArray[np.bool_]:
+def _eval(
+    metric: NDArray[np.floating],
+    valid: NDArray[np.bool_],
+    cap: float,
+    region: NDArray[np.bool_] | None,
+) -> NDArray[np.bool_]:
     if region is None:
         raise RsdInputError(
             "fit_region 'eval': expected a region mask (e.g. the evaluation region: crop and "
@@ -90,11 +113,22 @@ def _eval(metric: NDArray[np.floating], valid: NDArray[np.bool_], cap: float, re
 
 #: Registry of fit regions by name.
 FIT_REGIONS: Registry[FitRegion] = Registry("fit region")
-FIT_REGIONS.register("all", FitRegion("all", _all, False, "every pixel both teachers give a value for (the paper's Ω)"))
 FIT_REGIONS.register(
-    "uncapped", FitRegion("uncapped", _uncapped, False, "all minus pixels at the metric teacher's cap (sky, far range)")
+    "all",
+    FitRegion("all", _all, False, "every pixel both teachers give a value for (the paper's Ω)"),
 )
-FIT_REGIONS.register("eval", FitRegion("eval", _eval, True, "the evaluation region (uses ground truth: an oracle)"))
+FIT_REGIONS.register(
+    "uncapped",
+    FitRegion(
+        "uncapped",
+        _uncapped,
+        False,
+        "all minus pixels at the metric teacher's cap (sky, far range)",
+    ),
+)
+FIT_REGIONS.register(
+    "eval", FitRegion("eval", _eval, True, "the evaluation region (uses ground truth: an oracle)")
+)
 
 
 def fit_region_mask(

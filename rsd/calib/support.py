@@ -205,7 +205,10 @@ def percentiles(values: ArrayLike, qs: tuple[float, ...]) -> NDArray[np.float64]
     v = np.asarray(values)
     pos, groups = percentile_ranks(v.shape[0], qs)
     stats = _order_statistics(v, groups)
-    return np.array([lerp_percentile(stats[g[0]], stats[g[1]], p) for p, g in zip(pos, groups)], dtype=np.float64)
+    return np.array(
+        [lerp_percentile(stats[g[0]], stats[g[1]], p) for p, g in zip(pos, groups)],
+        dtype=np.float64,
+    )
 
 
 def float_bounds(p_low: float, p_high: float, dtype: np.dtype[Any]) -> tuple[Any, Any]:

@@ -8,7 +8,9 @@ from pathlib import Path
 from typing import Any
 
 
-def add_command(subparsers: Any, name: str, *, help: str, description: str, example: str) -> argparse.ArgumentParser:
+def add_command(
+    subparsers: Any, name: str, *, help: str, description: str, example: str
+) -> argparse.ArgumentParser:
     """Add a sub-command parser whose ``--help`` ends with a worked example."""
     return subparsers.add_parser(  # type: ignore[no-any-return]
         name,
@@ -47,7 +49,9 @@ def width_height(text: str) -> tuple[int, int]:
     try:
         w, h = (int(x) for x in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1242x375, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected WIDTHxHEIGHT, e.g. 1242x375, got {text!r}"
+        ) from None
     if w < 1 or h < 1:
         raise argparse.ArgumentTypeError(f"expected a positive WIDTHxHEIGHT, got {text!r}")
     return w, h
@@ -62,7 +66,9 @@ def frame_count(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of frames N >= 0, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a number of frames N >= 0, got {text!r}"
+        ) from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a number of frames N >= 0, got {value}")
     return value
@@ -76,15 +82,27 @@ def frame_range(text: str) -> slice:
             raise ValueError
         return slice(int(start) if start else None, int(stop) if stop else None)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected START:STOP (either side optional), got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected START:STOP (either side optional), got {text!r}"
+        ) from None
 
 
 def add_frame_options(p: argparse.ArgumentParser) -> None:
     """``--frames N`` (count, default all) and ``--frame-range START:STOP`` (slice, default all)."""
-    p.add_argument("--frames", type=frame_count, default=0, metavar="N",
-                   help="process at most N frames, after --frame-range (default: all)")
-    p.add_argument("--frame-range", type=frame_range, default=None, metavar="START:STOP",
-                   help="frame indices START…STOP-1, either side optional (default: all)")
+    p.add_argument(
+        "--frames",
+        type=frame_count,
+        default=0,
+        metavar="N",
+        help="process at most N frames, after --frame-range (default: all)",
+    )
+    p.add_argument(
+        "--frame-range",
+        type=frame_range,
+        default=None,
+        metavar="START:STOP",
+        help="frame indices START…STOP-1, either side optional (default: all)",
+    )
 
 
 def select_frames(args: argparse.Namespace, n: int) -> list[int]:
@@ -101,8 +119,14 @@ def select_frames(args: argparse.Namespace, n: int) -> list[int]:
     return indices
 
 
-def add_out(p: argparse.ArgumentParser, *, help: str, required: bool = False, default: Any = None,
-            aliases: tuple[str, ...] = ()) -> None:
+def add_out(
+    p: argparse.ArgumentParser,
+    *,
+    help: str,
+    required: bool = False,
+    default: Any = None,
+    aliases: tuple[str, ...] = (),
+) -> None:
     """``--out OUT``, the one name of an output file or folder; ``aliases`` are old names kept
     working but hidden from ``--help``."""
     p.add_argument("--out", type=Path, required=required, default=default, metavar="OUT", help=help)
@@ -110,8 +134,9 @@ def add_out(p: argparse.ArgumentParser, *, help: str, required: bool = False, de
         p.add_argument(alias, type=Path, dest="out", metavar="OUT", help=argparse.SUPPRESS)
 
 
-def add_batch_size(p: argparse.ArgumentParser, *, default: int | None, help: str,
-                   aliases: tuple[str, ...] = ()) -> None:
+def add_batch_size(
+    p: argparse.ArgumentParser, *, default: int | None, help: str, aliases: tuple[str, ...] = ()
+) -> None:
     """``--batch-size B``; ``aliases`` (e.g. the old ``--batch``) are hidden."""
     p.add_argument("--batch-size", type=int, default=default, metavar="B", help=help)
     for alias in aliases:

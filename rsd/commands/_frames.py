@@ -26,7 +26,9 @@ class FramePairs:
 
 def describe_missing(stems: list[str], *, have: str, lack: str) -> str:
     """``"3 frames in A have no match in B: a, b, c"`` with at most ten names shown."""
-    shown = ", ".join(stems[:_SHOWN]) + (f", … and {len(stems) - _SHOWN} more" if len(stems) > _SHOWN else "")
+    shown = ", ".join(stems[:_SHOWN]) + (
+        f", … and {len(stems) - _SHOWN} more" if len(stems) > _SHOWN else ""
+    )
     noun = "frame" if len(stems) == 1 else "frames"
     return f"{len(stems)} {noun} in {have} {'has' if len(stems) == 1 else 'have'} no match in {lack}: {shown}"
 
@@ -68,15 +70,27 @@ def pair_inputs(
     match = match_frames(folder_frames(left), folder_frames(right))
     problems = []
     if match.only_left:
-        problems.append(describe_missing(match.only_left, have=f"{left_flag} {left}", lack=f"{right_flag} {right}"))
+        problems.append(
+            describe_missing(
+                match.only_left, have=f"{left_flag} {left}", lack=f"{right_flag} {right}"
+            )
+        )
     if match.only_right:
-        problems.append(describe_missing(match.only_right, have=f"{right_flag} {right}", lack=f"{left_flag} {left}"))
+        problems.append(
+            describe_missing(
+                match.only_right, have=f"{right_flag} {right}", lack=f"{left_flag} {left}"
+            )
+        )
     if not match.pairs:
         detail = ("; " + "; ".join(problems)) if problems else ""
-        raise RsdInputError(f"no frames to process: no depth file stem is in both {left} and {right}{detail}")
+        raise RsdInputError(
+            f"no frames to process: no depth file stem is in both {left} and {right}{detail}"
+        )
     if problems:
         if not allow_unmatched:
-            raise RsdInputError("; ".join(problems) + " (use --allow-unmatched to process the common frames)")
+            raise RsdInputError(
+                "; ".join(problems) + " (use --allow-unmatched to process the common frames)"
+            )
         for problem in problems:
             print(f"warning: {problem}; skipped", file=sys.stderr)
     return FramePairs(pairs=match.pairs, folder=True)

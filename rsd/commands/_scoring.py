@@ -43,9 +43,16 @@ def add_depth_encoding_options(p: argparse.ArgumentParser) -> None:
         help="encoding of 16-bit depth PNGs: kitti (value/256, the default) or vkitti2 (centimetres, "
         "65535 = sky = invalid); a file's rsd sidecar, when present, says the same or it is an error",
     )  # fmt: skip
-    p.add_argument("--depth-scale", type=float, default=None, metavar="S",
-                   help="PNG value / S = metres (default: 256, KITTI; overrides --depth-format's scale)")
-    p.add_argument("--channel", default=None, metavar="NAME", help="EXR channel holding depth (default: Z)")
+    p.add_argument(
+        "--depth-scale",
+        type=float,
+        default=None,
+        metavar="S",
+        help="PNG value / S = metres (default: 256, KITTI; overrides --depth-format's scale)",
+    )
+    p.add_argument(
+        "--channel", default=None, metavar="NAME", help="EXR channel holding depth (default: Z)"
+    )
 
 
 def encoding_from_args(args: argparse.Namespace) -> DepthEncoding | None:
@@ -68,7 +75,12 @@ def file_encoding(path: Path, given: DepthEncoding | None) -> DepthEncoding:
     from rsd.datasets.vkitti2 import layout_encoding
 
     recorded = sidecar_encoding(path) or layout_encoding(path)
-    if given is not None and recorded is not None and given != recorded and path.suffix.lower() == ".png":
+    if (
+        given is not None
+        and recorded is not None
+        and given != recorded
+        and path.suffix.lower() == ".png"
+    ):
         raise RsdInputError(
             f"{path}: its sidecar {path.with_suffix('.json')} records the encoding {recorded.to_dict()}, "
             f"but the options say {given.to_dict()}; drop --depth-format/--depth-scale/--channel or fix the sidecar"
@@ -78,9 +90,23 @@ def file_encoding(path: Path, given: DepthEncoding | None) -> DepthEncoding:
 
 def add_scoring_options(p: argparse.ArgumentParser) -> None:
     """The protocol and record options of ``rsd eval`` and ``rsd kitti eval``."""
-    p.add_argument("--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)")
-    p.add_argument("--min-depth", type=float, default=1e-3, metavar="M", help="valid gt > M metres (default: 1e-3)")
-    p.add_argument("--max-depth", type=float, default=80.0, metavar="M", help="valid gt < M metres (default: 80)")
+    p.add_argument(
+        "--crop", choices=list(CROPS), default="garg", help="evaluation crop (default: garg)"
+    )
+    p.add_argument(
+        "--min-depth",
+        type=float,
+        default=1e-3,
+        metavar="M",
+        help="valid gt > M metres (default: 1e-3)",
+    )
+    p.add_argument(
+        "--max-depth",
+        type=float,
+        default=80.0,
+        metavar="M",
+        help="valid gt < M metres (default: 80)",
+    )
     p.add_argument(
         "--align", choices=list(ALIGNMENTS), default=None,
         help="align each prediction to the ground truth on the valid pixels first: median (monodepth2's "
@@ -98,12 +124,26 @@ def add_scoring_options(p: argparse.ArgumentParser) -> None:
         help="resize predictions of another size to the ground truth's, bilinearly (as monodepth2), "
         "before --pred-space and --align; without it a size mismatch is an error",
     )  # fmt: skip
-    p.add_argument("--allow-pickle", action="store_true",
-                   help="load pickled object arrays in .npz stacks (monodepth2's gt_depths.npz); trusted files only")
+    p.add_argument(
+        "--allow-pickle",
+        action="store_true",
+        help="load pickled object arrays in .npz stacks (monodepth2's gt_depths.npz); trusted files only",
+    )
     add_depth_encoding_options(p)
-    add_out(p, help="write config, per-frame rows and the aggregate to this JSON file", aliases=("--json",))
-    p.add_argument("--confidence", type=float, default=0.95, help="confidence level of the intervals (default: 0.95)")
-    p.add_argument("--n-boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default: 1000)")
+    add_out(
+        p,
+        help="write config, per-frame rows and the aggregate to this JSON file",
+        aliases=("--json",),
+    )
+    p.add_argument(
+        "--confidence",
+        type=float,
+        default=0.95,
+        help="confidence level of the intervals (default: 0.95)",
+    )
+    p.add_argument(
+        "--n-boot", type=int, default=1000, metavar="N", help="bootstrap resamples (default: 1000)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default: 0)")
 
 
@@ -111,8 +151,12 @@ def check_scoring_options(args: argparse.Namespace, declared: Declaration | None
     """Validate the options of :func:`add_scoring_options` before any frame is read; refuse
     relative predictions without ``--align``."""
     if not (0.0 < args.min_depth < args.max_depth):
-        raise RsdInputError(f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}")
-    check_range(args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+        raise RsdInputError(
+            f"expected 0 < --min-depth < --max-depth, got {args.min_depth:g} and {args.max_depth:g}"
+        )
+    check_range(
+        args.confidence, name="--confidence", low=0.0, high=1.0, low_open=True, high_open=True
+    )
     check_range(args.n_boot, name="--n-boot", low=1)
     encoding_from_args(args)
     if declared is not None and declared.kind == "relative" and args.align is None:
@@ -157,13 +201,19 @@ def score_frame(
         pred = to_space(pred, source=args.pred_space, target="depth")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", EmptyFrameWarning)  # counted and reported by the caller
-        metrics = compute(pred, gt, crop=args.crop, min_depth=args.min_depth, max_depth=args.max_depth)
+        metrics = compute(
+            pred, gt, crop=args.crop, min_depth=args.min_depth, max_depth=args.max_depth
+        )
     if fit:
         metrics = {**metrics, "align_scale": fit["scale"], "align_shift": fit["shift"]}
     return metrics
 
 
-def read_pred(path: Path, args: argparse.Namespace, encoding: DepthEncoding | None) -> NDArray[np.float32]:
+def read_pred(
+    path: Path, args: argparse.Namespace, encoding: DepthEncoding | None
+) -> NDArray[np.float32]:
     """One prediction file; relative and disparity maps keep their negative values for alignment."""
     keep = args.align is not None
-    return read_depth(path, negative="keep" if keep else "zero", encoding=file_encoding(path, encoding))
+    return read_depth(
+        path, negative="keep" if keep else "zero", encoding=file_encoding(path, encoding)
+    )

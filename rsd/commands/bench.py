@@ -45,31 +45,62 @@ def register(subparsers: Any) -> None:
         ),
         example="rsd bench run quick --workers 2 --out runs/quick",
     )
-    run.add_argument("suite", metavar="SUITE", help="suite name (rsd/data/suites/<name>.toml) or path to a .toml")
-    add_out(run, help="results directory (default: runs/<suite>); the report goes to OUT/report",
-            aliases=("--results",))
-    run.add_argument("--cache", type=Path, metavar="DIR",
-                     help="stage cache, e.g. shared by several results directories (default: RESULTS/cache; "
-                          "env RSD_CACHE)")
-    run.add_argument("--workers", type=int, default=None, metavar="N",
-                     help="parallel tasks (default: the number of CPUs; 1 runs in this process)")
-    run.add_argument("--executor", default="local", metavar="NAME",
-                     help="a registered executor (rsd.bench.EXECUTORS): local process pool (default) or ray")
-    run.add_argument("--address", metavar="ADDR",
-                     help="Ray cluster address (default: a local Ray instance on 127.0.0.1 only); "
-                          "Ray has no authentication: use a cluster on a trusted network only")
+    run.add_argument(
+        "suite", metavar="SUITE", help="suite name (rsd/data/suites/<name>.toml) or path to a .toml"
+    )
+    add_out(
+        run,
+        help="results directory (default: runs/<suite>); the report goes to OUT/report",
+        aliases=("--results",),
+    )
+    run.add_argument(
+        "--cache",
+        type=Path,
+        metavar="DIR",
+        help="stage cache, e.g. shared by several results directories (default: RESULTS/cache; "
+        "env RSD_CACHE)",
+    )
+    run.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="parallel tasks (default: the number of CPUs; 1 runs in this process)",
+    )
+    run.add_argument(
+        "--executor",
+        default="local",
+        metavar="NAME",
+        help="a registered executor (rsd.bench.EXECUTORS): local process pool (default) or ray",
+    )
+    run.add_argument(
+        "--address",
+        metavar="ADDR",
+        help="Ray cluster address (default: a local Ray instance on 127.0.0.1 only); "
+        "Ray has no authentication: use a cluster on a trusted network only",
+    )
     run.add_argument("--fail-fast", action="store_true", help="stop at the first failed task")
-    run.add_argument("--wait", action="store_true",
-                     help="wait for another runner on the same results directory instead of failing")
+    run.add_argument(
+        "--wait",
+        action="store_true",
+        help="wait for another runner on the same results directory instead of failing",
+    )
     # another report folder than OUT/report (hidden: 'rsd report RESULTS --out DIR' does the same)
     run.add_argument("--report-out", type=Path, metavar="OUT", help=argparse.SUPPRESS)
     run.add_argument("--no-report", action="store_true", help="do not build the report")
-    run.add_argument("--replace", action="store_true",
-                     help="allow deleting results in RESULTS of another suite, or of tasks an earlier "
-                          "configuration of this suite had (refused without it)")
-    run.add_argument("--kitti", type=Path, metavar="PATH",
-                     help="KITTI root: also calibrate and evaluate the suite's [kitti] part on real "
-                          "KITTI frames (default: $RSD_KITTI_ROOT; see docs/kitti.md)")
+    run.add_argument(
+        "--replace",
+        action="store_true",
+        help="allow deleting results in RESULTS of another suite, or of tasks an earlier "
+        "configuration of this suite had (refused without it)",
+    )
+    run.add_argument(
+        "--kitti",
+        type=Path,
+        metavar="PATH",
+        help="KITTI root: also calibrate and evaluate the suite's [kitti] part on real "
+        "KITTI frames (default: $RSD_KITTI_ROOT; see docs/kitti.md)",
+    )
     run.set_defaults(func=_run)
 
     ls = add_command(
@@ -81,7 +112,9 @@ def register(subparsers: Any) -> None:
         "cost estimate (seconds for a large suite).",
         example="rsd bench list --count",
     )
-    ls.add_argument("--count", action="store_true", help="plan every suite: task counts and estimated cost")
+    ls.add_argument(
+        "--count", action="store_true", help="plan every suite: task counts and estimated cost"
+    )
     ls.set_defaults(func=_list)
 
     gc = add_command(
@@ -96,9 +129,22 @@ def register(subparsers: Any) -> None:
         ),
         example="rsd bench gc runs/quick --dry-run",
     )
-    gc.add_argument("results", type=Path, nargs="+", metavar="RESULTS", help="results directories using the cache")
-    gc.add_argument("--cache", type=Path, metavar="DIR", help="the stage cache (default: RESULTS/cache of the first)")
-    gc.add_argument("--dry-run", action="store_true", help="list what would be removed, remove nothing")
+    gc.add_argument(
+        "results",
+        type=Path,
+        nargs="+",
+        metavar="RESULTS",
+        help="results directories using the cache",
+    )
+    gc.add_argument(
+        "--cache",
+        type=Path,
+        metavar="DIR",
+        help="the stage cache (default: RESULTS/cache of the first)",
+    )
+    gc.add_argument(
+        "--dry-run", action="store_true", help="list what would be removed, remove nothing"
+    )
     gc.set_defaults(func=_gc)
 
     st = add_command(
@@ -109,7 +155,9 @@ def register(subparsers: Any) -> None:
         example="rsd bench status runs/quick",
     )
     st.add_argument("results", type=Path, metavar="RESULTS", help="results directory")
-    st.add_argument("--errors", type=int, default=10, metavar="N", help="failed tasks to list (default 10)")
+    st.add_argument(
+        "--errors", type=int, default=10, metavar="N", help="failed tasks to list (default 10)"
+    )
     st.set_defaults(func=_status)
 
 
@@ -127,8 +175,11 @@ def _run(args: argparse.Namespace) -> int:
     cache = args.cache or (Path(os.environ["RSD_CACHE"]) if os.environ.get("RSD_CACHE") else None)
     report_out = args.report_out or results / "report"
     workers = args.workers or (os.cpu_count() or 1)
-    print(f"rsd bench: suite {suite.name} ({suite.source}) -> {results}"
-          + (f" (KITTI: {kitti})" if kitti is not None else ""), file=sys.stderr)
+    print(
+        f"rsd bench: suite {suite.name} ({suite.source}) -> {results}"
+        + (f" (KITTI: {kitti})" if kitti is not None else ""),
+        file=sys.stderr,
+    )
     try:
         summary = run_suite(
             suite, results, cache_dir=cache, workers=workers, executor=args.executor,
@@ -137,7 +188,10 @@ def _run(args: argparse.Namespace) -> int:
         )  # fmt: skip
     except TaskFailedError as exc:
         print(f"rsd bench run: {exc}", file=sys.stderr)
-        print(f"  finished tasks are kept; 'rsd bench status {results}' shows the rest", file=sys.stderr)
+        print(
+            f"  finished tasks are kept; 'rsd bench status {results}' shows the rest",
+            file=sys.stderr,
+        )
         return 1
     print(summary.format())
     return 0 if summary.status == "done" else 1
@@ -153,7 +207,9 @@ def describe_suite_file(path: Path) -> dict[str, Any]:
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
         head, render = data.get("suite", {}), data.get("render", {})
-        frames = sum(len(d.get("seeds", [])) * int(d.get("frames", 0)) for d in data.get("drives", []))
+        frames = sum(
+            len(d.get("seeds", [])) * int(d.get("frames", 0)) for d in data.get("drives", [])
+        )
         return {"name": head.get("name", path.stem), "frames": frames,
                 "res": f"{render.get('width', '?')}x{render.get('height', '?')}",
                 "description": head.get("description", "")}  # fmt: skip
@@ -174,7 +230,9 @@ def _list(args: argparse.Namespace) -> int:
     from rsd.bench.cost import estimate_cost, fmt_bytes, load_measurements, suite_shape
 
     measurements = load_measurements()
-    print(f"{'suite':<15}{'frames':>7}{'res':>11}{'tasks':>8}  {'est. wall (2 cores, cold)':<27}{'disk/frame':>11}  description")
+    print(
+        f"{'suite':<15}{'frames':>7}{'res':>11}{'tasks':>8}  {'est. wall (2 cores, cold)':<27}{'disk/frame':>11}  description"
+    )
     measured: set[str] = set()
     for path in sorted(_SUITES_DIR.glob("*.toml")):
         d = describe_suite_file(path)
@@ -192,8 +250,10 @@ def _list(args: argparse.Namespace) -> int:
               f"(last: {last['suite']}, {last['finished']}; {where}); measured stages: {', '.join(sorted(measured)) or '-'}, "
               "others from the constants of rsd/bench/cost.py.")  # fmt: skip
     else:
-        print(f"\nNo measured run on this machine ({where}): estimates from the documented constants of "
-              "rsd/bench/cost.py (docs/bench.md); every completed 'rsd bench run' calibrates them.")
+        print(
+            f"\nNo measured run on this machine ({where}): estimates from the documented constants of "
+            "rsd/bench/cost.py (docs/bench.md); every completed 'rsd bench run' calibrates them."
+        )
     return 0
 
 
@@ -247,7 +307,9 @@ def _gc(args: argparse.Namespace) -> int:
     for results in args.results:
         holder = RunLock(results).held_by_other()
         if holder is not None:
-            raise RsdInputError(f"{results}: a runner is working on it ({holder}); run gc when it is done")
+            raise RsdInputError(
+                f"{results}: a runner is working on it ({holder}); run gc when it is done"
+            )
     keep: set[str] = set().union(*(referenced_keys(r) for r in args.results))
     cache = args.cache or args.results[0] / "cache"
     if not cache.is_dir():
@@ -256,7 +318,12 @@ def _gc(args: argparse.Namespace) -> int:
     removed, freed = 0, 0
     for stage_dir in sorted(p for p in cache.iterdir() if p.is_dir()):
         for entry in sorted(stage_dir.iterdir()):
-            if not entry.is_dir() or entry.name.startswith(".") or "." in entry.name or entry.name in keep:
+            if (
+                not entry.is_dir()
+                or entry.name.startswith(".")
+                or "." in entry.name
+                or entry.name in keep
+            ):
                 continue  # locks, temporary and .partial builds, and entries in use
             size = sum(f.stat().st_size for f in entry.rglob("*") if f.is_file())
             removed, freed = removed + 1, freed + size
@@ -267,8 +334,10 @@ def _gc(args: argparse.Namespace) -> int:
                 lock = stage_dir / ".locks" / entry.name
                 lock.unlink(missing_ok=True)
     verb = "would remove" if args.dry_run else "removed"
-    print(f"rsd bench gc: {verb} {removed} cache entr{'y' if removed == 1 else 'ies'} ({freed / 1e6:.1f} MB) "
-          f"from {cache}; {len(keep)} task(s) referenced by {len(args.results)} store(s)")
+    print(
+        f"rsd bench gc: {verb} {removed} cache entr{'y' if removed == 1 else 'ies'} ({freed / 1e6:.1f} MB) "
+        f"from {cache}; {len(keep)} task(s) referenced by {len(args.results)} store(s)"
+    )
     return 0
 
 

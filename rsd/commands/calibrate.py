@@ -38,6 +38,7 @@ MIN_INLIER_FRACTION = 0.10
 #: The defaults the flags show (one place owns them: :mod:`rsd.calib.options`).
 _D = CalibrationOptions()
 
+
 def register(subparsers: Any) -> None:
     p = add_command(
         subparsers,
@@ -57,60 +58,117 @@ def register(subparsers: Any) -> None:
             "--method masked_ransac --space disparity --out runs/pseudo --format png"
         ),
     )
-    p.add_argument("--metric", type=Path, required=True, metavar="M", help="metric teacher depth: a file or a folder")
     p.add_argument(
-        "--relative", type=Path, required=True, metavar="R",
+        "--metric",
+        type=Path,
+        required=True,
+        metavar="M",
+        help="metric teacher depth: a file or a folder",
+    )
+    p.add_argument(
+        "--relative",
+        type=Path,
+        required=True,
+        metavar="R",
         help="relative teacher output: a file, or a folder with the same frame names",
     )
     p.add_argument(
-        "--method", choices=list(METHODS.names()), default=_D.method, metavar="METHOD",
-        help="calibration method; one of: " + ", ".join(METHODS.names()) + f" (default: {_D.method})",
+        "--method",
+        choices=list(METHODS.names()),
+        default=_D.method,
+        metavar="METHOD",
+        help="calibration method; one of: "
+        + ", ".join(METHODS.names())
+        + f" (default: {_D.method})",
     )
     p.add_argument(
-        "--space", choices=list(SPACES.names()), default=None,
+        "--space",
+        choices=list(SPACES.names()),
+        default=None,
         help="fit space: depth (d = s·rel + t) or disparity (1/d = s·rel + t) (default: the space the "
         f"relative teacher declares in teacher.json / run.json / predict.json, else {DEFAULT_SPACE}); "
         "a --space that contradicts the declaration is refused",
     )
     p.add_argument(
-        "--fit-region", choices=[r for r in FIT_REGIONS if not FIT_REGIONS[r].oracle], default=_D.fit_region,
+        "--fit-region",
+        choices=[r for r in FIT_REGIONS if not FIT_REGIONS[r].oracle],
+        default=_D.fit_region,
         help="pixels a fit may use: uncapped (default: drop pixels where the metric teacher is at "
         "--metric-cap, i.e. sky and far range), all (every pixel both teachers give a value for, the "
         "paper's literal Ω); the support percentiles are taken over the region",
     )
     p.add_argument(
-        "--metric-cap", type=float, default=_D.metric_cap, metavar="M",
+        "--metric-cap",
+        type=float,
+        default=_D.metric_cap,
+        metavar="M",
         help=f"the metric teacher's maximum depth in metres, for --fit-region uncapped (default: {_D.metric_cap:g})",
     )
     p.add_argument(
-        "--ignore-declared-space", action="store_true",
+        "--ignore-declared-space",
+        action="store_true",
         help="fit in --space although the relative input declares another space (warns)",
     )
-    p.add_argument("--seed", type=int, default=_D.seed, help=f"seed of the sampling estimators (default: {_D.seed})")
-    add_out(p, help="output file (format from its extension) or, for folders, output folder (default for "
-            "a teacher run folder DRIVE/teachers/NAME/RUN: DRIVE/labels/METHOD, where 'rsd train --labels "
-            "METHOD' reads)")
     p.add_argument(
-        "--format", choices=_FORMATS, default=None,
+        "--seed",
+        type=int,
+        default=_D.seed,
+        help=f"seed of the sampling estimators (default: {_D.seed})",
+    )
+    add_out(
+        p,
+        help="output file (format from its extension) or, for folders, output folder (default for "
+        "a teacher run folder DRIVE/teachers/NAME/RUN: DRIVE/labels/METHOD, where 'rsd train --labels "
+        "METHOD' reads)",
+    )
+    p.add_argument(
+        "--format",
+        choices=_FORMATS,
+        default=None,
         help="output format for folders (default: exr); for a single file it must match --out",
     )
     p.add_argument(
-        "--threshold", type=float, default=None, metavar="T",
+        "--threshold",
+        type=float,
+        default=None,
+        metavar="T",
         help="inlier threshold in the space's unit (default: 0.1 m in depth, 0.1 1/m in disparity: the paper's 0.1, under which RANSAC ≈ least squares; 0.001-0.01 1/m for a robust fit)",
     )
-    p.add_argument("--iterations", type=int, default=_D.fit.iterations, metavar="N",
-                   help=f"RANSAC hypotheses (default: {_D.fit.iterations})")
-    p.add_argument("--sample-size", type=int, default=_D.fit.sample_size, metavar="S",
-                   help=f"points per hypothesis (default: {_D.fit.sample_size})")
-    p.add_argument("--low", type=float, default=_D.low, help=f"percentile support: lower percentile (default: {_D.low:g})")
-    p.add_argument("--high", type=float, default=_D.high,
-                   help=f"percentile support: upper percentile (default: {_D.high:g})")
     p.add_argument(
-        "--png-overflow", choices=["clip", "raise"], default="clip",
+        "--iterations",
+        type=int,
+        default=_D.fit.iterations,
+        metavar="N",
+        help=f"RANSAC hypotheses (default: {_D.fit.iterations})",
+    )
+    p.add_argument(
+        "--sample-size",
+        type=int,
+        default=_D.fit.sample_size,
+        metavar="S",
+        help=f"points per hypothesis (default: {_D.fit.sample_size})",
+    )
+    p.add_argument(
+        "--low",
+        type=float,
+        default=_D.low,
+        help=f"percentile support: lower percentile (default: {_D.low:g})",
+    )
+    p.add_argument(
+        "--high",
+        type=float,
+        default=_D.high,
+        help=f"percentile support: upper percentile (default: {_D.high:g})",
+    )
+    p.add_argument(
+        "--png-overflow",
+        choices=["clip", "raise"],
+        default="clip",
         help="PNG output: depths above 255.996 m are clipped with a warning, or fail (default: clip)",
     )
     p.add_argument(
-        "--allow-unmatched", action="store_true",
+        "--allow-unmatched",
+        action="store_true",
         help="with folders: calibrate the common frames and report the others, instead of failing",
     )
     add_depth_encoding_options(p)
@@ -124,19 +182,29 @@ def check_declarations(args: argparse.Namespace) -> Declaration | None:
         raise RsdInputError(f"--metric {args.metric}: {metric.describe()}; expected metric depth")
     relative = declaration(args.relative)
     if args.space is None:  # the declared space, else the protocol's default
-        args.space = relative.space if relative is not None and relative.space is not None else DEFAULT_SPACE
+        args.space = (
+            relative.space if relative is not None and relative.space is not None else DEFAULT_SPACE
+        )
     if relative is None:
         return None
     if relative.kind == "metric":
-        print(f"warning: --relative {args.relative} is {relative.describe()}; calibrating it anyway", file=sys.stderr)
+        print(
+            f"warning: --relative {args.relative} is {relative.describe()}; calibrating it anyway",
+            file=sys.stderr,
+        )
     elif relative.space is not None and relative.space != args.space:
         message = (
             f"--relative {args.relative} is {relative.describe()}, but --space is {args.space}: a fit in "
             f"the wrong space gives nonsense (e.g. a negative scale and a few % inliers)"
         )
         if not args.ignore_declared_space:
-            raise RsdInputError(f"{message}; use --space {relative.space} (or --ignore-declared-space)")
-        print(f"WARNING: {message}; fitting in {args.space} as asked (--ignore-declared-space)", file=sys.stderr)
+            raise RsdInputError(
+                f"{message}; use --space {relative.space} (or --ignore-declared-space)"
+            )
+        print(
+            f"WARNING: {message}; fitting in {args.space} as asked (--ignore-declared-space)",
+            file=sys.stderr,
+        )
     return relative
 
 
@@ -154,7 +222,9 @@ def _output_paths(args: argparse.Namespace, folder: bool) -> tuple[Path, str]:
     """The output folder or file, and the output extension."""
     if folder:
         if args.out.exists() and not args.out.is_dir():
-            raise RsdInputError(f"--out {args.out}: expected a folder for folder inputs, found a file")
+            raise RsdInputError(
+                f"--out {args.out}: expected a folder for folder inputs, found a file"
+            )
         return args.out, "." + (args.format or "exr")
     ext = args.out.suffix.lower()
     if ext not in DEPTH_FORMATS:
@@ -208,8 +278,12 @@ def run(args: argparse.Namespace) -> int:
     inliers: list[float] = []
     for name, metric_path, relative_path in iterator:
         metric = read_depth(metric_path, encoding=file_encoding(metric_path, encoding))
-        relative = read_depth(relative_path, nonfinite="raise", negative="keep",
-                              encoding=file_encoding(relative_path, encoding))
+        relative = read_depth(
+            relative_path,
+            nonfinite="raise",
+            negative="keep",
+            encoding=file_encoding(relative_path, encoding),
+        )
         if metric.shape != relative.shape:
             raise RsdInputError(
                 f"frame {name!r}: metric depth {metric_path} has shape {metric.shape} but relative "
@@ -235,7 +309,9 @@ def run(args: argparse.Namespace) -> int:
             "kind": "metric",
             "depth_encoding": DepthEncoding().to_dict(),
             "suspect": suspect,
-            "relative_declared": None if declared is None else {"kind": declared.kind, "space": declared.space},
+            "relative_declared": None
+            if declared is None
+            else {"kind": declared.kind, "space": declared.space},
             "metric": str(metric_path),
             "relative": str(relative_path),
             "output": str(depth_path),

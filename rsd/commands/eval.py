@@ -54,32 +54,45 @@ def register(subparsers: Any) -> None:
     # Where the predictions come from: files (--pred) or a trained student (--model).
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument(
-        "--pred", type=Path, metavar="PRED",
-        help="predicted depth: a file, a folder of frames, or a stacked (N, H, W) .npy / .npz"
+        "--pred",
+        type=Path,
+        metavar="PRED",
+        help="predicted depth: a file, a folder of frames, or a stacked (N, H, W) .npy / .npz",
     )
     source.add_argument(
-        "--model", type=Path, metavar="RUN",
+        "--model",
+        type=Path,
+        metavar="RUN",
         help="a trained student (an `rsd train --out` folder or its model.pt): predict the frames "
         "of the rendered drive(s) given by --gt",
     )
     p.add_argument(
-        "--gt", type=Path, required=True, nargs="+", metavar="G",
+        "--gt",
+        type=Path,
+        required=True,
+        nargs="+",
+        metavar="G",
         help="ground-truth depth: a file, a folder with the same frame names as --pred, or a stacked "
         ".npy / .npz (monodepth2's gt_depths.npz; frames pair by position); with --model, one or "
         "more rendered drive folders (held-out frames)",
     )
     p.add_argument(
-        "--gt-source", choices=["exact", "lidar", "both"], default="exact",
+        "--gt-source",
+        choices=["exact", "lidar", "both"],
+        default="exact",
         help="with --model: score against exact depth, emulated LiDAR, or both side by side (default: exact)",
     )
     p.add_argument(
-        "--lidar-mode", choices=["raw", "annotated"], default=None,
+        "--lidar-mode",
+        choices=["raw", "annotated"],
+        default=None,
         help="with --model: which emulated LiDAR (DRIVE/lidar/MODE) is the LiDAR ground truth "
         "(default: raw, or annotated when only that one was emulated)",
     )
     add_scoring_options(p)
     p.add_argument(
-        "--allow-unmatched", action="store_true",
+        "--allow-unmatched",
+        action="store_true",
         help="with folders: evaluate the common frames and report the others, instead of failing",
     )
     p.set_defaults(func=run)
@@ -102,12 +115,16 @@ def is_stack(path: Path) -> bool:
         return False
 
 
-def _side(path: Path, flag: str, args: argparse.Namespace) -> tuple[list[str], list[Any], Any] | None:
+def _side(
+    path: Path, flag: str, args: argparse.Namespace
+) -> tuple[list[str], list[Any], Any] | None:
     """Frame names, sources and a reader of a stacked file, or None when ``path`` is not one."""
     if not is_stack(path):
         return None
     keep = flag == "--pred" and args.align is not None
-    maps = read_depth_stack(path, allow_pickle=args.allow_pickle, negative="keep" if keep else "zero")
+    maps = read_depth_stack(
+        path, allow_pickle=args.allow_pickle, negative="keep" if keep else "zero"
+    )
     names = [f"{i:06d}" for i in range(len(maps))]
     return names, [f"{path}[{i}]" for i in range(len(maps))], maps
 
@@ -120,7 +137,11 @@ def _frames_from_files(args: argparse.Namespace) -> Frames:
     pred_stack, gt_stack = _side(args.pred, "--pred", args), _side(gt_root, "--gt", args)
     if pred_stack is None and gt_stack is None:
         pairs = pair_inputs(
-            args.pred, gt_root, left_flag="--pred", right_flag="--gt", allow_unmatched=args.allow_unmatched
+            args.pred,
+            gt_root,
+            left_flag="--pred",
+            right_flag="--gt",
+            allow_unmatched=args.allow_unmatched,
         )
         items: Sequence[tuple[str, Path, Path]] = pairs.pairs
         iterator = progress(items, desc="eval", total=len(items)) if pairs.folder else iter(items)
@@ -137,15 +158,23 @@ def _frames_from_files(args: argparse.Namespace) -> Frames:
             files = list(folder_frames(path).values())
             sides.append(([f.stem for f in files], files, None))
         else:
-            raise RsdInputError(f"{flag} {path}: with a stacked file on the other side, expected a stacked "
-                                "file or a folder of frames")
+            raise RsdInputError(
+                f"{flag} {path}: with a stacked file on the other side, expected a stacked "
+                "file or a folder of frames"
+            )
     (p_names, p_src, p_maps), (g_names, g_src, g_maps) = sides
     if len(p_src) != len(g_src):
-        raise RsdInputError(f"--pred {args.pred} holds {len(p_src)} frames but --gt {gt_root} holds {len(g_src)}; "
-                            "stacked frames pair by position")
+        raise RsdInputError(
+            f"--pred {args.pred} holds {len(p_src)} frames but --gt {gt_root} holds {len(g_src)}; "
+            "stacked frames pair by position"
+        )
     names = g_names if gt_stack is None else p_names
     for i in progress(range(len(names)), desc="eval", total=len(names)):
-        gt = g_maps[i] if g_maps is not None else read_depth(g_src[i], encoding=file_encoding(g_src[i], encoding))
+        gt = (
+            g_maps[i]
+            if g_maps is not None
+            else read_depth(g_src[i], encoding=file_encoding(g_src[i], encoding))
+        )
         pred = p_maps[i] if p_maps is not None else read_pred(p_src[i], args, encoding)
         yield names[i], p_src[i], pred, g_src[i], gt
 
@@ -159,7 +188,9 @@ def lidar_mode_for(args: argparse.Namespace) -> str:
     for mode in modes:
         if all((Path(d) / "lidar" / mode).is_dir() for d in args.gt):
             return str(mode)
-    missing = [f"{d}/lidar/{m}" for d in args.gt for m in modes if not (Path(d) / "lidar" / m).is_dir()]
+    missing = [
+        f"{d}/lidar/{m}" for d in args.gt for m in modes if not (Path(d) / "lidar" / m).is_dir()
+    ]
     raise RsdInputError(
         f"--gt-source {args.gt_source}: no emulated LiDAR ({' or '.join(modes)}) in every drive; missing "
         f"{', '.join(missing[:6])}; run 'rsd sensors lidar DRIVE --mode {modes[0]}' or use --gt-source exact"
@@ -213,7 +244,9 @@ def run(args: argparse.Namespace) -> int:
             "channel": args.channel,
         }
         record: dict[str, Any] = {
-            "command": command_line(["rsd", "eval"], {k: v for k, v in config.items() if v is not None}),
+            "command": command_line(
+                ["rsd", "eval"], {k: v for k, v in config.items() if v is not None}
+            ),
             "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
             "versions": {"rsd": __version__, "numpy": np.__version__},
         }
@@ -224,7 +257,9 @@ def run(args: argparse.Namespace) -> int:
         write_json_atomic(args.out, record)
         print(f"wrote {args.out}")
     if all(r["aggregate"]["n_frames"] == 0 for r in results.values()):
-        print("rsd eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr)
+        print(
+            "rsd eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr
+        )
         return 1
     return 0
 
@@ -241,5 +276,8 @@ def _score(frames: Frames, args: argparse.Namespace) -> tuple[list[dict[str, Any
     agg = aggregate(rows, confidence=args.confidence, n_boot=args.n_boot, seed=args.seed)
     if empty:
         shown = ", ".join(empty[:10]) + (" …" if len(empty) > 10 else "")
-        print(f"warning: {len(empty)} frames have no valid ground-truth pixel and are skipped: {shown}", file=sys.stderr)
+        print(
+            f"warning: {len(empty)} frames have no valid ground-truth pixel and are skipped: {shown}",
+            file=sys.stderr,
+        )
     return rows, agg

@@ -40,19 +40,31 @@ def register(subparsers: Any) -> None:
             "rsd kitti check --kitti runs/kitti-synth --split runs/kitti-synth/rsd_export_files.txt"
         ),
     )
-    k.add_argument("datasets", nargs="+", type=Path, metavar="DATASET", help="rendered drive(s), or folder(s) of drives")
+    k.add_argument(
+        "datasets",
+        nargs="+",
+        type=Path,
+        metavar="DATASET",
+        help="rendered drive(s), or folder(s) of drives",
+    )
     add_out(k, required=True, help="export root (created)")
     k.add_argument(
         "--gt-source", choices=["auto", "annotated", "exact"], default="auto",
         help="ground truth: the drive's emulated annotated LiDAR (DRIVE/lidar/annotated), the exact "
         "depth, or auto = annotated when present for every frame, else exact (default: auto)",
     )  # fmt: skip
-    k.add_argument("--date", default="2000_01_01", help="YYYY_MM_DD of the first date folder (default: 2000_01_01)")
+    k.add_argument(
+        "--date",
+        default="2000_01_01",
+        help="YYYY_MM_DD of the first date folder (default: 2000_01_01)",
+    )
     k.add_argument(
         "--velodyne", action="store_true",
         help="also emulate one raw LiDAR sweep per frame and write velodyne_points/data/*.bin (Mitsuba; slower)",
     )  # fmt: skip
-    k.add_argument("--lidar-seed", type=int, default=0, help="seed of the --velodyne sweeps (default: 0)")
+    k.add_argument(
+        "--lidar-seed", type=int, default=0, help="seed of the --velodyne sweeps (default: 0)"
+    )
     k.add_argument("--overwrite", action="store_true", help="replace an earlier export in OUT")
     k.set_defaults(func=run_kitti)
 
@@ -73,7 +85,9 @@ def run_kitti(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     for d in result.drives:
-        print(f"{d.source} -> {d.date}/{d.drive}: {len(d.frames)} frames, gt {d.gt}{', velodyne' if d.velodyne else ''}")
+        print(
+            f"{d.source} -> {d.date}/{d.drive}: {len(d.frames)} frames, gt {d.gt}{', velodyne' if d.velodyne else ''}"
+        )
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     print(f"wrote {result.n_frames} frames to {result.root}; split file {result.split_file}")

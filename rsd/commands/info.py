@@ -22,8 +22,11 @@ def register(subparsers: Any) -> None:
         "--full also the Mitsuba variant and why, LLVM, torch device and threads (imports them: seconds).",
         example="rsd info --full",
     )
-    p.add_argument("--full", action="store_true",
-                   help="also import Mitsuba and torch to report the variant, LLVM, device and threads")
+    p.add_argument(
+        "--full",
+        action="store_true",
+        help="also import Mitsuba and torch to report the variant, LLVM, device and threads",
+    )
     p.set_defaults(func=run)
 
 

@@ -35,7 +35,9 @@ _HOW = "give --kitti PATH or set RSD_KITTI_ROOT to the folder holding <date>/ an
 
 
 def _dataset_options(p: argparse.ArgumentParser, *, gt_optional: bool = False) -> None:
-    p.add_argument("--kitti", type=Path, metavar="PATH", help="KITTI root (default: $RSD_KITTI_ROOT)")
+    p.add_argument(
+        "--kitti", type=Path, metavar="PATH", help="KITTI root (default: $RSD_KITTI_ROOT)"
+    )
     p.add_argument(
         "--split", default="eigen_benchmark", metavar="SPLIT",
         help="eigen_benchmark (652 frames), eigen_test (697), eigen_train, eigen_val, or a split file "
@@ -77,7 +79,8 @@ def register(subparsers: Any) -> None:
     )
     _dataset_options(c)
     c.add_argument(
-        "--deep", action="store_true",
+        "--deep",
+        action="store_true",
         help="also decode every image and ground-truth file and parse every calibration (catches "
         "truncated PNGs and garbage calibration files that a presence check calls present)",
     )
@@ -99,8 +102,13 @@ def register(subparsers: Any) -> None:
         "--kitti /data/kitti --split eigen_test --gt-source velodyne",
     )
     _dataset_options(e)
-    e.add_argument("--pred", type=Path, required=True, metavar="PRED",
-                   help="folder of predictions named per frame, or a stacked (N, H, W) .npy / .npz in split order")
+    e.add_argument(
+        "--pred",
+        type=Path,
+        required=True,
+        metavar="PRED",
+        help="folder of predictions named per frame, or a stacked (N, H, W) .npy / .npz in split order",
+    )
     add_scoring_options(e)
     e.add_argument(
         "--allow-missing", action="store_true",
@@ -125,13 +133,21 @@ def register(subparsers: Any) -> None:
         ),
     )
     _dataset_options(pr, gt_optional=True)
-    pr.add_argument("--teacher", default="transformers", help="registered teacher name (default: transformers)")
+    pr.add_argument(
+        "--teacher", default="transformers", help="registered teacher name (default: transformers)"
+    )
     pr.add_argument(
         "--param", action="append", default=[], metavar="KEY=VALUE",
         help="teacher parameter, repeatable (e.g. model=PATH, device=cuda, batch_size=8)",
     )  # fmt: skip
     add_out(pr, required=True, help="folder for the .npy files and predict.json")
-    pr.add_argument("--frames", type=frame_count, default=0, metavar="N", help="at most N frames, in split order (default: all)")
+    pr.add_argument(
+        "--frames",
+        type=frame_count,
+        default=0,
+        metavar="N",
+        help="at most N frames, in split order (default: all)",
+    )
     add_batch_size(pr, default=4, help="frames per teacher call (default: 4)", aliases=("--batch",))
     pr.set_defaults(func=run_predict)
 
@@ -165,10 +181,16 @@ def run_predict(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     todo = [f for f in frames if not (args.out / f"{f.file_stem}.npy").is_file()]
     if len(todo) < len(frames):
-        print(f"{len(frames) - len(todo)} frames already predicted in {args.out}; kept", file=sys.stderr)
-    batches = [todo[i:i + args.batch_size] for i in range(0, len(todo), args.batch_size)]
+        print(
+            f"{len(frames) - len(todo)} frames already predicted in {args.out}; kept",
+            file=sys.stderr,
+        )
+    batches = [todo[i : i + args.batch_size] for i in range(0, len(todo), args.batch_size)]
     for batch in progress(batches, desc="kitti predict", total=len(batches)):
-        inputs = [TeacherFrame(f.file_stem, f.index, rgb=ds.read_rgb(f), camera=ds.camera(f)) for f in batch]
+        inputs = [
+            TeacherFrame(f.file_stem, f.index, rgb=ds.read_rgb(f), camera=ds.camera(f))
+            for f in batch
+        ]
         for frame, out in zip(batch, teacher.predict_batch(inputs)):
             # atomic per frame: an interrupted run keeps every finished frame and no partial one
             path = args.out / f"{frame.file_stem}.npy"
@@ -177,8 +199,16 @@ def run_predict(args: argparse.Namespace) -> int:
             os.replace(tmp, path)
     write_json_atomic(
         args.out / "predict.json",
-        {"teacher": teacher.params(), "kind": teacher.kind, "space": _space_of(teacher), "split": str(args.split), "gt": args.gt_source,
-         "sides": args.sides, "frames": len(frames), "kitti_root": str(ds.root)},
+        {
+            "teacher": teacher.params(),
+            "kind": teacher.kind,
+            "space": _space_of(teacher),
+            "split": str(args.split),
+            "gt": args.gt_source,
+            "sides": args.sides,
+            "frames": len(frames),
+            "kitti_root": str(ds.root),
+        },
     )
     print(f"wrote {len(todo)} predictions ({teacher.kind}) to {args.out}")
     return 0
@@ -214,7 +244,10 @@ def run_check(args: argparse.Namespace) -> int:
         for what, n in sorted(ds.missing.items()):
             print(f"  missing {what}: {n} frames")
     if not len(ds):
-        print(f"rsd kitti check: no usable frame of {args.split} under {ds.root} (missing pieces above)", file=sys.stderr)
+        print(
+            f"rsd kitti check: no usable frame of {args.split} under {ds.root} (missing pieces above)",
+            file=sys.stderr,
+        )
         return 1
     if getattr(args, "deep", False):
         return _deep_check(ds)
@@ -234,7 +267,10 @@ def _deep_check(ds: Any) -> int:
         except (RsdInputError, OSError, ValueError) as exc:
             bad.append(f"{frame.name}: {str(exc).splitlines()[0]}")
     if bad:
-        print(f"rsd kitti check: {len(bad)} of {len(frames)} frames are present but unreadable:", file=sys.stderr)
+        print(
+            f"rsd kitti check: {len(bad)} of {len(frames)} frames are present but unreadable:",
+            file=sys.stderr,
+        )
         for line in bad[:20]:
             print(f"  {line}", file=sys.stderr)
         if len(bad) > 20:
@@ -249,19 +285,26 @@ def run_eval(args: argparse.Namespace) -> int:
     check_scoring_options(args, declared)  # before reading any frame, not after the whole folder
     stacked = is_stack(args.pred)
     if not stacked and not args.pred.is_dir():
-        raise RsdInputError(f"--pred {args.pred}: expected a folder of predictions named <drive>_<frame:010d>_<side>.<ext> "
-                            "or a stacked (N, H, W) .npy / .npz")
+        raise RsdInputError(
+            f"--pred {args.pred}: expected a folder of predictions named <drive>_<frame:010d>_<side>.<ext> "
+            "or a stacked (N, H, W) .npy / .npz"
+        )
     ds = open_dataset(args)
     print(ds.summary(), file=sys.stderr)
     frames = list(ds)
     encoding = encoding_from_args(args)
     stack: list[Any] = []
     if stacked:
-        stack = read_depth_stack(args.pred, allow_pickle=args.allow_pickle,
-                                 negative="keep" if args.align is not None else "zero")
+        stack = read_depth_stack(
+            args.pred,
+            allow_pickle=args.allow_pickle,
+            negative="keep" if args.align is not None else "zero",
+        )
         if len(stack) != len(frames):
-            raise RsdInputError(f"--pred {args.pred}: {len(stack)} stacked predictions, but --split {args.split} has "
-                                f"{len(frames)} usable frames; a stack holds one per frame in split order")
+            raise RsdInputError(
+                f"--pred {args.pred}: {len(stack)} stacked predictions, but --split {args.split} has "
+                f"{len(frames)} usable frames; a stack holds one per frame in split order"
+            )
         preds: dict[str, Any] = {f.file_stem: f"{args.pred}[{i}]" for i, f in enumerate(frames)}
     else:
         preds = list_frames(args.pred)
@@ -274,7 +317,10 @@ def run_eval(args: argparse.Namespace) -> int:
         print(f"warning: {problem}; skipped", file=sys.stderr)
     extra = len(set(preds) - {f.file_stem for f in frames})
     if extra:
-        print(f"note: {extra} files in --pred {args.pred} are not frames of the split; ignored", file=sys.stderr)
+        print(
+            f"note: {extra} files in --pred {args.pred} are not frames of the split; ignored",
+            file=sys.stderr,
+        )
     todo = [(i, f) for i, f in enumerate(frames) if f.file_stem in preds]
     rows: list[dict[str, Any]] = []
     empty: list[str] = []
@@ -282,13 +328,18 @@ def run_eval(args: argparse.Namespace) -> int:
         gt = ds.read_gt(frame)
         path = preds[frame.file_stem]
         pred = stack[i] if stacked else read_pred(path, args, encoding)
-        metrics = score_frame(pred, gt, args, name=frame.name, pred_source=path, gt_source=f"of {frame.name}")
+        metrics = score_frame(
+            pred, gt, args, name=frame.name, pred_source=path, gt_source=f"of {frame.name}"
+        )
         if metrics["n_valid"] == 0:
             empty.append(frame.file_stem)
         rows.append({"frame": frame.name, "pred": str(path), **metrics})
     agg = aggregate(rows, confidence=args.confidence, n_boot=args.n_boot, seed=args.seed)
     if empty:
-        print(f"warning: {describe_missing(empty, have='the split', lack='the ground truth (no valid pixel)')}", file=sys.stderr)
+        print(
+            f"warning: {describe_missing(empty, have='the split', lack='the ground truth (no valid pixel)')}",
+            file=sys.stderr,
+        )
     print(format_metrics_table(agg, args.confidence))
     if args.out is not None:
         config = {
@@ -299,16 +350,26 @@ def run_eval(args: argparse.Namespace) -> int:
             "resize_to_gt": args.resize_to_gt,
         }  # fmt: skip
         record = {
-            "command": command_line(["rsd", "kitti", "eval"], {k: v for k, v in config.items() if v is not None}),
+            "command": command_line(
+                ["rsd", "kitti", "eval"], {k: v for k, v in config.items() if v is not None}
+            ),
             "config": {**config, "silog": "100*sqrt(mean(e^2)-mean(e)^2), e = ln pred - ln gt"},
             "versions": {"rsd": __version__, "numpy": np.__version__},
-            "dataset": {"summary": ds.summary(), "listed": ds.n_listed, "usable": len(ds), "missing": dict(ds.missing)},
+            "dataset": {
+                "summary": ds.summary(),
+                "listed": ds.n_listed,
+                "usable": len(ds),
+                "missing": dict(ds.missing),
+            },
             "frames": rows,
             "aggregate": agg,
         }
         write_json_atomic(args.out, record)
         print(f"wrote {args.out}")
     if agg["n_frames"] == 0:
-        print("rsd kitti eval: no frame had a valid ground-truth pixel; nothing was scored", file=sys.stderr)
+        print(
+            "rsd kitti eval: no frame had a valid ground-truth pixel; nothing was scored",
+            file=sys.stderr,
+        )
         return 1
     return 0

@@ -20,19 +20,43 @@ def register(subparsers: Any) -> None:
         "in the layout of docs/dataset-layout.md. Frames already rendered with the same settings are reused.",
         example="rsd render --recipe urban --seed 0 --frames 20 --size 1242x375 --spp 16 --out runs/urban0",
     )
-    p.add_argument("--recipe", default="urban", help="recipe name in scenes/ (urban, residential, highway) or a .toml path")
+    p.add_argument(
+        "--recipe",
+        default="urban",
+        help="recipe name in scenes/ (urban, residential, highway) or a .toml path",
+    )
     p.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
-    p.add_argument("--frames", type=frame_count, default=20, metavar="N", help="number of frames (default 20)")
-    p.add_argument("--size", type=width_height, default=(1242, 375), metavar="WIDTHxHEIGHT",
-                   help="image size; K is KITTI cam 2 scaled (default 1242x375)")
+    p.add_argument(
+        "--frames", type=frame_count, default=20, metavar="N", help="number of frames (default 20)"
+    )
+    p.add_argument(
+        "--size",
+        type=width_height,
+        default=(1242, 375),
+        metavar="WIDTHxHEIGHT",
+        help="image size; K is KITTI cam 2 scaled (default 1242x375)",
+    )
     p.add_argument("--spp", type=int, default=16, help="path-tracer samples per pixel (default 16)")
-    p.add_argument("--integrator", choices=("direct", "path"), default="direct",
-                   help="RGB integrator: direct (sun + sky + ambient, fast; default) or path (Mitsuba's path tracer)")
-    p.add_argument("--path-length", type=int, default=4, metavar="N",
-                   help="longest light path of --integrator path (Mitsuba's max_depth; default 4)")
+    p.add_argument(
+        "--integrator",
+        choices=("direct", "path"),
+        default="direct",
+        help="RGB integrator: direct (sun + sky + ambient, fast; default) or path (Mitsuba's path tracer)",
+    )
+    p.add_argument(
+        "--path-length",
+        type=int,
+        default=4,
+        metavar="N",
+        help="longest light path of --integrator path (Mitsuba's max_depth; default 4)",
+    )
     add_out(p, required=True, help="output drive folder")
-    p.add_argument("--workers", type=int, default=1, metavar="N", help="render processes (default 1)")
-    p.add_argument("--overwrite", action="store_true", help="replace a drive with other settings in --out")
+    p.add_argument(
+        "--workers", type=int, default=1, metavar="N", help="render processes (default 1)"
+    )
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace a drive with other settings in --out"
+    )
     p.set_defaults(func=run)
 
 
@@ -50,7 +74,9 @@ def run(args: argparse.Namespace) -> int:
         raise RsdInputError(f"--size: width and height must be >= 8, got {width}x{height}")
     choice = select_variant()
     print(f"rsd render: Mitsuba variant {choice.variant} ({choice.reason})", file=sys.stderr)
-    bar = progress(range(args.frames), desc=f"render {recipe.name}", total=args.frames, unit="frame")
+    bar = progress(
+        range(args.frames), desc=f"render {recipe.name}", total=args.frames, unit="frame"
+    )
     times: list[float] = []
 
     def on_frame(index: int, seconds: float) -> None:
@@ -62,8 +88,17 @@ def run(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     result = render_drive(
-        args.out, recipe, seed=args.seed, frames=args.frames, camera=Camera.kitti(width, height), spp=args.spp,
-        max_depth=args.path_length, integrator=args.integrator, workers=args.workers, overwrite=args.overwrite, on_frame=on_frame,
+        args.out,
+        recipe,
+        seed=args.seed,
+        frames=args.frames,
+        camera=Camera.kitti(width, height),
+        spp=args.spp,
+        max_depth=args.path_length,
+        integrator=args.integrator,
+        workers=args.workers,
+        overwrite=args.overwrite,
+        on_frame=on_frame,
     )
     for _ in bar:
         pass

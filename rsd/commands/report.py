@@ -26,18 +26,32 @@ def register(subparsers: Any) -> None:
         ),
         example="rsd report runs/quick --out reports/quick --format md,html,latex",
     )
-    p.add_argument("results", metavar="RESULTS", type=Path,
-                   help="results directory (or its results.sqlite)")
+    p.add_argument(
+        "results", metavar="RESULTS", type=Path, help="results directory (or its results.sqlite)"
+    )
     add_out(p, help="output folder (default: RESULTS/report)")
-    p.add_argument("--against", type=Path, default=None, metavar="OTHER",
-                   help="another results directory to compare with")
-    p.add_argument("--format", dest="formats", default="md,html",
-                   help="comma-separated documents to write: md (report.md + details.md), html "
-                        "(report.html), latex (report.tex); default md,html. Every table is also "
-                        "written as tables/<id>.csv and tables/<id>.tex (booktabs)")
-    p.add_argument("--metrics", default=None, metavar="LIST",
-                   help="comma-separated metric columns (default: d1,d2,d3,abs_rel,rmse,rmse_log; "
-                        "also sq_rel, log10, silog)")
+    p.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        metavar="OTHER",
+        help="another results directory to compare with",
+    )
+    p.add_argument(
+        "--format",
+        dest="formats",
+        default="md,html",
+        help="comma-separated documents to write: md (report.md + details.md), html "
+        "(report.html), latex (report.tex); default md,html. Every table is also "
+        "written as tables/<id>.csv and tables/<id>.tex (booktabs)",
+    )
+    p.add_argument(
+        "--metrics",
+        default=None,
+        metavar="LIST",
+        help="comma-separated metric columns (default: d1,d2,d3,abs_rel,rmse,rmse_log; "
+        "also sq_rel, log10, silog)",
+    )
     p.set_defaults(func=run)
 
 
@@ -45,9 +59,19 @@ def run(args: argparse.Namespace) -> int:
     from rsd.report import build_report
 
     results: Path = args.results
-    out: Path = args.out if args.out is not None else (results if results.is_dir() else results.parent) / "report"
-    metrics = None if args.metrics is None else [m.strip() for m in args.metrics.split(",") if m.strip()]
+    out: Path = (
+        args.out
+        if args.out is not None
+        else (results if results.is_dir() else results.parent) / "report"
+    )
+    metrics = (
+        None if args.metrics is None else [m.strip() for m in args.metrics.split(",") if m.strip()]
+    )
     folder = build_report(results, out, against=args.against, metrics=metrics, formats=args.formats)
-    written = [name for name in ("report.md", "details.md", "report.html", "report.tex") if (folder / name).is_file()]
+    written = [
+        name
+        for name in ("report.md", "details.md", "report.html", "report.tex")
+        if (folder / name).is_file()
+    ]
     print(f"report: {folder}: {', '.join(written)}, figures/, tables/ (CSV + LaTeX)")
     return 0

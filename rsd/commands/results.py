@@ -29,15 +29,19 @@ def register(subparsers: Any) -> None:
             "Write the tables of RESULTS/results.sqlite (runs, tasks, frames, calibrations, metrics, "
             "students, stage_timings, artifacts, meta) to OUT/<table>.<format>. Parquet needs "
             "pyarrow. The store itself is SQLite and can be queried directly, e.g. "
-            "sqlite3 RESULTS/results.sqlite \"SELECT method, AVG(value) FROM metrics WHERE "
+            'sqlite3 RESULTS/results.sqlite "SELECT method, AVG(value) FROM metrics WHERE '
             "metric='abs_rel' AND region='all' AND gt='exact' GROUP BY method\"."
         ),
         example="rsd results export runs/quick --format parquet --out /tmp/quick --table metrics",
     )
     ex.add_argument("results", type=Path, metavar="RESULTS", help="results directory")
-    ex.add_argument("--format", choices=["csv", "parquet"], default="csv", help="file format (default csv)")
+    ex.add_argument(
+        "--format", choices=["csv", "parquet"], default="csv", help="file format (default csv)"
+    )
     add_out(ex, required=True, help="output folder")
-    ex.add_argument("--table", action="append", metavar="NAME", help="export only this table (repeatable)")
+    ex.add_argument(
+        "--table", action="append", metavar="NAME", help="export only this table (repeatable)"
+    )
     ex.set_defaults(func=_export)
 
 

@@ -30,20 +30,42 @@ def register(subparsers: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     lidar.add_argument("dataset", metavar="DATASET", help="a rendered drive folder (rsd render)")
-    lidar.add_argument("--mode", choices=("raw", "annotated"), default="raw", help="raw sweep or annotated map (default raw)")
+    lidar.add_argument(
+        "--mode",
+        choices=("raw", "annotated"),
+        default="raw",
+        help="raw sweep or annotated map (default raw)",
+    )
     lidar.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     add_frame_options(lidar)
-    lidar.add_argument("--window", type=int, default=5, help="annotated: neighbours on each side (default 5)")
-    lidar.add_argument("--preset", default="kitti",
-                       help="sensor preset (default kitti: HDL-64E at 10 Hz, projected at 1242x375; "
-                       "also hdl64e-5hz, hdl64e-20hz, uniform-beams, dense-legacy)")
-    lidar.add_argument("--azimuth-step", type=float, default=None,
-                       help="degrees between firings (default: the preset's; KITTI's 10 Hz is 0.1728)")
-    lidar.add_argument("--incomplete", choices=("keep", "drop"), default="keep",
-                       help="annotated: frames with fewer than WINDOW neighbours on a side keep what they "
-                       "have (default) or get no map (drop, as KITTI)")
-    lidar.add_argument("--rounding", choices=("kitti", "exact"), default="kitti",
-                       help="pixel rule: KITTI's round(x)-1 (default) or rsd's floor(x)")
+    lidar.add_argument(
+        "--window", type=int, default=5, help="annotated: neighbours on each side (default 5)"
+    )
+    lidar.add_argument(
+        "--preset",
+        default="kitti",
+        help="sensor preset (default kitti: HDL-64E at 10 Hz, projected at 1242x375; "
+        "also hdl64e-5hz, hdl64e-20hz, uniform-beams, dense-legacy)",
+    )
+    lidar.add_argument(
+        "--azimuth-step",
+        type=float,
+        default=None,
+        help="degrees between firings (default: the preset's; KITTI's 10 Hz is 0.1728)",
+    )
+    lidar.add_argument(
+        "--incomplete",
+        choices=("keep", "drop"),
+        default="keep",
+        help="annotated: frames with fewer than WINDOW neighbours on a side keep what they "
+        "have (default) or get no map (drop, as KITTI)",
+    )
+    lidar.add_argument(
+        "--rounding",
+        choices=("kitti", "exact"),
+        default="kitti",
+        help="pixel rule: KITTI's round(x)-1 (default) or rsd's floor(x)",
+    )
     p.set_defaults(func=lambda a: _need_sensor(p))
     lidar.set_defaults(func=run_lidar)
 
@@ -63,9 +85,16 @@ def run_lidar(args: argparse.Namespace) -> int:
     overrides = {} if args.azimuth_step is None else {"azimuth_step_deg": args.azimuth_step}
     params = LidarParams.preset(args.preset, **overrides)
     record = scan_drive(
-        drive, drive.path, mode=args.mode, seed=args.seed, params=params, window=args.window, rounding=args.rounding,
+        drive,
+        drive.path,
+        mode=args.mode,
+        seed=args.seed,
+        params=params,
+        window=args.window,
+        rounding=args.rounding,
         incomplete=args.incomplete,
-        frames=frames, command=shlex.join(["rsd", *sys.argv[1:]]),
+        frames=frames,
+        command=shlex.join(["rsd", *sys.argv[1:]]),
         wrap=lambda idx: progress(idx, desc=f"lidar {args.mode}", total=len(idx), unit="frame"),
     )
     print(

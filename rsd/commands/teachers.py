@@ -38,17 +38,45 @@ def register(subparsers: Any) -> None:
     )
     run.add_argument("dataset", metavar="DATASET", help="a rendered drive folder (rsd render)")
     run.add_argument("--teacher", required=True, help="teacher name (rsd teachers list)")
-    run.add_argument("--preset", default=None, help="emulator preset (e.g. kitti-vkitti2, depth-anything-v2-large)")
-    run.add_argument("--outlier-rate", type=float, default=None, help="relative emulator: fraction of valid pixels, 0-0.9")
-    run.add_argument("--outlier-model", default=None, help="relative emulator: uniform, patches, semantic or edges")
-    run.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                     help="any teacher parameter; VALUE is parsed as JSON when it can be (repeatable)")
-    run.add_argument("--seed", type=int, default=0, help="run seed; frame seeds derive from it (default 0)")
+    run.add_argument(
+        "--preset",
+        default=None,
+        help="emulator preset (e.g. kitti-vkitti2, depth-anything-v2-large)",
+    )
+    run.add_argument(
+        "--outlier-rate",
+        type=float,
+        default=None,
+        help="relative emulator: fraction of valid pixels, 0-0.9",
+    )
+    run.add_argument(
+        "--outlier-model",
+        default=None,
+        help="relative emulator: uniform, patches, semantic or edges",
+    )
+    run.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any teacher parameter; VALUE is parsed as JSON when it can be (repeatable)",
+    )
+    run.add_argument(
+        "--seed", type=int, default=0, help="run seed; frame seeds derive from it (default 0)"
+    )
     add_frame_options(run)
     add_batch_size(run, default=4, help="frames per predict_batch call (default 4)")
-    run.add_argument("--run-id", default=None, help="output folder name (default: preset + hash of the parameters)")
+    run.add_argument(
+        "--run-id",
+        default=None,
+        help="output folder name (default: preset + hash of the parameters)",
+    )
     run.set_defaults(func=run_teachers)
-    lst = sub.add_parser("list", help="list teachers and presets", description="List teachers, their presets and outlier models.")
+    lst = sub.add_parser(
+        "list",
+        help="list teachers and presets",
+        description="List teachers, their presets and outlier models.",
+    )
     lst.set_defaults(func=list_teachers)
     p.set_defaults(func=lambda a: _need_action(p))
 
@@ -92,9 +120,16 @@ def run_teachers(args: argparse.Namespace) -> int:
     drive = RenderedDrive(args.dataset)
     frames = select_frames(args, len(drive.frame_names))
     out, _record = run_teacher(
-        drive, teacher, seed=args.seed, run_id=args.run_id, frames=frames, batch_size=args.batch_size,
+        drive,
+        teacher,
+        seed=args.seed,
+        run_id=args.run_id,
+        frames=frames,
+        batch_size=args.batch_size,
         command=shlex.join(["rsd", *sys.argv[1:]]),
-        wrap=lambda batches: progress(batches, desc=f"teacher {teacher.name}", total=len(batches), unit="batch"),
+        wrap=lambda batches: progress(
+            batches, desc=f"teacher {teacher.name}", total=len(batches), unit="batch"
+        ),
     )
     write_declaration(out, teacher)
     print(f"rsd teachers run: {len(frames)} frames with {teacher.name} -> {out}")

@@ -86,14 +86,27 @@ class KittiFrame:
         return f"{self.drive}_{self.index:010d}_{self.side}"
 
     def image_path(self, root: Path) -> Path:
-        return root / self.date / self.drive / f"image_0{self.camera_id}" / "data" / f"{self.index:010d}.png"
+        return (
+            root
+            / self.date
+            / self.drive
+            / f"image_0{self.camera_id}"
+            / "data"
+            / f"{self.index:010d}.png"
+        )
 
     def velodyne_path(self, root: Path) -> Path:
         return root / self.date / self.drive / "velodyne_points" / "data" / f"{self.index:010d}.bin"
 
     def annotated_paths(self, root: Path) -> list[Path]:
         """Candidate annotated-depth files (train and val folders of the depth benchmark)."""
-        rel = Path(self.drive) / "proj_depth" / "groundtruth" / f"image_0{self.camera_id}" / f"{self.index:010d}.png"
+        rel = (
+            Path(self.drive)
+            / "proj_depth"
+            / "groundtruth"
+            / f"image_0{self.camera_id}"
+            / f"{self.index:010d}.png"
+        )
         return [root / "data_depth_annotated" / part / rel for part in ("train", "val")]
 
     def calib_dir(self, root: Path) -> Path:
@@ -112,12 +125,16 @@ def parse_split_line(line: str, *, source: str = "split", lineno: int = 0) -> Ki
     """Parse ``<date>/<drive> <index> <l|r>`` into a :class:`KittiFrame`."""
     parts = line.split()
     if len(parts) != 3 or "/" not in parts[0] or parts[2] not in ("l", "r"):
-        raise RsdInputError(f"{source}:{lineno}: expected '<date>/<drive> <index> <l|r>', got {line!r}")
+        raise RsdInputError(
+            f"{source}:{lineno}: expected '<date>/<drive> <index> <l|r>', got {line!r}"
+        )
     date, drive = parts[0].split("/", 1)
     try:
         index = int(parts[1])
     except ValueError as exc:
-        raise RsdInputError(f"{source}:{lineno}: frame index {parts[1]!r} is not an integer") from exc
+        raise RsdInputError(
+            f"{source}:{lineno}: frame index {parts[1]!r} is not an integer"
+        ) from exc
     return KittiFrame(date, drive, index, parts[2])
 
 
@@ -129,9 +146,15 @@ def read_split(name_or_path: str | Path) -> list[KittiFrame]:
     else:
         path = Path(name_or_path)
         if not path.is_file():
-            raise RsdInputError(f"split: {name_or_path!r} is neither a known split ({', '.join(SPLITS)}) nor a file")
+            raise RsdInputError(
+                f"split: {name_or_path!r} is neither a known split ({', '.join(SPLITS)}) nor a file"
+            )
         lines, source = path.read_text().splitlines(), str(path)
-    return [parse_split_line(line, source=source, lineno=i + 1) for i, line in enumerate(lines) if line.strip()]
+    return [
+        parse_split_line(line, source=source, lineno=i + 1)
+        for i, line in enumerate(lines)
+        if line.strip()
+    ]
 
 
 def find_kitti_root(path: str | Path | None = None) -> Path | None:
@@ -172,11 +195,15 @@ def read_calib_file(path: str | Path) -> dict[str, NDArray[np.float64]]:
     return out
 
 
-def _field(calib: dict[str, NDArray[np.float64]], key: str, size: int, path: Path) -> NDArray[np.float64]:
+def _field(
+    calib: dict[str, NDArray[np.float64]], key: str, size: int, path: Path
+) -> NDArray[np.float64]:
     if key not in calib:
         raise RsdInputError(f"{path}: field {key!r} missing")
     if calib[key].size != size:
-        raise RsdInputError(f"{path}: field {key!r}: expected {size} numbers, got {calib[key].size}")
+        raise RsdInputError(
+            f"{path}: field {key!r}: expected {size} numbers, got {calib[key].size}"
+        )
     return calib[key]
 
 
@@ -225,7 +252,14 @@ class KittiCalibration:
     def camera(self) -> Camera:
         """The rectified camera as an rsd :class:`~rsd.camera.Camera` (intrinsics of P_rect)."""
         w, h = self.image_size
-        return Camera(w, h, float(self.P_rect[0, 0]), float(self.P_rect[1, 1]), float(self.P_rect[0, 2]), float(self.P_rect[1, 2]))
+        return Camera(
+            w,
+            h,
+            float(self.P_rect[0, 0]),
+            float(self.P_rect[1, 1]),
+            float(self.P_rect[0, 2]),
+            float(self.P_rect[1, 2]),
+        )
 
 
 def read_velodyne(path: str | Path) -> NDArray[np.float32]:
@@ -236,7 +270,9 @@ def read_velodyne(path: str | Path) -> NDArray[np.float32]:
     except OSError as exc:
         raise RsdInputError(f"{path}: cannot read Velodyne scan: {exc}") from exc
     if raw.size % 4:
-        raise RsdInputError(f"{path}: Velodyne scan size {raw.size} floats is not a multiple of 4 (truncated?)")
+        raise RsdInputError(
+            f"{path}: Velodyne scan size {raw.size} floats is not a multiple of 4 (truncated?)"
+        )
     return raw.reshape(-1, 4)
 
 
@@ -294,7 +330,9 @@ class KittiDataset:
     sides: str = "l"
     frames: list[KittiFrame] = field(init=False)
     missing: Counter[str] = field(init=False)
-    _calib: dict[tuple[str, int], KittiCalibration] = field(init=False, default_factory=dict, repr=False)
+    _calib: dict[tuple[str, int], KittiCalibration] = field(
+        init=False, default_factory=dict, repr=False
+    )
 
     def __post_init__(self) -> None:
         self.root = Path(self.root)
@@ -322,7 +360,9 @@ class KittiDataset:
             return "calibration files"
         if not frame.image_path(self.root).is_file():
             return "image (drive absent)"
-        if self.gt == "annotated" and not any(p.is_file() for p in frame.annotated_paths(self.root)):
+        if self.gt == "annotated" and not any(
+            p.is_file() for p in frame.annotated_paths(self.root)
+        ):
             return "annotated depth"
         if self.gt == "velodyne" and not frame.velodyne_path(self.root).is_file():
             return "velodyne scan"
@@ -337,7 +377,9 @@ class KittiDataset:
     def calibration(self, frame: KittiFrame) -> KittiCalibration:
         key = (frame.date, frame.camera_id)
         if key not in self._calib:
-            self._calib[key] = KittiCalibration.from_dir(frame.calib_dir(self.root), frame.camera_id)
+            self._calib[key] = KittiCalibration.from_dir(
+                frame.calib_dir(self.root), frame.camera_id
+            )
         return self._calib[key]
 
     def camera(self, frame: KittiFrame) -> Camera:
@@ -351,18 +393,24 @@ class KittiDataset:
     def read_gt(self, frame: KittiFrame) -> NDArray[np.float32]:
         """Ground-truth depth of ``frame`` (annotated map, or projected Velodyne), metres, 0 = none."""
         if self.gt is None:
-            raise RsdInputError(f"KITTI at {self.root}: this dataset was opened without ground truth (gt=None)")
+            raise RsdInputError(
+                f"KITTI at {self.root}: this dataset was opened without ground truth (gt=None)"
+            )
         if self.gt == "annotated":
             from rsd.io import read_depth
 
             path = next(p for p in frame.annotated_paths(self.root) if p.is_file())
             return read_depth(path)
-        return project_velodyne(read_velodyne(frame.velodyne_path(self.root)), self.calibration(frame))
+        return project_velodyne(
+            read_velodyne(frame.velodyne_path(self.root)), self.calibration(frame)
+        )
 
     def summary(self) -> str:
         """One line: how many frames the split lists, how many are present, and what is missing."""
         if not self.missing:
             return f"KITTI {self.split!s}: all {self.n_listed} frames present (gt: {self.gt or 'none needed'})"
         parts = ", ".join(f"{n} without {what}" for what, n in sorted(self.missing.items()))
-        return (f"KITTI {self.split!s}: {len(self.frames)} of {self.n_listed} frames usable "
-                f"(gt: {self.gt or 'none needed'}); {parts}")
+        return (
+            f"KITTI {self.split!s}: {len(self.frames)} of {self.n_listed} frames usable "
+            f"(gt: {self.gt or 'none needed'}); {parts}"
+        )

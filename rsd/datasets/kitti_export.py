@@ -102,7 +102,9 @@ def format_calib_value(value: float) -> str:
 
 
 def _line(key: str, values: Sequence[float] | NDArray[np.floating]) -> str:
-    return f"{key}: " + " ".join(format_calib_value(v) for v in np.asarray(values, dtype=np.float64).ravel())
+    return f"{key}: " + " ".join(
+        format_calib_value(v) for v in np.asarray(values, dtype=np.float64).ravel()
+    )
 
 
 def projection_matrix(camera: Camera, *, baseline: float = 0.0) -> NDArray[np.float64]:
@@ -144,7 +146,9 @@ def velo_to_cam_text(cam_from_lidar: NDArray[np.floating], *, date: str) -> str:
     """``calib_velo_to_cam.txt``: ``R`` (row-major 3×3) and ``T`` of ``cam_from_lidar``."""
     m = np.asarray(cam_from_lidar, dtype=np.float64)
     if m.shape != (4, 4) or not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
-        raise RsdInputError(f"cam_from_lidar: expected a 4x4 rigid transform with last row 0 0 0 1, got {m.tolist()}")
+        raise RsdInputError(
+            f"cam_from_lidar: expected a 4x4 rigid transform with last row 0 0 0 1, got {m.tolist()}"
+        )
     return "\n".join([
         f"calib_time: {_calib_time(date)}",
         _line("R", m[:3, :3]),
@@ -162,10 +166,14 @@ def find_drives(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
         p = Path(given)
         if (p / "dataset.json").is_file():
             drives.append(p)
-        elif p.is_dir() and (found := sorted(c for c in p.iterdir() if (c / "dataset.json").is_file())):
+        elif p.is_dir() and (
+            found := sorted(c for c in p.iterdir() if (c / "dataset.json").is_file())
+        ):
             drives.extend(found)
         else:
-            raise RsdInputError(f"{p}: not a rendered drive (no dataset.json) nor a folder of drives")
+            raise RsdInputError(
+                f"{p}: not a rendered drive (no dataset.json) nor a folder of drives"
+            )
     if len(set(map(Path.resolve, drives))) != len(drives):
         raise RsdInputError("datasets: the same drive is given twice")
     return drives
@@ -288,11 +296,15 @@ def export_kitti(
     manifest_path = root / MANIFEST
     if manifest_path.exists():
         if not overwrite:
-            raise RsdInputError(f"{root}: holds an earlier KITTI export ({MANIFEST}); pass overwrite (--overwrite) or another folder")
+            raise RsdInputError(
+                f"{root}: holds an earlier KITTI export ({MANIFEST}); pass overwrite (--overwrite) or another folder"
+            )
         old = read_json(manifest_path)
         for entry in old.get("drives", []):
             shutil.rmtree(root / entry["date"] / entry["drive"], ignore_errors=True)
-            shutil.rmtree(root / "data_depth_annotated" / "train" / entry["drive"], ignore_errors=True)
+            shutil.rmtree(
+                root / "data_depth_annotated" / "train" / entry["drive"], ignore_errors=True
+            )
     root.mkdir(parents=True, exist_ok=True)
 
     result = KittiExport(root=root, split_file=root / SPLIT_FILE)
@@ -310,8 +322,12 @@ def export_kitti(
             day = first_day + _dt.timedelta(days=len(calib_dates))
             calib_dates[calib_key] = day.strftime("%Y_%m_%d")
             d = calib_dates[calib_key]
-            _write_text_atomic(root / d / "calib_cam_to_cam.txt", cam_to_cam_text(drive.camera, date=d))
-            _write_text_atomic(root / d / "calib_velo_to_cam.txt", velo_to_cam_text(drive.cam_from_lidar, date=d))
+            _write_text_atomic(
+                root / d / "calib_cam_to_cam.txt", cam_to_cam_text(drive.camera, date=d)
+            )
+            _write_text_atomic(
+                root / d / "calib_velo_to_cam.txt", velo_to_cam_text(drive.cam_from_lidar, date=d)
+            )
         d = calib_dates[calib_key]
         name = f"{d}_drive_{number:04d}_sync"
 
@@ -322,7 +338,9 @@ def export_kitti(
                 f"{len(indices)} frames; use --gt exact or --gt auto"
             )
         if gt == "auto" and annotated is None:
-            result.notes.append(f"{source}: no emulated annotated LiDAR (lidar/annotated) for every frame; exported the exact depth as ground truth")
+            result.notes.append(
+                f"{source}: no emulated annotated LiDAR (lidar/annotated) for every frame; exported the exact depth as ground truth"
+            )
         gt_used = "annotated" if annotated is not None else "exact"
 
         for i in indices:
@@ -330,8 +348,12 @@ def export_kitti(
             _copy_atomic(source / "rgb" / f"{frame_name(i)}.png", frame.image_path(root))
             target = frame.annotated_paths(root)[0]
             if annotated is not None:
-                depth = read_depth(annotated[i], expected_shape=drive.camera.shape)  # validates the file
-                if annotated[i].suffix.lower() == ".png":  # already KITTI's format (rsd sensors lidar)
+                depth = read_depth(
+                    annotated[i], expected_shape=drive.camera.shape
+                )  # validates the file
+                if (
+                    annotated[i].suffix.lower() == ".png"
+                ):  # already KITTI's format (rsd sensors lidar)
                     _copy_atomic(annotated[i], target)
                 else:
                     write_depth(target, depth)
@@ -358,7 +380,9 @@ def export_kitti(
             "(pass velodyne=True / --velodyne to emulate raw sweeps)"
         )
     _write_text_atomic(result.split_file, "\n".join(split_lines) + ("\n" if split_lines else ""))
-    write_json_atomic(manifest_path, _manifest(result, gt=gt, date=date, velodyne=velodyne, lidar_seed=lidar_seed))
+    write_json_atomic(
+        manifest_path, _manifest(result, gt=gt, date=date, velodyne=velodyne, lidar_seed=lidar_seed)
+    )
     return result
 
 
@@ -374,7 +398,14 @@ def _manifest(result: KittiExport, **options: Any) -> dict[str, Any]:
         ),
         "cameras": "rectified cam 0 = cam 2 = the rendered camera; cams 1 and 3 virtual, 0.54 m right; only image_02 written",
         "drives": [
-            {"source": str(d.source), "date": d.date, "drive": d.drive, "frames": d.frames, "gt": d.gt, "velodyne": d.velodyne}
+            {
+                "source": str(d.source),
+                "date": d.date,
+                "drive": d.drive,
+                "frames": d.frames,
+                "gt": d.gt,
+                "velodyne": d.velodyne,
+            }
             for d in result.drives
         ],
         "notes": result.notes,

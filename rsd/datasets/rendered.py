@@ -76,18 +76,34 @@ def _versions() -> dict[str, str]:
     import drjit
     import mitsuba
 
-    return {"rsd": __version__, "mitsuba": str(getattr(mitsuba, "__version__", "?")), "drjit": str(getattr(drjit, "__version__", "?"))}
-
-
-def _settings(recipe: Recipe, seed: int, camera: Camera, spp: int, max_depth: int, integrator: str) -> dict[str, Any]:
-    """Everything that changes a frame's bytes (the frame count does not)."""
     return {
-        "recipe": recipe.to_dict(), "seed": int(seed), "camera": camera.to_dict(), "spp": int(spp),
-        "max_depth": int(max_depth), "integrator": integrator,
+        "rsd": __version__,
+        "mitsuba": str(getattr(mitsuba, "__version__", "?")),
+        "drjit": str(getattr(drjit, "__version__", "?")),
     }
 
 
-def write_frame(root: Path, index: int, rgb: NDArray[np.uint8], depth: NDArray[np.float32], semantics: NDArray[np.uint8]) -> None:
+def _settings(
+    recipe: Recipe, seed: int, camera: Camera, spp: int, max_depth: int, integrator: str
+) -> dict[str, Any]:
+    """Everything that changes a frame's bytes (the frame count does not)."""
+    return {
+        "recipe": recipe.to_dict(),
+        "seed": int(seed),
+        "camera": camera.to_dict(),
+        "spp": int(spp),
+        "max_depth": int(max_depth),
+        "integrator": integrator,
+    }
+
+
+def write_frame(
+    root: Path,
+    index: int,
+    rgb: NDArray[np.uint8],
+    depth: NDArray[np.float32],
+    semantics: NDArray[np.uint8],
+) -> None:
     """Write one frame's four files atomically (depth PNG: 0 where depth > 255.99 m)."""
     paths = _frame_paths(root, index)
     write_rgb(paths["rgb"], rgb)
@@ -111,7 +127,16 @@ class DriveResult:
 _WORKER: dict[str, Any] = {}
 
 
-def _worker_init(recipe_dict: dict[str, Any], seed: int, frames: int, camera: dict[str, Any], max_depth: int, integrator: str, threads: int, root: str) -> None:
+def _worker_init(
+    recipe_dict: dict[str, Any],
+    seed: int,
+    frames: int,
+    camera: dict[str, Any],
+    max_depth: int,
+    integrator: str,
+    threads: int,
+    root: str,
+) -> None:
     if threads > 0:
         import drjit as dr
 
@@ -119,7 +144,9 @@ def _worker_init(recipe_dict: dict[str, Any], seed: int, frames: int, camera: di
     from rsd.render.frame import Renderer
 
     scene = build_scene(recipe_from_dict(recipe_dict), seed, frames=frames)
-    _WORKER["renderer"] = Renderer(scene, camera=Camera.from_dict(camera), max_depth=max_depth, integrator=integrator)
+    _WORKER["renderer"] = Renderer(
+        scene, camera=Camera.from_dict(camera), max_depth=max_depth, integrator=integrator
+    )
     _WORKER["root"] = Path(root)
 
 
@@ -185,7 +212,9 @@ def render_drive(
         old = read_json(meta_path)
         if old.get("settings") != settings:
             if not overwrite:
-                differ = sorted(k for k in settings if old.get("settings", {}).get(k) != settings[k])
+                differ = sorted(
+                    k for k in settings if old.get("settings", {}).get(k) != settings[k]
+                )
                 raise RsdInputError(
                     f"{root}: holds a drive rendered with other settings ({', '.join(differ) or 'format'} differ); "
                     "pass overwrite (--overwrite) or choose another output folder"
@@ -210,7 +239,13 @@ def render_drive(
         "mitsuba_variant": variant,
         "versions": _versions(),
         "classes": class_table(),
-        "scene": dict(scene.info, sun_direction=list(scene.sun_direction), turbidity=scene.turbidity, exposure=scene.exposure, triangles=scene.triangle_count),
+        "scene": dict(
+            scene.info,
+            sun_direction=list(scene.sun_direction),
+            turbidity=scene.turbidity,
+            exposure=scene.exposure,
+            triangles=scene.triangle_count,
+        ),
         "settings": settings,
     }
     write_json_atomic(meta_path, meta)
@@ -226,7 +261,16 @@ def render_drive(
             todo.append(i)
     if not todo:
         return result
-    init_args = (recipe.to_dict(), int(seed), int(frames), camera.to_dict(), int(max_depth), integrator, 0, str(root))
+    init_args = (
+        recipe.to_dict(),
+        int(seed),
+        int(frames),
+        camera.to_dict(),
+        int(max_depth),
+        integrator,
+        0,
+        str(root),
+    )
     if workers == 1:
         _worker_init(*init_args)
         results: Iterator[tuple[int, float, str]] = (_worker_render((i, spp)) for i in todo)
@@ -235,12 +279,20 @@ def render_drive(
         return result
     threads = max(1, (os.cpu_count() or 1) // workers)
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(min(workers, len(todo)), initializer=_worker_init, initargs=(*init_args[:6], threads, str(root))) as pool:
+    with ctx.Pool(
+        min(workers, len(todo)),
+        initializer=_worker_init,
+        initargs=(*init_args[:6], threads, str(root)),
+    ) as pool:
         _collect(pool.imap_unordered(_worker_render, [(i, spp) for i in todo]), result, on_frame)
     return result
 
 
-def _collect(results: Iterator[tuple[int, float, str]], result: DriveResult, on_frame: Callable[[int, float], None] | None) -> None:
+def _collect(
+    results: Iterator[tuple[int, float, str]],
+    result: DriveResult,
+    on_frame: Callable[[int, float], None] | None,
+) -> None:
     for index, seconds, variant in results:
         result.rendered.append(index)
         result.seconds[index] = seconds
@@ -254,7 +306,12 @@ def _calib(scene: Scene, camera: Camera, frames: int) -> dict[str, Any]:
         "camera": camera.to_dict(),
         "cam_from_lidar": cam_from_lidar_kitti().tolist(),
         "frames": [
-            {"index": i, "name": frame_name(i), "time": scene.time(i), "world_from_cam": scene.world_from_cam(i).tolist()}
+            {
+                "index": i,
+                "name": frame_name(i),
+                "time": scene.time(i),
+                "world_from_cam": scene.world_from_cam(i).tolist(),
+            }
             for i in range(frames)
         ],
     }
@@ -276,10 +333,14 @@ class RenderedDrive:
         self.path = Path(path)
         self.metadata: dict[str, Any] = read_json(self.path / "dataset.json")
         if self.metadata.get("format") != FORMAT:
-            raise RsdInputError(f"{self.path / 'dataset.json'}: expected format {FORMAT!r}, got {self.metadata.get('format')!r}")
+            raise RsdInputError(
+                f"{self.path / 'dataset.json'}: expected format {FORMAT!r}, got {self.metadata.get('format')!r}"
+            )
         self.calib: dict[str, Any] = read_json(self.path / "calib.json")
         self.camera = Camera.from_dict(self.calib["camera"])
-        self.cam_from_lidar: NDArray[np.float64] = np.asarray(self.calib["cam_from_lidar"], dtype=np.float64)
+        self.cam_from_lidar: NDArray[np.float64] = np.asarray(
+            self.calib["cam_from_lidar"], dtype=np.float64
+        )
         self._frames = {int(f["index"]): f for f in self.calib["frames"]}
 
     @property
@@ -312,7 +373,9 @@ class RenderedDrive:
 
     def read_depth(self, frame: int | str, *, png: bool = False) -> NDArray[np.float32]:
         """(H, W) float32 z-depth, metres, 0 = sky; ``png=True`` reads the KITTI 16-bit copy."""
-        return read_depth(self._path("depth_png" if png else "depth", frame), expected_shape=self.camera.shape)
+        return read_depth(
+            self._path("depth_png" if png else "depth", frame), expected_shape=self.camera.shape
+        )
 
     def read_semantics(self, frame: int | str) -> NDArray[np.uint8]:
         """(H, W) uint8 class ids (:mod:`rsd.classes`)."""
@@ -321,12 +384,16 @@ class RenderedDrive:
     @cached_property
     def recipe(self) -> Recipe:
         """The resolved recipe stored in ``dataset.json`` (independent of today's recipe files)."""
-        return recipe_from_dict(self.metadata["recipe"]["resolved"], source=f"{self.path / 'dataset.json'}: recipe")
+        return recipe_from_dict(
+            self.metadata["recipe"]["resolved"], source=f"{self.path / 'dataset.json'}: recipe"
+        )
 
     @cached_property
     def scene(self) -> Scene:
         """The scene rebuilt from the stored recipe and seed (identical to the rendered one)."""
-        return build_scene(self.recipe, int(self.metadata["seed"]), frames=int(self.metadata["frames"]))
+        return build_scene(
+            self.recipe, int(self.metadata["seed"]), frames=int(self.metadata["frames"])
+        )
 
     def ray_caster(self, frame: int | str) -> Any:
         """A :class:`~rsd.render.raycast.RayCaster` into the scene at ``frame`` (Mitsuba)."""
@@ -336,4 +403,6 @@ class RenderedDrive:
             from rsd.render.mitsuba_scene import MitsubaScene
 
             self.__dict__["_mitsuba"] = MitsubaScene(self.scene)
-        return MitsubaRayCaster(self.scene, self._index(frame), mitsuba_scene=self.__dict__["_mitsuba"])
+        return MitsubaRayCaster(
+            self.scene, self._index(frame), mitsuba_scene=self.__dict__["_mitsuba"]
+        )

@@ -55,7 +55,12 @@ class VKitti2Frame:
 
     @property
     def rgb_path(self) -> Path:
-        return self.depth_path.parents[2] / "rgb" / f"Camera_{self.camera}" / f"rgb_{self.index:05d}.jpg"
+        return (
+            self.depth_path.parents[2]
+            / "rgb"
+            / f"Camera_{self.camera}"
+            / f"rgb_{self.index:05d}.jpg"
+        )
 
 
 def _variation_dirs(root: Path) -> list[tuple[str, str, Path]]:
@@ -63,10 +68,18 @@ def _variation_dirs(root: Path) -> list[tuple[str, str, Path]]:
     if (root / "frames" / "depth").is_dir():  # one variation: ROOT = Scene01/clone
         return [(root.parent.name, root.name, root)]
     if any((child / "frames" / "depth").is_dir() for child in root.iterdir() if child.is_dir()):
-        return [(root.name, v.name, v) for v in sorted(root.iterdir()) if (v / "frames" / "depth").is_dir()]
+        return [
+            (root.name, v.name, v)
+            for v in sorted(root.iterdir())
+            if (v / "frames" / "depth").is_dir()
+        ]
     out = []
     for scene in sorted(p for p in root.iterdir() if p.is_dir()):
-        out += [(scene.name, v.name, v) for v in sorted(scene.iterdir()) if (v / "frames" / "depth").is_dir()]
+        out += [
+            (scene.name, v.name, v)
+            for v in sorted(scene.iterdir())
+            if (v / "frames" / "depth").is_dir()
+        ]
     return out
 
 
@@ -99,7 +112,9 @@ class VKitti2Dataset:
         Keep only these variations (e.g. ``("clone",)``); default all found.
     """
 
-    def __init__(self, root: str | Path, *, camera: int = 0, variations: tuple[str, ...] | None = None) -> None:
+    def __init__(
+        self, root: str | Path, *, camera: int = 0, variations: tuple[str, ...] | None = None
+    ) -> None:
         self.root = Path(root)
         if not self.root.is_dir():
             raise RsdInputError(f"{self.root}: no such Virtual KITTI 2 folder")

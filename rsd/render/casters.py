@@ -22,9 +22,13 @@ from rsd.scene.scene import Scene
 __all__ = ["MitsubaRayCaster", "TrimeshRayCaster"]
 
 
-def _check_rays(origins: NDArray[np.float64], directions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _check_rays(
+    origins: NDArray[np.float64], directions: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     o = check_array(origins, name="origins", shape=(None, 3), dtype_kind="fiu").astype(np.float64)
-    d = check_array(directions, name="directions", shape=(len(o), 3), dtype_kind="fiu").astype(np.float64)
+    d = check_array(directions, name="directions", shape=(len(o), 3), dtype_kind="fiu").astype(
+        np.float64
+    )
     return o, d
 
 
@@ -46,7 +50,9 @@ class MitsubaRayCaster:
         Reuse an existing Mitsuba scene of ``scene`` (it is moved to ``frame``).
     """
 
-    def __init__(self, scene: Scene, frame: int = 0, *, mitsuba_scene: MitsubaScene | None = None) -> None:
+    def __init__(
+        self, scene: Scene, frame: int = 0, *, mitsuba_scene: MitsubaScene | None = None
+    ) -> None:
         self.scene = scene
         self.frame = int(frame)
         self.mitsuba = mitsuba_scene or MitsubaScene(scene)
@@ -63,7 +69,9 @@ class MitsubaRayCaster:
         normal[~np.isfinite(hits.distance)] = 0.0
         return RayHits(hits.distance, self._class[hits.group], normal, self._albedo[hits.group])
 
-    def cast_triangles(self, origins: NDArray[np.float64], directions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    def cast_triangles(
+        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Distances and the global triangle index (``Scene.trimesh_at`` order; -1 = miss)."""
         o, d = _check_rays(origins, directions)
         self.mitsuba.set_frame(self.frame)
@@ -95,10 +103,14 @@ class TrimeshRayCaster:
         except Exception:  # embreex missing: trimesh's own numpy implementation
             self.intersector = trimesh.ray.ray_triangle.RayMeshIntersector(self.mesh)
 
-    def cast_triangles(self, origins: NDArray[np.float64], directions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    def cast_triangles(
+        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Distances (inf = miss) and the triangle index (-1 = miss) of the first hits."""
         o, d = _check_rays(origins, directions)
-        tri, ray, loc = self.intersector.intersects_id(o, d, multiple_hits=False, return_locations=True)  # type: ignore[attr-defined]
+        tri, ray, loc = self.intersector.intersects_id(
+            o, d, multiple_hits=False, return_locations=True
+        )  # type: ignore[attr-defined]
         distance = np.full(len(o), np.inf)
         triangle = np.full(len(o), -1, dtype=np.int64)
         if len(ray):

@@ -63,12 +63,19 @@ class Renderer:
     """
 
     def __init__(
-        self, scene: Scene, *, camera: Camera | None = None, max_depth: int = 4, integrator: str = "direct",
+        self,
+        scene: Scene,
+        *,
+        camera: Camera | None = None,
+        max_depth: int = 4,
+        integrator: str = "direct",
         mitsuba_scene: MitsubaScene | None = None,
     ) -> None:
         self.scene = scene
         self.camera = camera or Camera.kitti()
-        self.mitsuba = mitsuba_scene or MitsubaScene(scene, max_depth=max_depth, integrator=integrator)
+        self.mitsuba = mitsuba_scene or MitsubaScene(
+            scene, max_depth=max_depth, integrator=integrator
+        )
         self._class_lut = np.array([g.class_id for g in self.mitsuba.groups] + [0], dtype=np.uint8)
 
     @property
@@ -81,7 +88,9 @@ class Renderer:
         depth, group = self.mitsuba.pixel_depth(self.camera, self.scene.world_from_cam(index))
         return depth, self._class_lut[group]  # group -1 → the last entry, 0 (sky)
 
-    def render(self, index: int, *, spp: int = 16, rgb: bool = True, seed: int | None = None) -> RenderedFrame:
+    def render(
+        self, index: int, *, spp: int = 16, rgb: bool = True, seed: int | None = None
+    ) -> RenderedFrame:
         """Render frame ``index``: RGB at ``spp`` samples per pixel (if ``rgb``), depth, semantics.
 
         ``seed`` sets the Monte-Carlo seed; by default it is derived from the scene seed and index.
@@ -98,19 +107,34 @@ class Renderer:
             image = linear_to_srgb8(linear, self.scene.exposure)
         t2 = time.perf_counter()
         return RenderedFrame(
-            index=index, rgb=image, depth=depth, semantics=semantics,
-            world_from_cam=self.scene.world_from_cam(index), timings={"depth": t1 - t0, "rgb": t2 - t1},
+            index=index,
+            rgb=image,
+            depth=depth,
+            semantics=semantics,
+            world_from_cam=self.scene.world_from_cam(index),
+            timings={"depth": t1 - t0, "rgb": t2 - t1},
         )
 
 
 def render_frame(
-    scene: Scene, index: int = 0, *, camera: Camera | None = None, spp: int = 16, rgb: bool = True,
-    max_depth: int = 4, integrator: str = "direct", seed: int | None = None,
+    scene: Scene,
+    index: int = 0,
+    *,
+    camera: Camera | None = None,
+    spp: int = 16,
+    rgb: bool = True,
+    max_depth: int = 4,
+    integrator: str = "direct",
+    seed: int | None = None,
 ) -> RenderedFrame:
     """Render one frame of ``scene`` (builds a :class:`Renderer`; reuse one for many frames)."""
-    return Renderer(scene, camera=camera, max_depth=max_depth, integrator=integrator).render(index, spp=spp, rgb=rgb, seed=seed)
+    return Renderer(scene, camera=camera, max_depth=max_depth, integrator=integrator).render(
+        index, spp=spp, rgb=rgb, seed=seed
+    )
 
 
-def render_depth(scene: Scene, index: int = 0, *, camera: Camera | None = None) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
+def render_depth(
+    scene: Scene, index: int = 0, *, camera: Camera | None = None
+) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
     """Exact z-depth and semantics of one frame, without RGB."""
     return Renderer(scene, camera=camera).depth_and_semantics(index)

@@ -37,16 +37,24 @@ def register_integrators(mi: Any) -> None:
     class RsdDirect(mi.SamplingIntegrator):  # type: ignore[misc, name-defined]
         def __init__(self, props: Any) -> None:
             super().__init__(props)
-            self.ambient = mi.Color3f(props.get("ambient_r", 0.0), props.get("ambient_g", 0.0), props.get("ambient_b", 0.0))
+            self.ambient = mi.Color3f(
+                props.get("ambient_r", 0.0),
+                props.get("ambient_g", 0.0),
+                props.get("ambient_b", 0.0),
+            )
 
-        def sample(self, scene: Any, sampler: Any, ray: Any, medium: Any = None, active: Any = True) -> Any:
+        def sample(
+            self, scene: Any, sampler: Any, ray: Any, medium: Any = None, active: Any = True
+        ) -> Any:
             ray = mi.Ray3f(ray)
             active = mi.Bool(active)
             result = mi.Color3f(0.0)
             throughput = mi.Color3f(1.0)
             ctx = mi.BSDFContext()
             env = scene.environment()
-            si = scene.ray_intersect(ray, ray_flags=_surface_flags(mi), coherent=True, active=active)
+            si = scene.ray_intersect(
+                ray, ray_flags=_surface_flags(mi), coherent=True, active=active
+            )
             for hop in range(2):
                 miss = active & ~si.is_valid()
                 if env is not None:
@@ -55,18 +63,26 @@ def register_integrators(mi: Any) -> None:
                 bsdf = si.bsdf(ray)
                 delta = mi.has_flag(bsdf.flags(), mi.BSDFFlags.Delta)
                 shade = active & ~delta
-                ds, emitter_weight = scene.sample_emitter_direction(si, sampler.next_2d(shade), True, shade)
+                ds, emitter_weight = scene.sample_emitter_direction(
+                    si, sampler.next_2d(shade), True, shade
+                )
                 value = bsdf.eval(ctx, si, si.to_local(ds.d), shade)
                 albedo = bsdf.eval_diffuse_reflectance(si, shade)
-                result += dr.select(shade, throughput * (value * emitter_weight + albedo * self.ambient), 0.0)
+                result += dr.select(
+                    shade, throughput * (value * emitter_weight + albedo * self.ambient), 0.0
+                )
                 if hop == 1:
                     break
                 specular = active & delta
-                bs, weight = bsdf.sample(ctx, si, sampler.next_1d(specular), sampler.next_2d(specular), specular)
+                bs, weight = bsdf.sample(
+                    ctx, si, sampler.next_1d(specular), sampler.next_2d(specular), specular
+                )
                 throughput *= dr.select(specular, weight, 0.0)
                 ray = si.spawn_ray(si.to_world(bs.wo))
                 active = specular
-                si = scene.ray_intersect(ray, ray_flags=_surface_flags(mi), coherent=False, active=active)
+                si = scene.ray_intersect(
+                    ray, ray_flags=_surface_flags(mi), coherent=False, active=active
+                )
             return result, mi.Bool(True), []
 
         def to_string(self) -> str:
@@ -76,9 +92,16 @@ def register_integrators(mi: Any) -> None:
     _registered.add(variant)
 
 
-def integrator_dict(mi: Any, name: str, *, max_depth: int, ambient: tuple[float, float, float]) -> dict[str, Any]:
+def integrator_dict(
+    mi: Any, name: str, *, max_depth: int, ambient: tuple[float, float, float]
+) -> dict[str, Any]:
     """The Mitsuba dict of integrator ``name`` ("direct" falls back to "path" on scalar variants)."""
     if name == "direct" and not mi.variant().startswith("scalar"):
         register_integrators(mi)
-        return {"type": "rsd_direct", "ambient_r": ambient[0], "ambient_g": ambient[1], "ambient_b": ambient[2]}
+        return {
+            "type": "rsd_direct",
+            "ambient_r": ambient[0],
+            "ambient_g": ambient[1],
+            "ambient_b": ambient[2],
+        }
     return {"type": "path", "max_depth": int(max_depth)}

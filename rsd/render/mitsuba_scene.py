@@ -77,18 +77,27 @@ def _register_sensor(mi: Any) -> None:
         def set_pose(self, world_from_cam: NDArray[np.float64]) -> None:
             # OpenCV camera axes are used directly: the ray direction is built in camera frame.
             m = np.asarray(world_from_cam, dtype=np.float32)
-            self.world_from_cam = mi.Transform4f(m) if "scalar" in mi.variant() else mi.Transform4f(mi.Matrix4f(m))
+            self.world_from_cam = (
+                mi.Transform4f(m) if "scalar" in mi.variant() else mi.Transform4f(mi.Matrix4f(m))
+            )
             dr.make_opaque(self.world_from_cam)
 
-        def sample_ray(self, time: Any, sample1: Any, sample2: Any, sample3: Any, active: Any = True) -> Any:
+        def sample_ray(
+            self, time: Any, sample1: Any, sample2: Any, sample3: Any, active: Any = True
+        ) -> Any:
             fx, fy, cx, cy = self.intrinsics
             size = self.film().size()
             d = mi.Vector3f((sample2.x * size.x - cx) / fx, (sample2.y * size.y - cy) / fy, 1.0)
-            ray = mi.Ray3f(self.world_from_cam @ mi.Point3f(0.0, 0.0, 0.0), dr.normalize(self.world_from_cam @ d))
+            ray = mi.Ray3f(
+                self.world_from_cam @ mi.Point3f(0.0, 0.0, 0.0),
+                dr.normalize(self.world_from_cam @ d),
+            )
             ray.time = time
             return ray, dr.full(mi.Color3f, 1.0)
 
-        def sample_ray_differential(self, time: Any, sample1: Any, sample2: Any, sample3: Any, active: Any = True) -> Any:
+        def sample_ray_differential(
+            self, time: Any, sample1: Any, sample2: Any, sample3: Any, active: Any = True
+        ) -> Any:
             ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
             return mi.RayDifferential3f(ray), weight
 
@@ -121,7 +130,13 @@ def _bsdf(mi: Any, material: Material) -> dict[str, Any]:
     bitmap = mi.Bitmap(np.array(texture_image(material), dtype=np.float32, order="C"))
     return {
         "type": "diffuse",
-        "reflectance": {"type": "bitmap", "bitmap": bitmap, "raw": True, "wrap_mode": "repeat", "filter_type": "bilinear"},
+        "reflectance": {
+            "type": "bitmap",
+            "bitmap": bitmap,
+            "raw": True,
+            "wrap_mode": "repeat",
+            "filter_type": "bilinear",
+        },
     }
 
 
@@ -147,12 +162,19 @@ class MitsubaScene:
         self.groups = scene.groups
         self.frame = 0
         bsdfs = {g.material.name: mi.load_dict(_bsdf(mi, g.material)) for g in self.groups}
-        shapes = {g.key: self._mesh(g.key, g.vertices, g.faces, g.uv, bsdfs[g.material.name]) for g in self.groups}
+        shapes = {
+            g.key: self._mesh(g.key, g.vertices, g.faces, g.uv, bsdfs[g.material.name])
+            for g in self.groups
+        }
         sun = np.asarray(scene.sun_direction, dtype=np.float64)
         self.mi_scene = mi.load_dict(
             {
                 "type": "scene",
-                "sky": {"type": "sunsky", "sun_direction": (sun / np.linalg.norm(sun)).tolist(), "turbidity": float(scene.turbidity)},
+                "sky": {
+                    "type": "sunsky",
+                    "sun_direction": (sun / np.linalg.norm(sun)).tolist(),
+                    "turbidity": float(scene.turbidity),
+                },
                 **shapes,
             }
         )
@@ -160,11 +182,16 @@ class MitsubaScene:
         check_choice(integrator, INTEGRATORS, name="integrator")
         self.ambient = tuple(_AMBIENT_FRACTION * c / math.pi for c in self._sky_irradiance())
         self.integrator_name = integrator if not self.scalar else "path"
-        self.integrator = mi.load_dict(integrator_dict(mi, integrator, max_depth=max_depth, ambient=self.ambient))  # type: ignore[arg-type]
+        self.integrator = mi.load_dict(
+            integrator_dict(mi, integrator, max_depth=max_depth, ambient=self.ambient)
+        )  # type: ignore[arg-type]
         key_to_group = {g.key: i for i, g in enumerate(self.groups)}
         self._group_of_name = {s.id(): key_to_group[s.id()] for s in self.mi_scene.shapes()}
         if not self.scalar:
-            ids = [int(self.dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0]) for s in self.mi_scene.shapes()]
+            ids = [
+                int(self.dr.reinterpret_array(mi.UInt32, mi.ShapePtr(s))[0])
+                for s in self.mi_scene.shapes()
+            ]
             self._lut = np.full(max(ids) + 1, -1, dtype=np.int64)
             for s, i in zip(self.mi_scene.shapes(), ids):
                 self._lut[i] = self._group_of_name[s.id()]
@@ -190,22 +217,50 @@ class MitsubaScene:
             e = total / len(samples)
         else:
             it = dr.zeros(mi.Interaction3f, len(samples))
-            ds, weight = emitter.sample_direction(it, mi.Point2f(mi.Float(samples[:, 0].astype(np.float32)), mi.Float(samples[:, 1].astype(np.float32))))
-            w = np.asarray(weight, dtype=np.float64).reshape(3, -1) if np.asarray(weight).shape[0] == 3 else np.asarray(weight, dtype=np.float64).T
+            ds, weight = emitter.sample_direction(
+                it,
+                mi.Point2f(
+                    mi.Float(samples[:, 0].astype(np.float32)),
+                    mi.Float(samples[:, 1].astype(np.float32)),
+                ),
+            )
+            w = (
+                np.asarray(weight, dtype=np.float64).reshape(3, -1)
+                if np.asarray(weight).shape[0] == 3
+                else np.asarray(weight, dtype=np.float64).T
+            )
             cos = np.maximum(np.asarray(ds.d.z, dtype=np.float64), 0.0)
             e = np.nan_to_num(w * cos[None, :]).mean(axis=1)
         return float(e[0]), float(e[1]), float(e[2])
 
     # -- geometry ------------------------------------------------------------------------------
-    def _mesh(self, key: str, vertices: NDArray[np.float64], faces: NDArray[np.uint32], uv: NDArray[np.float32], bsdf: Any) -> Any:
+    def _mesh(
+        self,
+        key: str,
+        vertices: NDArray[np.float64],
+        faces: NDArray[np.uint32],
+        uv: NDArray[np.float32],
+        bsdf: Any,
+    ) -> Any:
         mi = self.mi
         props = mi.Properties()
         props["bsdf"] = bsdf
-        mesh = mi.Mesh(key, len(vertices), len(faces), props=props, has_vertex_normals=False, has_vertex_texcoords=True)
+        mesh = mi.Mesh(
+            key,
+            len(vertices),
+            len(faces),
+            props=props,
+            has_vertex_normals=False,
+            has_vertex_texcoords=True,
+        )
         p = mi.traverse(mesh)
-        p["vertex_positions"] = type(p["vertex_positions"])(np.ascontiguousarray(vertices, dtype=np.float32).ravel())
+        p["vertex_positions"] = type(p["vertex_positions"])(
+            np.ascontiguousarray(vertices, dtype=np.float32).ravel()
+        )
         p["faces"] = type(p["faces"])(np.ascontiguousarray(faces, dtype=np.uint32).ravel())
-        p["vertex_texcoords"] = type(p["vertex_texcoords"])(np.ascontiguousarray(uv, dtype=np.float32).ravel())
+        p["vertex_texcoords"] = type(p["vertex_texcoords"])(
+            np.ascontiguousarray(uv, dtype=np.float32).ravel()
+        )
         p.update()
         return mesh
 
@@ -217,7 +272,9 @@ class MitsubaScene:
         for gi in self._moving:
             g = self.groups[gi]
             key = f"{g.key}.vertex_positions"
-            self.params[key] = type(self.params[key])(np.ascontiguousarray(g.vertices_at(t), dtype=np.float32).ravel())
+            self.params[key] = type(self.params[key])(
+                np.ascontiguousarray(g.vertices_at(t), dtype=np.float32).ravel()
+            )
             self._tri_cache.pop(gi, None)
         if self._moving:
             self.params.update()
@@ -237,11 +294,17 @@ class MitsubaScene:
         """(v0, unit normal) of every triangle, groups concatenated in order, at the current frame."""
         if self._all is None or self._all[0] != self.frame:
             parts = [self._triangles(gi) for gi in range(len(self.groups))]
-            self._all = (self.frame, np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+            self._all = (
+                self.frame,
+                np.concatenate([p[0] for p in parts]),
+                np.concatenate([p[1] for p in parts]),
+            )
         return self._all[1], self._all[2]
 
     # -- ray casting ---------------------------------------------------------------------------
-    def _intersect_mitsuba(self, origins: NDArray[np.float64], directions: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    def _intersect_mitsuba(
+        self, origins: NDArray[np.float64], directions: NDArray[np.float64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         mi, dr = self.mi, self.dr
         n = len(origins)
         group = np.full(n, -1, dtype=np.int64)
@@ -262,7 +325,10 @@ class MitsubaScene:
                     group[k] = lookup[pi.shape]
                     prim[k] = pi.prim_index
             return group, prim
-        ray = mi.Ray3f(mi.Point3f(np.ascontiguousarray(origins.T, dtype=np.float32)), mi.Vector3f(np.ascontiguousarray(directions.T, dtype=np.float32)))
+        ray = mi.Ray3f(
+            mi.Point3f(np.ascontiguousarray(origins.T, dtype=np.float32)),
+            mi.Vector3f(np.ascontiguousarray(directions.T, dtype=np.float32)),
+        )
         pi = self.mi_scene.ray_intersect_preliminary(ray, coherent=True)
         valid = dr.select(pi.is_valid(), 1, 0)
         shape_id = dr.reinterpret_array(mi.UInt32, pi.shape)
@@ -289,7 +355,11 @@ class MitsubaScene:
             t_jit, group_jit, prim_jit, ok = self._refine_jit(o, d)
             t_jit = self.dr.select(ok, t_jit, np.inf)
             self.dr.eval(t_jit, group_jit, prim_jit)
-            return Hits(np.asarray(t_jit, dtype=np.float64), np.asarray(group_jit, dtype=np.int64), np.asarray(prim_jit, dtype=np.int64))
+            return Hits(
+                np.asarray(t_jit, dtype=np.float64),
+                np.asarray(group_jit, dtype=np.int64),
+                np.asarray(prim_jit, dtype=np.int64),
+            )
         group, prim = self._intersect_mitsuba(origins, directions)
         distance = np.full(len(origins), np.inf)
         sel = np.flatnonzero(group >= 0)
@@ -305,7 +375,9 @@ class MitsubaScene:
         prim = np.where(np.isfinite(distance), prim, -1)
         return Hits(distance, group, prim)
 
-    def pixel_depth(self, camera: Camera, world_from_cam: NDArray[np.float64]) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    def pixel_depth(
+        self, camera: Camera, world_from_cam: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
         """Exact z-depth and group index at every pixel centre of ``camera`` (current frame).
 
         Same arithmetic as :func:`camera_rays` + :meth:`intersect` (float64 directions and plane
@@ -350,7 +422,9 @@ class MitsubaScene:
         mi, dr = self.mi, self.dr
         U32 = mi.UInt32
         v0, nrm = self._jit_triangles()
-        ray = mi.Ray3f(mi.Point3f(*(mi.Float(c) for c in o)), mi.Vector3f(*(mi.Float(c) for c in d)))
+        ray = mi.Ray3f(
+            mi.Point3f(*(mi.Float(c) for c in o)), mi.Vector3f(*(mi.Float(c) for c in d))
+        )
         pi = self.mi_scene.ray_intersect_preliminary(ray, coherent=True)
         valid = pi.is_valid()
         group = dr.gather(mi.Int32, self._jit_lut, dr.reinterpret_array(U32, pi.shape), valid)
@@ -368,7 +442,10 @@ class MitsubaScene:
         if getattr(self, "_jit_frame", None) != self.frame:
             v0, nrm = self._all_triangles()
             F64 = self.mi.Float64
-            self._jit_tri = ([F64(np.ascontiguousarray(v0[:, k])) for k in range(3)], [F64(np.ascontiguousarray(nrm[:, k])) for k in range(3)])
+            self._jit_tri = (
+                [F64(np.ascontiguousarray(v0[:, k])) for k in range(3)],
+                [F64(np.ascontiguousarray(nrm[:, k])) for k in range(3)],
+            )
             self._jit_frame = self.frame
             if not hasattr(self, "_jit_lut"):
                 self._jit_lut = self.mi.Int32(self._lut.astype(np.int32))
@@ -390,16 +467,25 @@ class MitsubaScene:
             self._sensors[camera] = self.mi.load_dict(
                 {
                     "type": _SENSOR_PLUGIN,
-                    "fx": float(camera.fx), "fy": float(camera.fy), "cx": float(camera.cx), "cy": float(camera.cy),
+                    "fx": float(camera.fx),
+                    "fy": float(camera.fy),
+                    "cx": float(camera.cx),
+                    "cy": float(camera.cy),
                     "film": {
-                        "type": "hdrfilm", "width": camera.width, "height": camera.height,
-                        "rfilter": {"type": "box"}, "pixel_format": "rgb", "sample_border": False,
+                        "type": "hdrfilm",
+                        "width": camera.width,
+                        "height": camera.height,
+                        "rfilter": {"type": "box"},
+                        "pixel_format": "rgb",
+                        "sample_border": False,
                     },
                 }
             )
         return self._sensors[camera]
 
-    def render_rgb(self, camera: Camera, world_from_cam: NDArray[np.float64], *, spp: int, seed: int) -> NDArray[np.float32]:
+    def render_rgb(
+        self, camera: Camera, world_from_cam: NDArray[np.float64], *, spp: int, seed: int
+    ) -> NDArray[np.float32]:
         """Path-traced linear RGB, shape (H, W, 3), float32 (box filter: each pixel's own square)."""
         sensor = self.sensor(camera)
         sensor.set_pose(world_from_cam)
@@ -408,7 +494,15 @@ class MitsubaScene:
         # recording is redone each frame and Dr.Jit warns about it, for no measured gain (full
         # 1242x375 frame, 16 spp: 0.944 s median either way on 2 cores).
         if self.scalar or os.environ.get("RSD_FREEZE", "0") != "1":
-            image = _render(self.mi, self.mi_scene, sensor, self.integrator, sensor.world_from_cam, seed32, int(spp))
+            image = _render(
+                self.mi,
+                self.mi_scene,
+                sensor,
+                self.integrator,
+                sensor.world_from_cam,
+                seed32,
+                int(spp),
+            )
         else:
             # A frozen render replays the recorded kernel launch instead of re-tracing the Python
             # sensor and integrator every frame; the pose and seed are its inputs, so results are
@@ -417,12 +511,22 @@ class MitsubaScene:
             key = (camera, int(spp))
             if key not in self._frozen:
                 self._frozen[key] = self.dr.freeze(_render)
-            image = self._frozen[key](self.mi, self.mi_scene, sensor, self.integrator, sensor.world_from_cam, self.mi.UInt32(seed32), int(spp))
+            image = self._frozen[key](
+                self.mi,
+                self.mi_scene,
+                sensor,
+                self.integrator,
+                sensor.world_from_cam,
+                self.mi.UInt32(seed32),
+                int(spp),
+            )
         rgb = np.asarray(image, dtype=np.float32)
         return np.nan_to_num(rgb, nan=0.0, posinf=0.0, neginf=0.0)
 
 
-def _render(mi: Any, scene: Any, sensor: Any, integrator: Any, pose: Any, seed: Any, spp: int) -> Any:
+def _render(
+    mi: Any, scene: Any, sensor: Any, integrator: Any, pose: Any, seed: Any, spp: int
+) -> Any:
     """``mi.render`` with the sensor pose as an explicit input (so a frozen copy sees it change)."""
     del pose  # read by the sensor; passed so that freezing tracks it as an input
     return mi.render(scene, sensor=sensor, integrator=integrator, spp=spp, seed=seed)
@@ -433,7 +537,9 @@ def frame_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, 991, index]).generate_state(1)[0])
 
 
-def camera_rays(camera: Camera, world_from_cam: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def camera_rays(
+    camera: Camera, world_from_cam: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """World-frame unit rays through every pixel centre.
 
     Returns

@@ -51,8 +51,15 @@ KNOWN_VARIANTS = ("cuda_ad_rgb", "llvm_ad_rgb", "scalar_rgb")
 MIN_LLVM_MAJOR = 16
 _ENV_OVERRIDE = "RSD_MITSUBA_VARIANT"
 _ENV_CHOICE = "_RSD_MITSUBA_CHOICE"
-_LLVM_DIRS = ("/usr/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu", "/usr/lib", "/usr/local/lib",
-              "/usr/lib/llvm-*/lib", "/opt/homebrew/opt/llvm/lib", "/usr/local/opt/llvm/lib")
+_LLVM_DIRS = (
+    "/usr/lib/x86_64-linux-gnu",
+    "/usr/lib/aarch64-linux-gnu",
+    "/usr/lib",
+    "/usr/local/lib",
+    "/usr/lib/llvm-*/lib",
+    "/opt/homebrew/opt/llvm/lib",
+    "/usr/local/opt/llvm/lib",
+)
 
 
 @dataclass(frozen=True)
@@ -101,7 +108,12 @@ def _point_drjit_at_newest_llvm() -> None:
 
 
 def _cuda_usable() -> tuple[bool, str]:
-    candidates = ("/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/local/nvidia/lib64", "/usr/lib/wsl/lib")
+    candidates = (
+        "/usr/lib/x86_64-linux-gnu",
+        "/usr/lib64",
+        "/usr/local/nvidia/lib64",
+        "/usr/lib/wsl/lib",
+    )
     if ctypes.util.find_library("cuda") is None and not any(
         glob.glob(os.path.join(d, "libcuda.so*")) for d in candidates
     ):
@@ -113,7 +125,9 @@ def _cuda_usable() -> tuple[bool, str]:
         "assert float(np.asarray(x)[3]) == 6.0\n"
     )
     try:
-        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120, check=False)
+        proc = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, timeout=120, check=False
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         return False, f"CUDA probe failed ({type(exc).__name__})"
     if proc.returncode != 0:
@@ -151,10 +165,17 @@ def _probe() -> VariantChoice:
     if cuda_ok:
         return VariantChoice("cuda_ad_rgb", cuda_reason, llvm_text)
     if llvm is not None and llvm[0] >= MIN_LLVM_MAJOR:
-        path = os.environ.get("DRJIT_LIBLLVM_PATH", "loaded by drjit's own search: drjit was imported before rsd chose")
-        return VariantChoice("llvm_ad_rgb", f"{cuda_reason}; LLVM {llvm_text} ({path}) is safe", llvm_text)
+        path = os.environ.get(
+            "DRJIT_LIBLLVM_PATH",
+            "loaded by drjit's own search: drjit was imported before rsd chose",
+        )
+        return VariantChoice(
+            "llvm_ad_rgb", f"{cuda_reason}; LLVM {llvm_text} ({path}) is safe", llvm_text
+        )
     why = "no libLLVM found" if llvm is None else f"LLVM {llvm_text} is older than {MIN_LLVM_MAJOR}"
-    return VariantChoice("scalar_rgb", f"{cuda_reason}; {why}: using the slower scalar variant", llvm_text)
+    return VariantChoice(
+        "scalar_rgb", f"{cuda_reason}; {why}: using the slower scalar variant", llvm_text
+    )
 
 
 @lru_cache(maxsize=1)

@@ -52,6 +52,7 @@ __all__ = [
     "build_report",
 ]
 
+
 # -- assembly -------------------------------------------------------------------------------------
 def _check_metrics(metrics: Sequence[str] | None) -> tuple[str, ...]:
     if metrics is None:
@@ -77,13 +78,19 @@ def _intro(ctx: _Ctx, source: Path) -> list[Block]:
         Paragraph(
             f"Results store `{source.parent.name}/{source.name}`; suite {', '.join(f'**{s}**' for s in suites) or 'unknown'}; "
             f"{len(runs)} run(s); {n} frame(s)"
-            + (" (" + ", ".join(f"{k} {d}" for d, k in sorted(by_ds.items())) + ")" if by_ds else "")
+            + (
+                " (" + ", ".join(f"{k} {d}" for d, k in sorted(by_ds.items())) + ")"
+                if by_ds
+                else ""
+            )
             + f". Intervals: percentile bootstrap over frames, {BOOTSTRAP_RESAMPLES} resamples, "
             f"{100 * CONFIDENCE:g} %, seeded. Every number is read from the store; none is recomputed."
         )
     ]
     failed_tasks = len(ctx.res.failed_tasks())
-    failed_cal = sum(n for (_, status), n in ctx.res.calibration_summary().items() if status == "failed")
+    failed_cal = sum(
+        n for (_, status), n in ctx.res.calibration_summary().items() if status == "failed"
+    )
     failed_students = sum(1 for s in ctx.res.students() if s.status == "failed")
     problems = []
     if failed_tasks:
@@ -108,7 +115,9 @@ def assemble_report(
     against_name: str = "other run",
 ) -> Report:
     """The report of one store as a :class:`~rsd.report.document.Report` (no files written)."""
-    return _assemble(_Ctx(read_once(res), _check_metrics(metrics)), against=against, against_name=against_name)
+    return _assemble(
+        _Ctx(read_once(res), _check_metrics(metrics)), against=against, against_name=against_name
+    )
 
 
 def _assemble(ctx: _Ctx, *, against: Results | None, against_name: str) -> Report:
@@ -123,7 +132,9 @@ def _assemble(ctx: _Ctx, *, against: Results | None, against_name: str) -> Repor
         ctx, dataset="synthetic", anchor="pseudo-labels", title="Pseudo-label quality"
     )
     sections.append(pl)
-    sections.append(student_section(ctx, dataset="synthetic", anchor="students", title="Student quality"))
+    sections.append(
+        student_section(ctx, dataset="synthetic", anchor="students", title="Student quality")
+    )
     sections.append(paper_section(ctx))
     sections.append(stress_section(ctx, dataset="synthetic"))
     sections.append(panel_section(ctx, dataset="synthetic", setting=setting))
@@ -194,7 +205,9 @@ def _check_formats(formats: str | Sequence[str]) -> tuple[str, ...]:
     if isinstance(formats, str):
         formats = [f.strip() for f in formats.split(",") if f.strip()]
     if not formats:
-        raise RsdInputError(f"formats: expected one or more of {', '.join(REPORT_FORMATS)}, got none")
+        raise RsdInputError(
+            f"formats: expected one or more of {', '.join(REPORT_FORMATS)}, got none"
+        )
     for f in formats:
         check_choice(f, REPORT_FORMATS, name="formats")
     return tuple(dict.fromkeys(formats))

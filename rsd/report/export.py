@@ -106,7 +106,9 @@ def tables_of(report: Report) -> list[Table]:
 
 def table_csv(t: Table) -> str:
     """The table as CSV: shown text, plus a ``<header> value`` column where a column has numbers."""
-    numeric = [any(i < len(r) and r[i].value is not None for r in t.rows) for i in range(len(t.header))]
+    numeric = [
+        any(i < len(r) and r[i].value is not None for r in t.rows) for i in range(len(t.header))
+    ]
     header: list[str] = []
     for h, num in zip(t.header, numeric, strict=True):
         header += [h, f"{h} value"] if num else [h]
@@ -126,8 +128,10 @@ def table_csv(t: Table) -> str:
 
 def table_latex(t: Table) -> str:
     """The table as a LaTeX ``table`` float with booktabs rules; best cells in bold."""
-    cols = "".join("r" if any(i < len(r) and r[i].value is not None for r in t.rows) else "l"
-                   for i in range(len(t.header)))
+    cols = "".join(
+        "r" if any(i < len(r) and r[i].value is not None for r in t.rows) else "l"
+        for i in range(len(t.header))
+    )
     lines = [r"\begin{table}[htbp]", r"\centering\small"]
     if t.caption:
         lines.append(r"\caption{" + _inline(t.caption) + "}")
@@ -159,7 +163,9 @@ def _latex_blocks(blocks: list[Block]) -> list[str]:
         elif isinstance(b, Code):
             out += [r"\begin{verbatim}", b.text, r"\end{verbatim}", ""]
         elif isinstance(b, Table):
-            out += [r"\input{tables/" + b.anchor + ".tex}", ""] if b.anchor else [table_latex(b), ""]
+            out += (
+                [r"\input{tables/" + b.anchor + ".tex}", ""] if b.anchor else [table_latex(b), ""]
+            )
         elif isinstance(b, Figure):
             out += [
                 r"\begin{figure}[htbp]\centering",

@@ -82,7 +82,16 @@ _PAPER_STYLES = {
     "oracle": Style("#CC79A7", "*", ":"),
 }
 # Paul Tol's muted palette (colour-blind safe) and further markers for the other estimators.
-_OTHER_COLOURS = ("#332288", "#88CCEE", "#44AA99", "#117733", "#999933", "#DDCC77", "#882255", "#AA4499")
+_OTHER_COLOURS = (
+    "#332288",
+    "#88CCEE",
+    "#44AA99",
+    "#117733",
+    "#999933",
+    "#DDCC77",
+    "#882255",
+    "#AA4499",
+)
 _OTHER_MARKERS = ("P", "X", "h", "<", ">", "p", "d", "8", "H", "1", "2", "3")
 
 
@@ -96,8 +105,13 @@ def method_styles(methods: Iterable[str]) -> dict[str, Style]:
     for m in names & set(_PAPER_STYLES):
         out[m] = _PAPER_STYLES[m]
     for i, m in enumerate(others):
-        out[m] = Style(_OTHER_COLOURS[i % len(_OTHER_COLOURS)], _OTHER_MARKERS[i % len(_OTHER_MARKERS)],
-                       "-", 1.0, False)
+        out[m] = Style(
+            _OTHER_COLOURS[i % len(_OTHER_COLOURS)],
+            _OTHER_MARKERS[i % len(_OTHER_MARKERS)],
+            "-",
+            1.0,
+            False,
+        )
     return out
 
 
@@ -128,21 +142,52 @@ def stress_figure(curves: Sequence[StressCurve], *, metric: str) -> MplFigure:
                 st = styles[c.method]
                 x = [100 * r for r in c.rates]
                 y = [s.mean for s in c.summaries]
-                ax.plot(x, y, marker=st.marker, ms=5 if st.emphasised else 3.5, lw=st.width, ls=st.line,
-                        color=st.colour, label=c.method, alpha=1.0 if st.emphasised else 0.8,
-                        zorder=3 if st.emphasised else 2)
+                ax.plot(
+                    x,
+                    y,
+                    marker=st.marker,
+                    ms=5 if st.emphasised else 3.5,
+                    lw=st.width,
+                    ls=st.line,
+                    color=st.colour,
+                    label=c.method,
+                    alpha=1.0 if st.emphasised else 0.8,
+                    zorder=3 if st.emphasised else 2,
+                )
                 if st.emphasised:
                     ax.fill_between(
-                        x, [s.low for s in c.summaries], [s.high for s in c.summaries],
-                        color=st.colour, alpha=0.12, lw=0,
+                        x,
+                        [s.low for s in c.summaries],
+                        [s.high for s in c.summaries],
+                        color=st.colour,
+                        alpha=0.12,
+                        lw=0,
                     )
                 if c.breakdown is not None:
                     k = c.rates.index(c.breakdown)
-                    ax.plot([x[k]], [y[k]], marker="o", ms=11, mfc="none", mec="black", mew=1.2, zorder=4)
+                    ax.plot(
+                        [x[k]],
+                        [y[k]],
+                        marker="o",
+                        ms=11,
+                        mfc="none",
+                        mec="black",
+                        mew=1.2,
+                        zorder=4,
+                    )
                 if not base_drawn and all(b is not None for b in c.baseline):
                     b = styles["baseline"]
-                    ax.plot(x, c.baseline, ls=b.line, marker=b.marker, ms=4, color=b.colour, lw=1.4,
-                            label="baseline", zorder=3)
+                    ax.plot(
+                        x,
+                        c.baseline,
+                        ls=b.line,
+                        marker=b.marker,
+                        ms=4,
+                        color=b.colour,
+                        lw=1.4,
+                        label="baseline",
+                        zorder=3,
+                    )
                     base_drawn = True
             ax.set_title(f"{model} outliers, {space} fit", fontsize=9)
             ax.grid(alpha=0.3)
@@ -164,7 +209,9 @@ def _legend_entries(axes: Any) -> tuple[list[Any], list[str]]:
                 handles.append(h)
                 labels.append(lab)
     order = _plot_order(labels)
-    ranked = sorted(zip(handles, labels), key=lambda hl: (hl[1] not in _PAPER_STYLES, order.index(hl[1])))
+    ranked = sorted(
+        zip(handles, labels), key=lambda hl: (hl[1] not in _PAPER_STYLES, order.index(hl[1]))
+    )
     return [h for h, _ in ranked], [lab for _, lab in ranked]
 
 
@@ -180,15 +227,28 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
     """
     models = sorted({e.outlier_model for e in errors})
     # Only spaces with a true map to compare against (the teacher is affine in one of them).
-    spaces = space_order({e.space for e in errors if e.shift_error is not None or e.scale_error is not None})
+    spaces = space_order(
+        {e.space for e in errors if e.shift_error is not None or e.scale_error is not None}
+    )
     styles = method_styles(e.method for e in errors)
     order = _plot_order(styles)
-    rows: list[tuple[str, str | None, str]] = [("scale_error", None, "median |s/s_true − 1| (no unit)")]
-    rows += [("shift_error", sp, f"median |t − t_true| ({_SHIFT_UNIT.get(sp, 'unit of the ' + sp + ' space')}), {sp} fit")
-             for sp in spaces if any(e.space == sp and e.shift_error is not None for e in errors)]
+    rows: list[tuple[str, str | None, str]] = [
+        ("scale_error", None, "median |s/s_true − 1| (no unit)")
+    ]
+    rows += [
+        (
+            "shift_error",
+            sp,
+            f"median |t − t_true| ({_SHIFT_UNIT.get(sp, 'unit of the ' + sp + ' space')}), {sp} fit",
+        )
+        for sp in spaces
+        if any(e.space == sp and e.shift_error is not None for e in errors)
+    ]
     fig = MplFigure(figsize=(max(3.6 * len(models) + 0.8, 6.4), 2.6 * len(rows) + 1.2))
     axes = fig.subplots(len(rows), len(models), squeeze=False, sharex=True)
-    lines = sorted({(e.method, e.space) for e in errors}, key=lambda ms: (order.index(ms[0]), ms[1]))
+    lines = sorted(
+        {(e.method, e.space) for e in errors}, key=lambda ms: (order.index(ms[0]), ms[1])
+    )
     for j, model in enumerate(models):
         for row, (attr, only, label) in enumerate(rows):
             ax = axes[row][j]
@@ -198,7 +258,9 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
                 pts = sorted(
                     (e.outlier_rate, getattr(e, attr))
                     for e in errors
-                    if e.method == method and e.space == space and e.outlier_model == model
+                    if e.method == method
+                    and e.space == space
+                    and e.outlier_model == model
                     and getattr(e, attr) is not None
                 )
                 if not pts:
@@ -206,9 +268,15 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
                 st = styles[method]
                 ls = st.line if only is not None else _LINESTYLES.get(space, ":")
                 ax.plot(
-                    [100 * r for r, _ in pts], [v for _, v in pts], marker=st.marker,
-                    ms=4 if st.emphasised else 3, lw=st.width, color=st.colour, ls=ls,
-                    label=method, alpha=1.0 if st.emphasised else 0.8,
+                    [100 * r for r, _ in pts],
+                    [v for _, v in pts],
+                    marker=st.marker,
+                    ms=4 if st.emphasised else 3,
+                    lw=st.width,
+                    color=st.colour,
+                    ls=ls,
+                    label=method,
+                    alpha=1.0 if st.emphasised else 0.8,
                 )
             ax.grid(alpha=0.3)
             if row == 0:
@@ -219,7 +287,9 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
                 ax.set_ylabel(label, fontsize=8)
     handles, labels = _legend_entries(axes)
     space_keys = [Line2D([], [], color="0.3", ls=_LINESTYLES.get(sp, ":")) for sp in spaces]
-    _legend_below(fig, [*handles, *space_keys], [*labels, *(f"{sp} fit (scale row)" for sp in spaces)])
+    _legend_below(
+        fig, [*handles, *space_keys], [*labels, *(f"{sp} fit (scale row)" for sp in spaces)]
+    )
     return fig
 
 
@@ -238,11 +308,26 @@ def distance_figure(
         st = styles[method]
         x = [(lo + hi) / 2 if math.isfinite(hi) else lo * 1.25 for lo, hi, _ in pts]
         edges |= {e for lo, hi, _ in pts for e in (lo, hi) if math.isfinite(e)}
-        ax.plot(x, [s.mean for *_, s in pts], marker=st.marker, ms=5 if st.emphasised else 3.5,
-                lw=st.width, ls=st.line, color=st.colour, label=method, zorder=3 if st.emphasised else 2)
+        ax.plot(
+            x,
+            [s.mean for *_, s in pts],
+            marker=st.marker,
+            ms=5 if st.emphasised else 3.5,
+            lw=st.width,
+            ls=st.line,
+            color=st.colour,
+            label=method,
+            zorder=3 if st.emphasised else 2,
+        )
         if st.emphasised:
-            ax.fill_between(x, [s.low for *_, s in pts], [s.high for *_, s in pts], color=st.colour,
-                            alpha=0.12, lw=0)
+            ax.fill_between(
+                x,
+                [s.low for *_, s in pts],
+                [s.high for *_, s in pts],
+                color=st.colour,
+                alpha=0.12,
+                lw=0,
+            )
     for e in sorted(edges):
         ax.axvline(e, color="0.85", lw=0.8, zorder=1)
     ax.set_xlabel("exact depth (m); points at bin centres, grey lines at bin edges")
@@ -263,7 +348,10 @@ def _legend_below(fig: MplFigure, handles: list[Any], labels: list[str]) -> None
     fig.tight_layout(rect=(0, min(0.4, (0.25 * rows + 0.15) / height), 1, 1))
 
 
-_TARGET_LABEL = {"depth": "metric teacher depth (m)", "disparity": "metric teacher inverse depth (1/m)"}
+_TARGET_LABEL = {
+    "depth": "metric teacher depth (m)",
+    "disparity": "metric teacher inverse depth (1/m)",
+}
 
 
 def scatter_figure(rows: Sequence[tuple[str, Sequence[Mapping[str, Any]]]]) -> MplFigure:

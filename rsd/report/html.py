@@ -79,7 +79,9 @@ def _table(t: Table) -> str:
     parts = [f"<table{ident}>"]
     if t.caption:
         parts.append(f"<caption>{_inline(t.caption)}</caption>")
-    parts.append("<thead><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in t.header) + "</tr></thead>")
+    parts.append(
+        "<thead><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in t.header) + "</tr></thead>"
+    )
     parts.append("<tbody>")
     if not t.rows:
         parts.append(f'<tr><td colspan="{max(len(t.header), 1)}">(empty table)</td></tr>')
@@ -124,15 +126,24 @@ def _blocks(blocks: list[Block]) -> str:
         elif isinstance(b, Figure):
             out.append(_figure(b))
         elif isinstance(b, SideBySide):
-            out.append('<div class="side">' + "".join(f"<div>{_blocks([x])}</div>" for x in b.blocks) + "</div>")
+            out.append(
+                '<div class="side">'
+                + "".join(f"<div>{_blocks([x])}</div>" for x in b.blocks)
+                + "</div>"
+            )
         elif isinstance(b, Details):
-            out.append(f"<details><summary>{_inline(b.summary)}</summary>{_blocks(b.blocks)}</details>")
+            out.append(
+                f"<details><summary>{_inline(b.summary)}</summary>{_blocks(b.blocks)}</details>"
+            )
     return "\n".join(out)
 
 
 def _section(s: Section, level: int) -> str:
     h = min(level, 6)
-    body = [f'<section id="{html.escape(s.anchor)}"><h{h}>{_inline(s.title)}</h{h}>', _blocks(s.blocks)]
+    body = [
+        f'<section id="{html.escape(s.anchor)}"><h{h}>{_inline(s.title)}</h{h}>',
+        _blocks(s.blocks),
+    ]
     body += [_section(sub, level + 1) for sub in s.subsections]
     body.append("</section>")
     return "\n".join(body)
@@ -143,24 +154,27 @@ def render_html(report: Report) -> str:
     # One line of contents, so that the verdict is on the first screen.
     links = [f'<a href="#{html.escape(s.anchor)}">{_inline(s.title)}</a>' for s in report.sections]
     toc = ["<nav><strong>Contents:</strong> " + " · ".join(links) + "</nav>"]
-    return "\n".join(
-        [
-            "<!DOCTYPE html>",
-            '<html lang="en">',
-            "<head>",
-            '<meta charset="utf-8">',
-            '<meta name="viewport" content="width=device-width, initial-scale=1">',
-            f"<title>{html.escape(report.title)}</title>",
-            f"<style>{_CSS}</style>",
-            "</head>",
-            "<body>",
-            f"<h1>{_inline(report.title)}</h1>",
-            "\n".join(toc),
-            _blocks(report.intro),
-            *(_section(s, 2) for s in report.sections),
-            f"<footer>Built by rsd {html.escape(__version__)} from the results store alone; "
-            "no metric is recomputed.</footer>",
-            "</body>",
-            "</html>",
-        ]
-    ) + "\n"
+    return (
+        "\n".join(
+            [
+                "<!DOCTYPE html>",
+                '<html lang="en">',
+                "<head>",
+                '<meta charset="utf-8">',
+                '<meta name="viewport" content="width=device-width, initial-scale=1">',
+                f"<title>{html.escape(report.title)}</title>",
+                f"<style>{_CSS}</style>",
+                "</head>",
+                "<body>",
+                f"<h1>{_inline(report.title)}</h1>",
+                "\n".join(toc),
+                _blocks(report.intro),
+                *(_section(s, 2) for s in report.sections),
+                f"<footer>Built by rsd {html.escape(__version__)} from the results store alone; "
+                "no metric is recomputed.</footer>",
+                "</body>",
+                "</html>",
+            ]
+        )
+        + "\n"
+    )

@@ -81,13 +81,28 @@ def _blocks(blocks: list[Block], detached: _Detached | None = None) -> list[str]
             out += _table(b)
         elif isinstance(b, Figure):
             link = f" ([SVG](figures/{b.name}.svg))" if b.svg is not None else ""
-            out += [f"![{_text(b.alt or b.caption)}](figures/{b.file})", "", f"_{_text(b.caption)}_{link}", ""]
+            out += [
+                f"![{_text(b.alt or b.caption)}](figures/{b.file})",
+                "",
+                f"_{_text(b.caption)}_{link}",
+                "",
+            ]
         elif isinstance(b, SideBySide):
             out += _blocks(b.blocks, detached)
         elif isinstance(b, Details) and detached is not None:
-            out += [f"- {_text(b.summary)}: [in {DETAILS_FILE}]({DETAILS_FILE}#{detached.add(b)})", ""]
+            out += [
+                f"- {_text(b.summary)}: [in {DETAILS_FILE}]({DETAILS_FILE}#{detached.add(b)})",
+                "",
+            ]
         elif isinstance(b, Details):
-            out += ["<details>", f"<summary>{_text(b.summary)}</summary>", "", *_blocks(b.blocks), "</details>", ""]
+            out += [
+                "<details>",
+                f"<summary>{_text(b.summary)}</summary>",
+                "",
+                *_blocks(b.blocks),
+                "</details>",
+                "",
+            ]
     return out
 
 
@@ -129,7 +144,12 @@ def render_markdown(report: Report) -> str:
 def render_details_markdown(report: Report) -> str:
     """``details.md``: every collapsible group of the report under its own heading, in document order."""
     groups = _main(report)[1].groups
-    lines = [f"# {_text(report.title)}: details", "", "The long tables of [report.md](report.md), in the order it links them.", ""]
+    lines = [
+        f"# {_text(report.title)}: details",
+        "",
+        "The long tables of [report.md](report.md), in the order it links them.",
+        "",
+    ]
     if not groups:
         lines += ["_(the report has no detail groups)_", ""]
     for anchor, d in groups:

@@ -81,7 +81,9 @@ def choose_frames(
     return [PanelFrame(ranked[i][0], role, ranked[i][1], rank=i + 1, of=n) for role, i in chosen]
 
 
-def _pick(artifacts: Mapping[tuple[str, str, float], Path], kind: str, setting: Setting) -> Path | None:
+def _pick(
+    artifacts: Mapping[tuple[str, str, float], Path], kind: str, setting: Setting
+) -> Path | None:
     for key in ((kind, *setting), (kind, "none", 0.0)):
         if key in artifacts:
             return artifacts[key]
@@ -172,9 +174,9 @@ def panel_figure(
     for r in range(nrows):
         for c in range(ncols):
             bottom = height - top - (r + 1) * (th + title_h) + 0.02
-            axes[r, c] = fig.add_axes((
-                (gap + c * (tw + gap)) / width, bottom / height, tw / width, th / height
-            ))
+            axes[r, c] = fig.add_axes(
+                ((gap + c * (tw + gap)) / width, bottom / height, tw / width, th / height)
+            )
     depth_cmap = matplotlib.colormaps[_DEPTH_CMAP].with_extremes(bad="white")
     err_cmap = matplotlib.colormaps[_ERROR_CMAP].with_extremes(bad="white")
     norm = matplotlib.colors.Normalize(0.0, vmax)
@@ -185,8 +187,16 @@ def panel_figure(
     def tile(ax: matplotlib.axes.Axes, name: str, arr: NDArray[Any] | None, how: str) -> None:
         ax.set_title(name, fontsize=8)
         if arr is None:
-            ax.text(0.5, 0.5, "not available", ha="center", va="center", fontsize=8, color="0.4",
-                    transform=ax.transAxes)
+            ax.text(
+                0.5,
+                0.5,
+                "not available",
+                ha="center",
+                va="center",
+                fontsize=8,
+                color="0.4",
+                transform=ax.transAxes,
+            )
             return
         sub = arr[::step, ::step]
         if how == "rgb":
@@ -197,7 +207,7 @@ def panel_figure(
             ax.scatter(xs, ys, c=sub[ys, xs], cmap=depth_cmap, norm=norm, s=1.5, linewidths=0)
         elif how == "relative":
             vals = sub[sub != 0]
-            lo, hi = (np.percentile(vals, [1, 99]) if vals.size else (0.0, 1.0))
+            lo, hi = np.percentile(vals, [1, 99]) if vals.size else (0.0, 1.0)
             shown = np.where(sub != 0, sub, np.nan).astype(np.float64)
             ax.imshow(shown, cmap="Greys_r", vmin=lo, vmax=hi if hi > lo else lo + 1)
         elif how == "error":
@@ -219,10 +229,14 @@ def panel_figure(
         tile(axes[r + 1][c], f"error {name}", err, "error")
     bars = [(norm, depth_cmap, "depth (m): every metric depth map")]
     if labels:
-        bars.append((err_norm, err_cmap, "relative error |pred − gt| / gt (exact depth): every error map"))
+        bars.append(
+            (err_norm, err_cmap, "relative error |pred − gt| / gt (exact depth): every error map")
+        )
     for k, (nrm, cmap, text) in enumerate(bars):
         cax = fig.add_axes((0.2, (bar_h * (1.55 - k) - 0.1) / height, 0.6, 0.13 / height))
-        fig.colorbar(matplotlib.cm.ScalarMappable(norm=nrm, cmap=cmap), cax=cax, orientation="horizontal")
+        fig.colorbar(
+            matplotlib.cm.ScalarMappable(norm=nrm, cmap=cmap), cax=cax, orientation="horizontal"
+        )
         cax.tick_params(labelsize=7)
         cax.set_title(text, fontsize=8)
     fig.suptitle(title, fontsize=10, y=1 - 0.12 / height)

@@ -16,18 +16,27 @@ from typing import Final
 
 __all__ = [
     "PAPER_GT",
-    "PAPER_METHODS", "PAPER_PSEUDO_LABELS", "PAPER_SPACE", "PAPER_STUDENTS", "PAPER_TITLE"]
+    "PAPER_METHODS",
+    "PAPER_PSEUDO_LABELS",
+    "PAPER_SPACE",
+    "PAPER_STUDENTS",
+    "PAPER_TITLE",
+]
 
 PAPER_METHODS: Final = ("baseline", "mse", "masked_mse", "ransac", "masked_ransac")
 """The paper's five methods: the headline rows of every table and figure; other estimators come second."""
 PAPER_TITLE: Final = "paper (real KITTI)"
-PAPER_SPACE: Final = "disparity"  # the space that reproduced the paper's rows (rsd.calib.DEFAULT_SPACE)
+PAPER_SPACE: Final = (
+    "disparity"  # the space that reproduced the paper's rows (rsd.calib.DEFAULT_SPACE)
+)
 PAPER_GT: Final = "KITTI Eigen split, LiDAR-based ground truth"
 
 _COLUMNS = ("d1", "d2", "d3", "abs_rel", "rmse", "rmse_log")
 
 
-def _rows(table: dict[str, tuple[float, ...]]) -> MappingProxyType[str, MappingProxyType[str, float]]:
+def _rows(
+    table: dict[str, tuple[float, ...]],
+) -> MappingProxyType[str, MappingProxyType[str, float]]:
     return MappingProxyType(
         {m: MappingProxyType(dict(zip(_COLUMNS, vals, strict=True))) for m, vals in table.items()}
     )

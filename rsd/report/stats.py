@@ -22,7 +22,14 @@ from pathlib import Path
 
 from rsd.metrics import aggregate
 
-__all__ = ["BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "CONFIDENCE", "Summary", "cached_summaries", "summarize"]
+__all__ = [
+    "BOOTSTRAP_RESAMPLES",
+    "BOOTSTRAP_SEED",
+    "CONFIDENCE",
+    "Summary",
+    "cached_summaries",
+    "summarize",
+]
 
 BOOTSTRAP_RESAMPLES = 1000
 BOOTSTRAP_SEED = 0
@@ -77,7 +84,9 @@ def summarize(
         return None
     key = None
     if _CACHE is not None:
-        key = hashlib.sha256(repr((defined, n_resamples, level, seed)).encode("ascii")).hexdigest()[:32]
+        key = hashlib.sha256(repr((defined, n_resamples, level, seed)).encode("ascii")).hexdigest()[
+            :32
+        ]
         hit = _CACHE[0].get(key)
         if isinstance(hit, list) and len(hit) == 4:
             _CACHE[1][key] = hit

@@ -215,7 +215,9 @@ class FitBreakdown:
     error_at_max: float | None
 
 
-def fit_breakdowns(errors: Sequence[FitError], *, limit: float = FIT_BREAKDOWN) -> list[FitBreakdown]:
+def fit_breakdowns(
+    errors: Sequence[FitError], *, limit: float = FIT_BREAKDOWN
+) -> list[FitBreakdown]:
     """Fit breakdown points from :func:`fit_errors` rows (the clean fit is every model's 0 % point)."""
     by_curve: dict[CurveKey, dict[float, float]] = defaultdict(dict)
     for e in errors:

@@ -54,7 +54,9 @@ def summarize_series(
     return out
 
 
-def _best_rows(summaries: RowSummaries, rows: Sequence[RowKey], column: str, metric: str) -> set[RowKey]:
+def _best_rows(
+    summaries: RowSummaries, rows: Sequence[RowKey], column: str, metric: str
+) -> set[RowKey]:
     defined = [(r, s.mean) for r in rows if (s := summaries.get(r, {}).get(column)) is not None]
     if not defined:
         return set()
@@ -205,7 +207,9 @@ def paper_table(
                 if v is None:
                     line.append(Cell("not run" if source == "ours" else "–"))
                     continue
-                change = f"({fmt_change(v, ref)})" if ref is not None and method != "baseline" else ""
+                change = (
+                    f"({fmt_change(v, ref)})" if ref is not None and method != "baseline" else ""
+                )
                 line.append(Cell(fmt(v), v, detail=change))
             out.append(line)
     return Table(["source", "method", *(metric_label(m) for m in metrics)], out, caption, anchor)
@@ -245,5 +249,7 @@ def comparison_table(
     return Table(header, out, caption, anchor)
 
 
-def key_value_table(pairs: Iterable[tuple[str, str]], *, caption: str = "", anchor: str = "") -> Table:
+def key_value_table(
+    pairs: Iterable[tuple[str, str]], *, caption: str = "", anchor: str = ""
+) -> Table:
     return Table(["", ""], [[Cell(k), Cell(v)] for k, v in pairs], caption, anchor)

@@ -61,14 +61,28 @@ class Claim:
 PAPER_CLAIMS: tuple[Claim, ...] = (
     Claim("baseline_abs_rel", "baseline AbsRel", "0.171", "mean in 0.171 ± 0.015"),
     Claim("baseline_d1", "baseline δ1", "0.773", "mean in 0.773 ± 0.03"),
-    *(Claim(f"{m}_beats_baseline", f"{m} beats the baseline", "yes", "paired interval < 0") for m in HYBRIDS),
-    Claim("masking_helps_mse", "masked_mse beats mse", "yes (0.134 vs 0.152)", "paired interval < 0"),
-    Claim("masking_helps_ransac", "masked_ransac beats ransac", "yes (0.134 vs 0.153)", "paired interval < 0"),
+    *(
+        Claim(f"{m}_beats_baseline", f"{m} beats the baseline", "yes", "paired interval < 0")
+        for m in HYBRIDS
+    ),
+    Claim(
+        "masking_helps_mse", "masked_mse beats mse", "yes (0.134 vs 0.152)", "paired interval < 0"
+    ),
+    Claim(
+        "masking_helps_ransac",
+        "masked_ransac beats ransac",
+        "yes (0.134 vs 0.153)",
+        "paired interval < 0",
+    ),
     Claim("ransac_equals_mse", "RANSAC ≈ MSE", "0.153 vs 0.152", "|mean(ransac − mse)| ≤ 0.005"),
     Claim("mse_change", "MSE change vs baseline", "−11.1 %", "in [−14.4, −7.8] %"),
     Claim("masked_change", "masked RANSAC change vs baseline", "−21.6 %", "in [−28.1, −15.1] %"),
-    Claim("student_sign", "student on masked_ransac labels beats student on baseline labels",
-          "yes (0.115 vs 0.151)", "paired interval < 0"),
+    Claim(
+        "student_sign",
+        "student on masked_ransac labels beats student on baseline labels",
+        "yes (0.115 vs 0.151)",
+        "paired interval < 0",
+    ),
 )
 
 
@@ -87,7 +101,10 @@ class ClaimResult:
 
 
 def _per_frame(
-    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]], method: str, space: str, metric: str
+    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
+    method: str,
+    space: str,
+    metric: str,
 ) -> dict[str, float]:
     out: dict[str, float] = {}
     for k, values in series.items():
@@ -102,7 +119,10 @@ def _per_frame(
 
 
 def frame_values(
-    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]], *, metric: str, gt: str = "exact",
+    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
+    *,
+    metric: str,
+    gt: str = "exact",
     region: str = "all",
 ) -> dict[tuple[str, str], dict[str, float]]:
     """``{(method, space): {frame_id: value}}`` of one metric, ground truth and region (NULLs left out)."""
@@ -113,7 +133,9 @@ def frame_values(
     return dict(out)
 
 
-def paired_by_frame(a: Mapping[str, float], b: Mapping[str, float], *, seed: int = 0) -> PairedDifference | None:
+def paired_by_frame(
+    a: Mapping[str, float], b: Mapping[str, float], *, seed: int = 0
+) -> PairedDifference | None:
     """:func:`rsd.metrics.paired_bootstrap` of ``a − b`` over the frames both have (None if none)."""
     frames = sorted(set(a) & set(b))
     if not frames:
@@ -121,7 +143,9 @@ def paired_by_frame(a: Mapping[str, float], b: Mapping[str, float], *, seed: int
     return paired_bootstrap([a[f] for f in frames], [b[f] for f in frames], seed=seed)
 
 
-def values_by_method(values: Mapping[tuple[str, str], Mapping[str, float]]) -> dict[str, dict[str, float]]:
+def values_by_method(
+    values: Mapping[tuple[str, str], Mapping[str, float]],
+) -> dict[str, dict[str, float]]:
     """:func:`frame_values` merged over spaces: ``{method: {frame_id: value}}``."""
     out: dict[str, dict[str, float]] = defaultdict(dict)
     for (method, _), v in values.items():
@@ -136,7 +160,11 @@ def _fmt_diff(d: PairedDifference) -> str:
 def _less(claim: Claim, d: PairedDifference | None) -> ClaimResult:
     if d is None:
         return ClaimResult(claim, "—", "not measured")
-    verdict = "pass" if d.resolved and d.hi < 0 else ("fail" if d.resolved else f"not resolved at {d.n} frames")
+    verdict = (
+        "pass"
+        if d.resolved and d.hi < 0
+        else ("fail" if d.resolved else f"not resolved at {d.n} frames")
+    )
     return ClaimResult(claim, _fmt_diff(d), verdict, d)
 
 
@@ -150,12 +178,16 @@ def verdict_spaces(res: Results, *, dataset: str = "synthetic") -> list[str]:
     """Fit spaces with pseudo-label rows of the paper's hybrids: the default space first."""
     from rsd.calib import DEFAULT_SPACE
 
-    series = res.metric_series(subject="pseudo_label", dataset=dataset, metrics=["abs_rel"], setting=_CLEAN, gt="exact")
+    series = res.metric_series(
+        subject="pseudo_label", dataset=dataset, metrics=["abs_rel"], setting=_CLEAN, gt="exact"
+    )
     spaces = {k.space for k in series if k.method in HYBRIDS}
     return sorted(spaces, key=lambda s: (s != DEFAULT_SPACE, s))
 
 
-def paper_verdict(res: Results, *, space: str, dataset: str = "synthetic", gt: str = "exact", seed: int = 0) -> list[ClaimResult]:
+def paper_verdict(
+    res: Results, *, space: str, dataset: str = "synthetic", gt: str = "exact", seed: int = 0
+) -> list[ClaimResult]:
     """Every claim of :data:`PAPER_CLAIMS` measured on ``space``-space fits of the store."""
     series = res.metric_series(
         subject="pseudo_label", dataset=dataset, metrics=["abs_rel", "d1"], setting=_CLEAN, gt=gt
@@ -169,29 +201,81 @@ def paper_verdict(res: Results, *, space: str, dataset: str = "synthetic", gt: s
         return float(np.mean(list(values.values()))) if values else None
 
     base = mean(absrel["baseline"])
-    out.append(_band(claims["baseline_abs_rel"], base, 0.156, 0.186, f"{base:.4f}" if base is not None else ""))
+    out.append(
+        _band(
+            claims["baseline_abs_rel"],
+            base,
+            0.156,
+            0.186,
+            f"{base:.4f}" if base is not None else "",
+        )
+    )
     base_d1 = mean(d1)
-    out.append(_band(claims["baseline_d1"], base_d1, 0.743, 0.803, f"{base_d1:.4f}" if base_d1 is not None else ""))
+    out.append(
+        _band(
+            claims["baseline_d1"],
+            base_d1,
+            0.743,
+            0.803,
+            f"{base_d1:.4f}" if base_d1 is not None else "",
+        )
+    )
     for m in HYBRIDS:
-        out.append(_less(claims[f"{m}_beats_baseline"], paired_by_frame(absrel[m], absrel["baseline"], seed=seed)))
-    out.append(_less(claims["masking_helps_mse"], paired_by_frame(absrel["masked_mse"], absrel["mse"], seed=seed)))
-    out.append(_less(claims["masking_helps_ransac"], paired_by_frame(absrel["masked_ransac"], absrel["ransac"], seed=seed)))
+        out.append(
+            _less(
+                claims[f"{m}_beats_baseline"],
+                paired_by_frame(absrel[m], absrel["baseline"], seed=seed),
+            )
+        )
+    out.append(
+        _less(
+            claims["masking_helps_mse"],
+            paired_by_frame(absrel["masked_mse"], absrel["mse"], seed=seed),
+        )
+    )
+    out.append(
+        _less(
+            claims["masking_helps_ransac"],
+            paired_by_frame(absrel["masked_ransac"], absrel["ransac"], seed=seed),
+        )
+    )
     d = paired_by_frame(absrel["ransac"], absrel["mse"], seed=seed)
     if d is None:
         out.append(ClaimResult(claims["ransac_equals_mse"], "—", "not measured"))
     else:
-        out.append(ClaimResult(claims["ransac_equals_mse"], _fmt_diff(d), "pass" if abs(d.mean) <= 0.005 else "fail", d))
-    for key, method, lo, hi in (("mse_change", "mse", -0.144, -0.078), ("masked_change", "masked_ransac", -0.281, -0.151)):
+        out.append(
+            ClaimResult(
+                claims["ransac_equals_mse"],
+                _fmt_diff(d),
+                "pass" if abs(d.mean) <= 0.005 else "fail",
+                d,
+            )
+        )
+    for key, method, lo, hi in (
+        ("mse_change", "mse", -0.144, -0.078),
+        ("masked_change", "masked_ransac", -0.281, -0.151),
+    ):
         frames = sorted(set(absrel[method]) & set(absrel["baseline"]))
         if not frames or base is None:
             out.append(ClaimResult(claims[key], "—", "not measured"))
             continue
-        change = float(np.mean([absrel[method][f] for f in frames]) / np.mean([absrel["baseline"][f] for f in frames]) - 1.0)
+        change = float(
+            np.mean([absrel[method][f] for f in frames])
+            / np.mean([absrel["baseline"][f] for f in frames])
+            - 1.0
+        )
         out.append(_band(claims[key], change, lo, hi, f"{100 * change:+.1f} %"))
-    students = res.metric_series(subject="student", dataset=dataset, metrics=["abs_rel"], setting=None, gt=gt)
+    students = res.metric_series(
+        subject="student", dataset=dataset, metrics=["abs_rel"], setting=None, gt=gt
+    )
     by_source = values_by_method(frame_values(students, metric="abs_rel", gt=gt))
     if "masked_ransac" in by_source and "baseline" in by_source:
-        out.append(_less(claims["student_sign"], paired_by_frame(by_source["masked_ransac"], by_source["baseline"], seed=seed)))
+        out.append(
+            _less(
+                claims["student_sign"],
+                paired_by_frame(by_source["masked_ransac"], by_source["baseline"], seed=seed),
+            )
+        )
     else:
         out.append(ClaimResult(claims["student_sign"], "—", "not measured"))
     return out
@@ -215,7 +299,9 @@ def findings(results: Sequence[ClaimResult], *, space: str) -> list[str]:
     """
     by_key = {r.claim.key: r for r in results}
     out: list[str] = []
-    hybrids = [(by_key[f"{m}_beats_baseline"].diff, m) for m in HYBRIDS if f"{m}_beats_baseline" in by_key]
+    hybrids = [
+        (by_key[f"{m}_beats_baseline"].diff, m) for m in HYBRIDS if f"{m}_beats_baseline" in by_key
+    ]
     measured = [(d, m) for d, m in hybrids if d is not None]
     if measured:
         d, m = min(measured, key=lambda dm: (dm[0].mean, dm[1]))

@@ -40,8 +40,17 @@ def table_order(table: str) -> str:
     """The ``ORDER BY`` of a whole-table dump of ``table`` (:data:`TABLE_ORDER`, else ``rowid``)."""
     return TABLE_ORDER.get(table, "rowid")
 
+
 #: The bench stages, in run order (``tasks.stage``; tables and summaries list stages so).
-STAGES: tuple[str, ...] = ("render", "sensors", "teachers", "pseudo_labels", "evaluation", "student", "report")
+STAGES: tuple[str, ...] = (
+    "render",
+    "sensors",
+    "teachers",
+    "pseudo_labels",
+    "evaluation",
+    "student",
+    "report",
+)
 
 #: Datasets of ``frames.dataset`` and ``students.dataset``: rendered frames or real KITTI frames.
 DATASETS: tuple[str, ...] = ("synthetic", "kitti")

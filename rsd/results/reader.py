@@ -145,7 +145,9 @@ def _check_recognised(store: Path, conn: sqlite3.Connection, tables: frozenset[s
             f"{store}: results store schema version {version}; this rsd reads version {SCHEMA_VERSION}"
         )
     if conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 0:
-        raise RsdInputError(f"{store}: the results store holds no run yet; run 'rsd bench run' first")
+        raise RsdInputError(
+            f"{store}: the results store holds no run yet; run 'rsd bench run' first"
+        )
 
 
 def _json(text: str | None) -> dict[str, Any]:
@@ -167,17 +169,33 @@ class _MetricIndex:
     rows in the store's order.
     """
 
-    def __init__(self, rows: Iterable[tuple[Any, ...]], datasets: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self, rows: Iterable[tuple[Any, ...]], datasets: Mapping[str, str] | None = None
+    ) -> None:
         self.rows: list[tuple[Any, ...]] = []
         self.groups: dict[tuple[str, str, str, str], list[int]] = defaultdict(list)
         self.settings: dict[tuple[str, str], set[Setting]] = defaultdict(set)
         self.methods: dict[tuple[str, str], set[str]] = defaultdict(set)
         datasets = datasets or {}
         for method, space, model, rate, gt, region, metric, frame, value, subject in rows:
-            dataset = datasets.get(frame, "synthetic")  # frames absent from ``frames`` are synthetic
+            dataset = datasets.get(
+                frame, "synthetic"
+            )  # frames absent from ``frames`` are synthetic
             rate = float(rate)
             self.groups[(dataset, subject, metric, region)].append(len(self.rows))
-            self.rows.append((method, space, model, rate, gt, region, metric, frame, None if value is None else float(value)))
+            self.rows.append(
+                (
+                    method,
+                    space,
+                    model,
+                    rate,
+                    gt,
+                    region,
+                    metric,
+                    frame,
+                    None if value is None else float(value),
+                )
+            )
             pair = (dataset, subject)
             self.settings[pair].add((model, rate))
             self.methods[pair].add(method)
@@ -216,7 +234,10 @@ class Results:
         return self
 
     def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
     ) -> None:
         self.close()
 
@@ -260,7 +281,8 @@ class Results:
             "finished_at, status FROM runs ORDER BY started_at, run_id",
         )
         return [
-            RunInfo(r[0], r[1], r[2], r[3], _json(r[4]), _json(r[5]), r[6], r[7], r[8]) for r in rows
+            RunInfo(r[0], r[1], r[2], r[3], _json(r[4]), _json(r[5]), r[6], r[7], r[8])
+            for r in rows
         ]
 
     def columns(self, table: str) -> list[str]:
@@ -282,7 +304,8 @@ class Results:
     def task_counts(self) -> dict[tuple[str, str], int]:
         """Number of tasks per ``(stage, status)``."""
         rows = self._rows(
-            "tasks", "SELECT stage, status, COUNT(*) FROM tasks GROUP BY stage, status ORDER BY 1, 2"
+            "tasks",
+            "SELECT stage, status, COUNT(*) FROM tasks GROUP BY stage, status ORDER BY 1, 2",
         )
         return {(r[0], r[1]): int(r[2]) for r in rows}
 
@@ -321,7 +344,9 @@ class Results:
             return _MetricIndex([], {})
         datasets: dict[str, str] = {}
         if "frames" in self.tables:
-            datasets = dict(self._conn.execute("SELECT frame_id, dataset FROM frames WHERE dataset IS NOT NULL"))
+            datasets = dict(
+                self._conn.execute("SELECT frame_id, dataset FROM frames WHERE dataset IS NOT NULL")
+            )
         sql = (
             f"SELECT {self._method('metrics', 'm')}, m.space, m.outlier_model, m.outlier_rate, m.gt, "
             "m.region, m.metric, m.frame_id, m.value, m.subject FROM metrics m"
@@ -463,8 +488,12 @@ class Results:
             There is no table ``name`` (the message lists the tables), or the library that
             :meth:`to_pandas` / :meth:`to_arrow` needs is not installed.
         """
-        check_choice(name, sorted(t for t in self.tables if not t.startswith("sqlite_")), name="table")
-        return self.columns(name), list(self._conn.execute(f"SELECT * FROM {name} ORDER BY {table_order(name)}"))
+        check_choice(
+            name, sorted(t for t in self.tables if not t.startswith("sqlite_")), name="table"
+        )
+        return self.columns(name), list(
+            self._conn.execute(f"SELECT * FROM {name} ORDER BY {table_order(name)}")
+        )
 
     def to_pandas(self, name: str) -> Any:
         """One table as a :class:`pandas.DataFrame` (needs pandas); see :meth:`table`."""

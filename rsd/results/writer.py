@@ -78,7 +78,9 @@ class ResultsStore:
             try:
                 self.root.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
-                raise output_error(self.root, exc, action="cannot create the results directory") from exc
+                raise output_error(
+                    self.root, exc, action="cannot create the results directory"
+                ) from exc
             try:
                 self.conn = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
                 self.conn.execute("PRAGMA journal_mode=WAL")
@@ -90,7 +92,9 @@ class ResultsStore:
                     code = errno.ENOSPC
                 raise output_error(self.path, OSError(code, os.strerror(code))) from exc
             except sqlite3.DatabaseError as exc:
-                raise RsdInputError(f"{self.path}: not an rsd results store (SQLite: {exc})") from exc
+                raise RsdInputError(
+                    f"{self.path}: not an rsd results store (SQLite: {exc})"
+                ) from exc
             self._create_schema()
         self.conn.execute("PRAGMA busy_timeout=30000")
         self._columns: dict[str, list[str]] = {}
@@ -99,7 +103,10 @@ class ResultsStore:
     def _check_readable(self) -> None:
         """Refuse (read-only open) a file that is not an rsd store of this schema version."""
         try:
-            names = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            names = {
+                r[0]
+                for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+            }
             version = self.meta().get("schema_version") if "meta" in names else None
         except sqlite3.DatabaseError as exc:
             self.conn.close()
@@ -114,7 +121,9 @@ class ResultsStore:
     def _create_schema(self) -> None:
         # Every statement is CREATE ... IF NOT EXISTS: running it again is harmless. A file with
         # tables but no schema version is another program's database: refused, not extended.
-        names = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        names = {
+            r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+        }
         if names and "meta" not in names:
             raise RsdInputError(
                 f"{self.path}: an SQLite file that is not an rsd results store (tables: "
@@ -131,7 +140,8 @@ class ResultsStore:
         if found is None:
             with self.transaction():
                 self.conn.execute(
-                    "INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)", (SCHEMA_VERSION,)
+                    "INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)",
+                    (SCHEMA_VERSION,),
                 )
         elif found != SCHEMA_VERSION:
             raise RsdInputError(
@@ -202,7 +212,10 @@ class ResultsStore:
         return self
 
     def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
     ) -> None:
         self.close()
 
@@ -293,7 +306,13 @@ class ResultsStore:
         return int(n)
 
     def start_run(
-        self, *, run_id: str, suite: str, suite_hash: str, command: str, config: Mapping[str, Any],
+        self,
+        *,
+        run_id: str,
+        suite: str,
+        suite_hash: str,
+        command: str,
+        config: Mapping[str, Any],
         env: Mapping[str, Any],
     ) -> None:
         """Record a new run (status ``running``); older runs left ``running`` become ``interrupted``."""
@@ -317,7 +336,11 @@ class ResultsStore:
             )
 
     def finish_run(
-        self, run_id: str, *, status: str, stage_walls: Mapping[str, tuple[int, float, float, float]]
+        self,
+        run_id: str,
+        *,
+        status: str,
+        stage_walls: Mapping[str, tuple[int, float, float, float]],
     ) -> None:
         """Close a run: status, finish time and per stage ``(n_tasks, wall_s, task_s, cpu_s)``."""
         with self.transaction():
@@ -328,7 +351,14 @@ class ResultsStore:
             self._insert(
                 "stage_timings",
                 [
-                    {"run_id": run_id, "stage": s, "n_tasks": n, "wall_s": w, "task_s": ts, "cpu_s": c}
+                    {
+                        "run_id": run_id,
+                        "stage": s,
+                        "n_tasks": n,
+                        "wall_s": w,
+                        "task_s": ts,
+                        "cpu_s": c,
+                    }
                     for s, (n, w, ts, c) in stage_walls.items()
                 ],
             )
@@ -362,8 +392,17 @@ class ResultsStore:
         ).fetchone()
         if row is None:
             return None
-        keys = ("run_id", "suite", "suite_hash", "command", "config", "env", "started_at",
-                "finished_at", "status")
+        keys = (
+            "run_id",
+            "suite",
+            "suite_hash",
+            "command",
+            "config",
+            "env",
+            "started_at",
+            "finished_at",
+            "status",
+        )
         out = dict(zip(keys, row))
         out["config"] = json.loads(out["config"])
         out["env"] = json.loads(out["env"])
@@ -381,14 +420,18 @@ class ResultsStore:
         return sorted(rows, key=lambda r: tuple((v is None, str(type(v)), v) for v in r))
 
     # -- export -----------------------------------------------------------------------------
-    def export(self, out: str | Path, *, format: str = "csv", tables: Sequence[str] | None = None) -> list[Path]:
+    def export(
+        self, out: str | Path, *, format: str = "csv", tables: Sequence[str] | None = None
+    ) -> list[Path]:
         """Write tables to ``out/<table>.csv`` (or ``.parquet``); returns the files written.
 
         Parquet needs ``pyarrow`` (``pip install pyarrow``); without it this raises
         :class:`RsdInputError` and writes nothing.
         """
         check_choice(format, EXPORT_FORMATS, name="format")
-        names = list(tables) if tables else [t for t in self.tables() if not t.startswith("sqlite_")]
+        names = (
+            list(tables) if tables else [t for t in self.tables() if not t.startswith("sqlite_")]
+        )
         for t in names:
             check_choice(t, self.tables(), name="table")
         pa: Any = None
@@ -422,4 +465,3 @@ class ResultsStore:
             os.replace(tmp, path)
             written.append(path)
         return written
-

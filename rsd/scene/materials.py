@@ -99,7 +99,11 @@ def _asphalt(rng: np.random.Generator, wear: float) -> NDArray[np.float64]:
 
 
 def _concrete(rng: np.random.Generator, wear: float) -> NDArray[np.float64]:
-    shade = 0.85 + 0.25 * wear * (_fractal(rng, _TEX, (8, 32)) - 0.5) + 0.08 * (rng.random((_TEX, _TEX)) - 0.5)
+    shade = (
+        0.85
+        + 0.25 * wear * (_fractal(rng, _TEX, (8, 32)) - 0.5)
+        + 0.08 * (rng.random((_TEX, _TEX)) - 0.5)
+    )
     joint = np.zeros((_TEX, _TEX), dtype=bool)
     joint[:2, :] = True
     joint[:, :2] = True
@@ -180,6 +184,8 @@ def texture_image(material: Material) -> NDArray[np.float32]:
     """
     rng = np.random.default_rng(material.texture_seed)
     pattern = TEXTURE_PATTERNS[material.pattern](rng, material.wear)
-    image = np.clip(pattern * np.asarray(material.color)[None, None, :], 0.0, 1.0).astype(np.float32)
+    image = np.clip(pattern * np.asarray(material.color)[None, None, :], 0.0, 1.0).astype(
+        np.float32
+    )
     image.setflags(write=False)
     return image

@@ -92,9 +92,9 @@ class MeshGroup:
         return self.vertices + self.velocity[None, :] * time
 
 
-def box_uv(vertices: NDArray[np.float64], faces: NDArray[np.int64], scale: float) -> tuple[
-    NDArray[np.float64], NDArray[np.int64], NDArray[np.float32]
-]:
+def box_uv(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], scale: float
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float32]]:
     """Unshare vertices and give each face planar UVs along its dominant normal axis.
 
     Returns ``(vertices (3F, 3), faces (F, 3), uv (3F, 2) in tiles of ``scale`` metres)``.
@@ -162,13 +162,19 @@ class Scene:
         """Objects merged per (class, material) for static ones, per (vehicle, material) for moving."""
         buckets: dict[tuple[str, int, str], list[SceneObject]] = {}
         for obj in self.objects:
-            buckets.setdefault((obj.group if obj.moving else "", obj.class_id, obj.material.name), []).append(obj)
+            buckets.setdefault(
+                (obj.group if obj.moving else "", obj.class_id, obj.material.name), []
+            ).append(obj)
         groups = []
         for (group, class_id, material_name), objs in sorted(buckets.items()):
             verts, faces, uvs = [], [], []
             offset = 0
             for obj in objs:
-                v, f, uv = box_uv(np.asarray(obj.mesh.vertices), np.asarray(obj.mesh.faces), obj.material.texture_scale)
+                v, f, uv = box_uv(
+                    np.asarray(obj.mesh.vertices),
+                    np.asarray(obj.mesh.faces),
+                    obj.material.texture_scale,
+                )
                 verts.append(v)
                 faces.append(f + offset)
                 uvs.append(uv)
@@ -187,7 +193,9 @@ class Scene:
             )
         return groups
 
-    def trimesh_at(self, index: int) -> tuple[trimesh.Trimesh, NDArray[np.uint8], NDArray[np.int64]]:
+    def trimesh_at(
+        self, index: int
+    ) -> tuple[trimesh.Trimesh, NDArray[np.uint8], NDArray[np.int64]]:
         """All geometry at frame ``index`` as one mesh.
 
         Returns

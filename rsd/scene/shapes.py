@@ -28,7 +28,10 @@ __all__ = [
 Part = tuple[str, trimesh.Trimesh]
 
 
-def box(lo: tuple[float, float, float] | NDArray[np.float64], hi: tuple[float, float, float] | NDArray[np.float64]) -> trimesh.Trimesh:
+def box(
+    lo: tuple[float, float, float] | NDArray[np.float64],
+    hi: tuple[float, float, float] | NDArray[np.float64],
+) -> trimesh.Trimesh:
     """Axis-aligned box from corner ``lo`` to corner ``hi`` (metres)."""
     lo_a, hi_a = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
     mesh = trimesh.creation.box(extents=hi_a - lo_a)
@@ -36,7 +39,14 @@ def box(lo: tuple[float, float, float] | NDArray[np.float64], hi: tuple[float, f
     return mesh
 
 
-def cylinder(base: tuple[float, float, float], radius: float, height: float, *, axis: str = "z", sections: int = 12) -> trimesh.Trimesh:
+def cylinder(
+    base: tuple[float, float, float],
+    radius: float,
+    height: float,
+    *,
+    axis: str = "z",
+    sections: int = 12,
+) -> trimesh.Trimesh:
     """Cylinder of ``radius`` from ``base`` along +``axis`` for ``height`` metres."""
     mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
     mesh.apply_translation((0.0, 0.0, height / 2))
@@ -48,7 +58,13 @@ def cylinder(base: tuple[float, float, float], radius: float, height: float, *, 
     return mesh
 
 
-def canopy(center: tuple[float, float, float], radius: float, rng: np.random.Generator, *, squash: float = 0.85) -> trimesh.Trimesh:
+def canopy(
+    center: tuple[float, float, float],
+    radius: float,
+    rng: np.random.Generator,
+    *,
+    squash: float = 0.85,
+) -> trimesh.Trimesh:
     """A lumpy icosphere canopy: vertices pushed in/out by up to 25 % of the radius."""
     mesh = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
     v = np.asarray(mesh.vertices)
@@ -64,13 +80,24 @@ def prism_roof(lo: NDArray[np.float64], hi: NDArray[np.float64], rise: float) ->
     x1, y1, _ = hi
     ym = (y0 + y1) / 2
     v = np.array(
-        [[x0, y0, z0], [x0, y1, z0], [x0, ym, z0 + rise], [x1, y0, z0], [x1, y1, z0], [x1, ym, z0 + rise]]
+        [
+            [x0, y0, z0],
+            [x0, y1, z0],
+            [x0, ym, z0 + rise],
+            [x1, y0, z0],
+            [x1, y1, z0],
+            [x1, ym, z0 + rise],
+        ]
     )
-    f = np.array([[0, 2, 1], [3, 4, 5], [0, 3, 5], [0, 5, 2], [1, 2, 5], [1, 5, 4], [0, 1, 4], [0, 4, 3]])
+    f = np.array(
+        [[0, 2, 1], [3, 4, 5], [0, 3, 5], [0, 5, 2], [1, 2, 5], [1, 5, 4], [0, 1, 4], [0, 4, 3]]
+    )
     return trimesh.Trimesh(v, f, process=False)
 
 
-def vehicle(rng: np.random.Generator, *, x: float, y: float, heading: float, van: bool) -> list[Part]:
+def vehicle(
+    rng: np.random.Generator, *, x: float, y: float, heading: float, van: bool
+) -> list[Part]:
     """A car or van centred at ``(x, y)`` on the road, facing ``heading`` (+1 = +x, -1 = -x).
 
     Parts: ``body`` (lower body, roof, pillars), ``glass`` (a window band round the cabin),
@@ -100,9 +127,17 @@ def vehicle(rng: np.random.Generator, *, x: float, y: float, heading: float, van
     glass_top = roof - 0.08
     add("body", (cabin[0], -half_w + inset, glass_top), (cabin[1], half_w - inset, roof))
     # The glass band is a little proud of the cabin so it is the first surface hit all round.
-    add("glass", (cabin[0] - 0.02, -half_w + inset - 0.02, body_top), (cabin[1] + 0.02, half_w - inset + 0.02, glass_top))
+    add(
+        "glass",
+        (cabin[0] - 0.02, -half_w + inset - 0.02, body_top),
+        (cabin[1] + 0.02, half_w - inset + 0.02, glass_top),
+    )
     mid = 0.5 * (cabin[0] + cabin[1])
-    add("body", (mid - 0.06, -half_w + inset - 0.04, body_top), (mid + 0.06, half_w - inset + 0.04, glass_top))
+    add(
+        "body",
+        (mid - 0.06, -half_w + inset - 0.04, body_top),
+        (mid + 0.06, half_w - inset + 0.04, glass_top),
+    )
     for a in (half_l - 0.02, -half_l - 0.02):  # head and tail lights, 4 cm proud of the body
         for b in (-half_w + 0.25, half_w - 0.25):
             add("light", (a, b - 0.18, body_top - 0.25), (a + 0.04, b + 0.18, body_top - 0.1))
@@ -110,14 +145,29 @@ def vehicle(rng: np.random.Generator, *, x: float, y: float, heading: float, van
     for a in (-axle, axle):
         for b in (-half_w + 0.12, half_w - 0.12):
             tyre_y = y + heading * b
-            parts.append(("wheel", cylinder((x + heading * a, tyre_y - 0.11, radius), radius, 0.22, axis="y", sections=14)))
+            parts.append(
+                (
+                    "wheel",
+                    cylinder(
+                        (x + heading * a, tyre_y - 0.11, radius),
+                        radius,
+                        0.22,
+                        axis="y",
+                        sections=14,
+                    ),
+                )
+            )
     return parts
 
 
-def tree(rng: np.random.Generator, *, x: float, y: float, trunk_height: float, radius: float) -> list[Part]:
+def tree(
+    rng: np.random.Generator, *, x: float, y: float, trunk_height: float, radius: float
+) -> list[Part]:
     """A trunk (``trunk``) and one to three lumpy canopies (``canopy``)."""
     trunk_r = float(np.clip(0.08 * radius, 0.1, 0.35))
-    parts: list[Part] = [("trunk", cylinder((x, y, -0.1), trunk_r, trunk_height + radius * 0.6, sections=10))]
+    parts: list[Part] = [
+        ("trunk", cylinder((x, y, -0.1), trunk_r, trunk_height + radius * 0.6, sections=10))
+    ]
     for k in range(int(rng.integers(1, 4))):
         r = radius * (1.0 if k == 0 else rng.uniform(0.5, 0.75))
         dx, dy = (0.0, 0.0) if k == 0 else tuple(rng.uniform(-0.6, 0.6, 2) * radius)
@@ -151,9 +201,20 @@ def building(
     hi = np.array([x1, max(y_front, y_back), height])
     parts: list[Part] = [("wall", box(lo, hi))]
     if pitched:
-        parts.append(("roof", prism_roof(np.array([x0 - 0.3, lo[1] - 0.3, height]), np.array([x1 + 0.3, hi[1] + 0.3, height]), rng.uniform(1.5, 3.0))))
+        parts.append(
+            (
+                "roof",
+                prism_roof(
+                    np.array([x0 - 0.3, lo[1] - 0.3, height]),
+                    np.array([x1 + 0.3, hi[1] + 0.3, height]),
+                    rng.uniform(1.5, 3.0),
+                ),
+            )
+        )
     else:
-        parts.append(("roof", box((x0 - 0.1, lo[1] - 0.1, height), (x1 + 0.1, hi[1] + 0.1, height + 0.3))))
+        parts.append(
+            ("roof", box((x0 - 0.1, lo[1] - 0.1, height), (x1 + 0.1, hi[1] + 0.1, height + 0.3)))
+        )
     length = x1 - x0
     n_windows = int(max(0, (length - 0.6) // window_spacing))
     if n_windows == 0:
@@ -168,7 +229,15 @@ def building(
             xc = x0 + margin + (j + 0.5) * window_spacing
             y_a, y_b = y_front - 0.03, y_front + 0.03
             if k == 0 and j == door_at:
-                parts.append(("door", box((xc - 0.55, min(y_a, y_b) - 0.01, 0.0), (xc + 0.55, max(y_a, y_b) + 0.01, 2.2))))
+                parts.append(
+                    (
+                        "door",
+                        box(
+                            (xc - 0.55, min(y_a, y_b) - 0.01, 0.0),
+                            (xc + 0.55, max(y_a, y_b) + 0.01, 2.2),
+                        ),
+                    )
+                )
                 continue
             top = min(z0 + win_h, (k + 1) * floor_height - 0.25)
             parts.append(("glass", box((xc - width / 2, y_a, z0), (xc + width / 2, y_b, top))))
@@ -182,7 +251,13 @@ def street_light(*, x: float, y: float, height: float, toward: float) -> list[Pa
     return [
         ("pole", cylinder((x, y, -0.05), 0.08, height + 0.05, sections=10)),
         ("pole", box((x - 0.05, min(y, y_end), height - 0.1), (x + 0.05, max(y, y_end), height))),
-        ("lamp", box((x - 0.25, min(y_end, y_end - toward * 0.5), height - 0.18), (x + 0.25, max(y_end, y_end - toward * 0.5), height - 0.05))),
+        (
+            "lamp",
+            box(
+                (x - 0.25, min(y_end, y_end - toward * 0.5), height - 0.18),
+                (x + 0.25, max(y_end, y_end - toward * 0.5), height - 0.05),
+            ),
+        ),
     ]
 
 
@@ -192,9 +267,13 @@ def sign_post(rng: np.random.Generator, *, x: float, y: float) -> list[Part]:
     size = rng.uniform(0.5, 0.8)
     parts: list[Part] = [("pole", cylinder((x, y, -0.05), 0.04, top + 0.05, sections=8))]
     if rng.random() < 0.5:
-        parts.append(("sign", box((x - 0.06, y - size / 2, top - size), (x - 0.03, y + size / 2, top))))
+        parts.append(
+            ("sign", box((x - 0.06, y - size / 2, top - size), (x - 0.03, y + size / 2, top)))
+        )
     else:
-        parts.append(("sign", cylinder((x - 0.06, y, top - size / 2), size / 2, 0.03, axis="x", sections=16)))
+        parts.append(
+            ("sign", cylinder((x - 0.06, y, top - size / 2), size / 2, 0.03, axis="x", sections=16))
+        )
     return parts
 
 
@@ -202,12 +281,16 @@ def fence(*, x0: float, x1: float, y: float, height: float, pickets: bool) -> li
     """Posts every 2.5 m, two rails, and pickets every 0.2 m when ``pickets`` (``fence``)."""
     parts: list[Part] = []
     for xp in np.arange(x0, x1 + 1e-9, 2.5):
-        parts.append(("fence", box((xp - 0.05, y - 0.05, -0.05), (xp + 0.05, y + 0.05, height + 0.05))))
+        parts.append(
+            ("fence", box((xp - 0.05, y - 0.05, -0.05), (xp + 0.05, y + 0.05, height + 0.05)))
+        )
     for z in (0.25 * height, 0.8 * height):
         parts.append(("fence", box((x0, y - 0.03, z), (x1, y + 0.03, z + 0.08))))
     if pickets:
         for xp in np.arange(x0 + 0.1, x1, 0.2):
-            parts.append(("fence", box((xp - 0.04, y - 0.015, 0.05), (xp + 0.04, y + 0.015, height - 0.05))))
+            parts.append(
+                ("fence", box((xp - 0.04, y - 0.015, 0.05), (xp + 0.04, y + 0.015, height - 0.05)))
+            )
     return parts
 
 

@@ -68,10 +68,19 @@ PixelWinner = Literal["recent", "nearest"]
 CLEANING_RULES: tuple[str, ...] = ("stereo", "local")
 SWEEP_RULES: tuple[str, ...] = ("trajectory", "drive")
 
-__all__ = ["CLEANING_RULES", "SWEEP_RULES", "consistency_filter", "extend_poses", "local_agreement", "scan_annotated"]
+__all__ = [
+    "CLEANING_RULES",
+    "SWEEP_RULES",
+    "consistency_filter",
+    "extend_poses",
+    "local_agreement",
+    "scan_annotated",
+]
 
 
-def extend_poses(world_from_cam: Sequence[NDArray[np.floating]]) -> Callable[[int], NDArray[np.float64] | None]:
+def extend_poses(
+    world_from_cam: Sequence[NDArray[np.floating]],
+) -> Callable[[int], NDArray[np.float64] | None]:
     """The camera pose of any frame of a drive driven at constant motion between frames.
 
     Parameters
@@ -186,7 +195,9 @@ def local_agreement(
     d = np.asarray(depth, dtype=np.float64)
     valid = d > 0
     size = (2 * rows + 1, 2 * cols + 1)
-    hi = ndimage.maximum_filter(np.where(valid, d, -np.inf), size=size, mode="constant", cval=-np.inf)
+    hi = ndimage.maximum_filter(
+        np.where(valid, d, -np.inf), size=size, mode="constant", cval=-np.inf
+    )
     lo = ndimage.minimum_filter(np.where(valid, d, np.inf), size=size, mode="constant", cval=np.inf)
     return valid & (hi - lo <= rel_tol * lo)
 
@@ -195,11 +206,15 @@ def _stereo_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 0x57E4E0]))
 
 
-def _exact_image(caster: RayCaster, camera: Camera, world_from_cam: NDArray[np.float64]) -> NDArray[np.float32]:
+def _exact_image(
+    caster: RayCaster, camera: Camera, world_from_cam: NDArray[np.float64]
+) -> NDArray[np.float32]:
     """Exact z-depth of every pixel of ``camera`` (ray cast through the pixel centres), metres."""
     h, w = camera.shape
     rows, cols = np.divmod(np.arange(h * w), w)
-    return camera_depth_at(caster, camera, world_from_cam, rows, cols).reshape(h, w).astype(np.float32)
+    return (
+        camera_depth_at(caster, camera, world_from_cam, rows, cols).reshape(h, w).astype(np.float32)
+    )
 
 
 def scan_annotated(
@@ -306,9 +321,16 @@ def scan_annotated(
     poses = [np.asarray(p, dtype=np.float64) for p in world_from_cam]
     native = native_camera(camera, params)
     pattern = hdl64e_pattern(
-        native, azimuth_step_deg=params.azimuth_step_deg, margin_deg=params.margin_deg, layout=params.layout
+        native,
+        azimuth_step_deg=params.azimuth_step_deg,
+        margin_deg=params.margin_deg,
+        layout=params.layout,
     )
-    pose_at = extend_poses(poses) if sweeps == "trajectory" else lambda j: poses[j] if 0 <= j < n else None
+    pose_at = (
+        extend_poses(poses)
+        if sweeps == "trajectory"
+        else lambda j: poses[j] if 0 <= j < n else None
+    )
     wanted = range(index - window, index + window + 1)
     frames = [j for j in wanted if pose_at(j) is not None and (built is None or built(j))]
     complete = len(frames) == len(wanted)
@@ -338,10 +360,17 @@ def scan_annotated(
     agree = depth_spread(all_cam, native, rounding=rounding) <= agreement_rel_tol
     cleaning_facts: dict[str, Any]
     if cleaning == "stereo":
-        source = exact_depth if exact_depth is not None else _exact_image(caster_at(index), native, poses[index])
+        source = (
+            exact_depth
+            if exact_depth is not None
+            else _exact_image(caster_at(index), native, poses[index])
+        )
         disparity = stereo_disparity(source, native, stereo, _stereo_rng(seed, index))
         keep = stereo_consistent(accumulated, disparity, native, stereo)
-        cleaning_facts = {"stereo": stereo.to_dict(), "stereo_valid_fraction": float(np.mean(disparity > 0))}
+        cleaning_facts = {
+            "stereo": stereo.to_dict(),
+            "stereo_valid_fraction": float(np.mean(disparity > 0)),
+        }
     else:
         keep = consistency_filter(
             accumulated, radius=filter_radius, rel_tol=filter_rel_tol, min_support=filter_min_support,
@@ -356,8 +385,12 @@ def scan_annotated(
     disagree = (accumulated > 0) & keep & ~agree
     keep &= agree
     if np.isfinite(local_rel_tol):
-        local = local_agreement(np.where(keep, accumulated, 0.0), rows=local_rows, cols=local_cols,
-                                rel_tol=local_rel_tol)
+        local = local_agreement(
+            np.where(keep, accumulated, 0.0),
+            rows=local_rows,
+            cols=local_cols,
+            rel_tol=local_rel_tol,
+        )
     else:
         local = keep
     at_edges = keep & ~local
@@ -367,7 +400,13 @@ def scan_annotated(
     depth, flags, facts = _to_output(native_depth, {"through_glass": native_glass}, camera, params)
     through_glass = flags["through_glass"]
     parallax, exact_at = _parallax(
-        depth, exact_depth, caster_at(index), camera, poses[index], parallax_rel_tol, parallax_abs_tol
+        depth,
+        exact_depth,
+        caster_at(index),
+        camera,
+        poses[index],
+        parallax_rel_tol,
+        parallax_abs_tol,
     )
     n_b, n_a = pattern.shape
     return LidarScan(
@@ -375,7 +414,9 @@ def scan_annotated(
         parallax=parallax & ~through_glass,
         through_glass=through_glass,
         exact_depth_at_points=exact_at,
-        points_lidar=(np.concatenate(pts_lidar) if pts_lidar else np.zeros((0, 3))).astype(np.float32),
+        points_lidar=(np.concatenate(pts_lidar) if pts_lidar else np.zeros((0, 3))).astype(
+            np.float32
+        ),
         beam=(np.concatenate(beams) if beams else np.zeros(0)).astype(np.int16),
         azimuth_index=(np.concatenate(azs) if azs else np.zeros(0)).astype(np.int32),
         frame_offset=(np.concatenate(offsets) if offsets else np.zeros(0)).astype(np.int16),

@@ -43,7 +43,9 @@ class DriveLike(Protocol):
     def ray_caster(self, frame: int | str) -> RayCaster: ...
 
 
-def drive_sweeps(drive: DriveLike, frames: int | None = None) -> tuple[Callable[[int], RayCaster], Callable[[int], bool]]:
+def drive_sweeps(
+    drive: DriveLike, frames: int | None = None
+) -> tuple[Callable[[int], RayCaster], Callable[[int], bool]]:
     """The scene at any frame of ``drive``, rendered or not, and whether a frame's pose is on its road.
 
     Parameters
@@ -107,13 +109,34 @@ def scan_drive_frame(
     check_choice(mode, ("raw", "annotated"), name="mode")
     exact = drive.read_depth(index)
     if mode == "raw":
-        return scan_frame(drive.ray_caster(index), drive.camera, drive.world_from_cam(index), drive.cam_from_lidar,
-                          rng=frame_rng(seed, index), params=params, exact_depth=exact, rounding=rounding)
+        return scan_frame(
+            drive.ray_caster(index),
+            drive.camera,
+            drive.world_from_cam(index),
+            drive.cam_from_lidar,
+            rng=frame_rng(seed, index),
+            params=params,
+            exact_depth=exact,
+            rounding=rounding,
+        )
     poses = [drive.world_from_cam(i) for i in range(len(drive.frame_names))]
     caster_at, built = drive_sweeps(drive, len(poses))
-    return scan_annotated(caster_at, drive.camera, poses, drive.cam_from_lidar, index, seed=seed,
-                          window=window, params=params, exact_depth=exact, rounding=rounding, stereo=stereo,
-                          incomplete=incomplete, sweeps=sweeps, built=built)
+    return scan_annotated(
+        caster_at,
+        drive.camera,
+        poses,
+        drive.cam_from_lidar,
+        index,
+        seed=seed,
+        window=window,
+        params=params,
+        exact_depth=exact,
+        rounding=rounding,
+        stereo=stereo,
+        incomplete=incomplete,
+        sweeps=sweeps,
+        built=built,
+    )
 
 
 def scan_drive(
@@ -143,8 +166,17 @@ def scan_drive(
     per_frame: dict[str, Any] = {}
     pattern: dict[str, Any] = {}
     for i in wrap(indices) if wrap else indices:
-        scan = scan_drive_frame(drive, i, mode=mode, seed=seed, params=params, window=window, rounding=rounding,
-                                stereo=stereo, incomplete=incomplete)
+        scan = scan_drive_frame(
+            drive,
+            i,
+            mode=mode,
+            seed=seed,
+            params=params,
+            window=window,
+            rounding=rounding,
+            stereo=stereo,
+            incomplete=incomplete,
+        )
         name = drive.frame_names[i]
         write_depth(out / f"{name}.png", scan.depth, png_overflow="clip")
         write_labels(out / "parallax" / f"{name}.png", scan.parallax.astype(np.uint8) * 255)
@@ -164,9 +196,14 @@ def scan_drive(
         "params": params.to_dict(),
         "pattern": pattern,
         "density_garg_mean": float(np.mean(densities)) if densities else 0.0,
-        "density_full_mean": float(np.mean([m["density_full"] for m in per_frame.values()])) if per_frame else 0.0,
-        "parallax_fraction_mean": float(np.mean([m["parallax_pixels"] / max(1, m["pixels"]) for m in per_frame.values()]))
-        if per_frame else 0.0,
+        "density_full_mean": float(np.mean([m["density_full"] for m in per_frame.values()]))
+        if per_frame
+        else 0.0,
+        "parallax_fraction_mean": float(
+            np.mean([m["parallax_pixels"] / max(1, m["pixels"]) for m in per_frame.values()])
+        )
+        if per_frame
+        else 0.0,
         "frames": per_frame,
     }
     # Merge with frames written by earlier runs of the same settings.
@@ -175,7 +212,10 @@ def scan_drive(
         from rsd.io import read_json
 
         old = read_json(path)
-        if all(old.get(k) == record[k] for k in ("mode", "seed", "rounding", "window", "incomplete", "stereo", "params")):
+        if all(
+            old.get(k) == record[k]
+            for k in ("mode", "seed", "rounding", "window", "incomplete", "stereo", "params")
+        ):
             record["frames"] = {**old.get("frames", {}), **per_frame}
     write_json_atomic(path, record)
     return record

@@ -153,13 +153,22 @@ class LidarParams:
     def __post_init__(self) -> None:
         for name in ("glass_pass", "glass_drop", "base_drop", "dark_drop", "grazing_drop"):
             check_range(getattr(self, name), name=name, low=0.0, high=1.0)
-        check_range(self.glass_pass + self.glass_drop, name="glass_pass + glass_drop", low=0.0, high=1.0)
+        check_range(
+            self.glass_pass + self.glass_drop, name="glass_pass + glass_drop", low=0.0, high=1.0
+        )
         check_range(self.max_range, name="max_range", low=0.0, low_open=True)
         check_range(self.min_range, name="min_range", low=0.0, high=self.max_range)
-        for name in ("range_noise", "beam_offset_deg", "jitter_elevation_deg", "jitter_azimuth_deg"):
+        for name in (
+            "range_noise",
+            "beam_offset_deg",
+            "jitter_elevation_deg",
+            "jitter_azimuth_deg",
+        ):
             check_range(getattr(self, name), name=name, low=0.0)
         check_range(self.dark_albedo, name="dark_albedo", low=0.0, low_open=True)
-        check_range(self.grazing_start_deg, name="grazing_start_deg", low=0.0, high=90.0, high_open=True)
+        check_range(
+            self.grazing_start_deg, name="grazing_start_deg", low=0.0, high=90.0, high_open=True
+        )
         check_range(self.max_glass_layers, name="max_glass_layers", low=0)
         check_range(self.native_width, name="native_width", low=0)
         check_range(self.native_height, name="native_height", low=0)
@@ -190,15 +199,18 @@ class LidarParams:
 
 
 #: Named sensor settings (:meth:`LidarParams.preset`); each maps to the fields it changes.
-LIDAR_PRESETS: Registry[dict[str, Any]] = Registry.of("LiDAR preset", {
-    # KITTI's HDL-64E: 10 Hz, two laser blocks, projected at 1242x375 (the defaults).
-    "kitti": {},
-    "hdl64e-5hz": {"azimuth_step_deg": azimuth_step_at(5.0)},
-    "hdl64e-20hz": {"azimuth_step_deg": azimuth_step_at(20.0)},
-    "uniform-beams": {"layout": "uniform"},
-    # rsd's former default: 0.08 deg, projected at the output image's own resolution.
-    "dense-legacy": {"azimuth_step_deg": 0.08, "native_width": 0, "native_height": 0},
-})
+LIDAR_PRESETS: Registry[dict[str, Any]] = Registry.of(
+    "LiDAR preset",
+    {
+        # KITTI's HDL-64E: 10 Hz, two laser blocks, projected at 1242x375 (the defaults).
+        "kitti": {},
+        "hdl64e-5hz": {"azimuth_step_deg": azimuth_step_at(5.0)},
+        "hdl64e-20hz": {"azimuth_step_deg": azimuth_step_at(20.0)},
+        "uniform-beams": {"layout": "uniform"},
+        # rsd's former default: 0.08 deg, projected at the output image's own resolution.
+        "dense-legacy": {"azimuth_step_deg": 0.08, "native_width": 0, "native_height": 0},
+    },
+)
 
 
 #: KITTI's LiDAR ground-truth densities (fraction of pixels with a depth) at 1242×375, for the
@@ -234,7 +246,11 @@ def artefact_rates(
         the firings that hit a surface in range but were lost (dark, grazing, base rate, glass).
     """
     pixels = max(1, int(np.count_nonzero(depth > 0)))
-    lost = int(np.count_nonzero((status == STATUS_CODES["dropped"]) | (status == STATUS_CODES["glass_dropped"])))
+    lost = int(
+        np.count_nonzero(
+            (status == STATUS_CODES["dropped"]) | (status == STATUS_CODES["glass_dropped"])
+        )
+    )
     hit = lost + int(np.count_nonzero(status == STATUS_CODES["return"]))
     return {
         "bleeding": int(np.count_nonzero(parallax)) / pixels,
@@ -302,7 +318,9 @@ class LidarScan:
     def metadata(self) -> dict[str, Any]:
         """JSON-ready summary: density, counts, artefact rates (:func:`artefact_rates`), status
         histogram, pattern and parameters."""
-        codes = {name: int(np.count_nonzero(self.status == code)) for name, code in STATUS_CODES.items()}
+        codes = {
+            name: int(np.count_nonzero(self.status == code)) for name, code in STATUS_CODES.items()
+        }
         return {
             "mode": self.mode,
             "rounding": self.rounding,
@@ -325,12 +343,18 @@ def frame_rng(seed: int, frame_index: int) -> np.random.Generator:
     a negative index (a sweep before the drive's first frame, :func:`rsd.sensors.scan_annotated`)
     has its own stream."""
     j = int(frame_index)
-    return np.random.default_rng(np.random.SeedSequence([int(seed), abs(j), 0x11DA6] + ([1] if j < 0 else [])))
+    return np.random.default_rng(
+        np.random.SeedSequence([int(seed), abs(j), 0x11DA6] + ([1] if j < 0 else []))
+    )
 
 
 def _beam_offsets(params: LidarParams, n_beams: int) -> NDArray[np.float64]:
     rng = np.random.default_rng(np.random.SeedSequence([params.calibration_seed, 0xBEA4]))
-    return rng.normal(0.0, params.beam_offset_deg, n_beams) if params.beam_offset_deg > 0 else np.zeros(n_beams)
+    return (
+        rng.normal(0.0, params.beam_offset_deg, n_beams)
+        if params.beam_offset_deg > 0
+        else np.zeros(n_beams)
+    )
 
 
 def trace_sweep(
@@ -339,7 +363,9 @@ def trace_sweep(
     pattern: ScanPattern,
     params: LidarParams,
     rng: np.random.Generator,
-) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.uint8], NDArray[np.bool_]]:
+) -> tuple[
+    NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.uint8], NDArray[np.bool_]
+]:
     """Trace one sweep from the LiDAR's mount.
 
     Parameters
@@ -417,7 +443,8 @@ def trace_sweep(
     p_drop = (
         params.base_drop
         + params.dark_drop * np.clip(1.0 - albedo / params.dark_albedo, 0.0, 1.0)
-        + params.grazing_drop * np.clip((theta - params.grazing_start_deg) / (90.0 - params.grazing_start_deg), 0.0, 1.0)
+        + params.grazing_drop
+        * np.clip((theta - params.grazing_start_deg) / (90.0 - params.grazing_start_deg), 0.0, 1.0)
     )
     p_drop = np.clip(p_drop, 0.0, 1.0)
     drop_draw = rng.random(n)
@@ -466,7 +493,9 @@ def _pixels_of(winner: NDArray[np.int64], flags: NDArray[np.bool_]) -> NDArray[n
     return out
 
 
-def _to_cam(cam_from_lidar: NDArray[np.floating], points_lidar: NDArray[np.floating]) -> NDArray[np.float64]:
+def _to_cam(
+    cam_from_lidar: NDArray[np.floating], points_lidar: NDArray[np.floating]
+) -> NDArray[np.float64]:
     c_l = np.asarray(cam_from_lidar, dtype=np.float64)
     return np.asarray(points_lidar, dtype=np.float64) @ c_l[:3, :3].T + c_l[:3, 3]
 
@@ -562,17 +591,28 @@ def scan_frame(
     """
     gen = _resolve_rng(seed, rng)
     params = params or LidarParams()
-    w_c = check_array(world_from_cam, name="world_from_cam", shape=(4, 4), dtype_kind="fiu").astype(np.float64)
-    c_l = check_array(cam_from_lidar, name="cam_from_lidar", shape=(4, 4), dtype_kind="fiu").astype(np.float64)
+    w_c = check_array(world_from_cam, name="world_from_cam", shape=(4, 4), dtype_kind="fiu").astype(
+        np.float64
+    )
+    c_l = check_array(cam_from_lidar, name="cam_from_lidar", shape=(4, 4), dtype_kind="fiu").astype(
+        np.float64
+    )
     native = native_camera(camera, params)
     pattern = hdl64e_pattern(
-        native, azimuth_step_deg=params.azimuth_step_deg, margin_deg=params.margin_deg, layout=params.layout
+        native,
+        azimuth_step_deg=params.azimuth_step_deg,
+        margin_deg=params.margin_deg,
+        layout=params.layout,
     )
     points, beam, az_i, status, glass = trace_sweep(caster, w_c @ c_l, pattern, params, gen)
     native_depth, winner = project_points(_to_cam(c_l, points), native, rounding=rounding)
-    depth, flags, facts = _to_output(native_depth, {"through_glass": _pixels_of(winner, glass)}, camera, params)
+    depth, flags, facts = _to_output(
+        native_depth, {"through_glass": _pixels_of(winner, glass)}, camera, params
+    )
     through_glass = flags["through_glass"]
-    parallax, exact_at = _parallax(depth, exact_depth, caster, camera, w_c, parallax_rel_tol, parallax_abs_tol)
+    parallax, exact_at = _parallax(
+        depth, exact_depth, caster, camera, w_c, parallax_rel_tol, parallax_abs_tol
+    )
     return LidarScan(
         depth=depth,
         parallax=parallax & ~through_glass,

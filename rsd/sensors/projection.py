@@ -61,6 +61,7 @@ Resample = Literal["nearest", "min"]
 #: Rules of :func:`resample_sparse`.
 RESAMPLE_RULES: tuple[str, ...] = ("nearest", "min")
 
+
 def crop_density(depth: NDArray[np.floating], crop: str = "garg") -> float:
     """Fraction of pixels inside ``crop`` with a valid (> 0) depth.
 
@@ -206,11 +207,15 @@ def parallax_mask(
     d = np.asarray(lidar_depth, dtype=np.float64)
     e = np.asarray(exact_depth, dtype=np.float64)
     if d.shape != e.shape:
-        raise RsdInputError(f"lidar_depth {d.shape} and exact_depth {e.shape}: expected the same shape")
+        raise RsdInputError(
+            f"lidar_depth {d.shape} and exact_depth {e.shape}: expected the same shape"
+        )
     return (d > 0) & (e > 0) & (d > e * (1.0 + rel_tol) + abs_tol)
 
 
-def _first_per_pixel(flat: NDArray[np.int64], key: NDArray[np.floating], idx: NDArray[np.int64], size: int) -> NDArray[np.int64]:
+def _first_per_pixel(
+    flat: NDArray[np.int64], key: NDArray[np.floating], idx: NDArray[np.int64], size: int
+) -> NDArray[np.int64]:
     """``out[p]`` = the entry of ``idx`` with the smallest ``key`` among those with ``flat == p`` (−1 where none)."""
     out = np.full(size, -1, dtype=np.int64)
     if len(idx) == 0:
@@ -302,12 +307,18 @@ def edge_errors(
     d = np.asarray(lidar_depth, dtype=np.float64)
     e = np.asarray(exact_depth, dtype=np.float64)
     if d.shape != e.shape:
-        raise RsdInputError(f"lidar_depth {d.shape} and exact_depth {e.shape}: expected the same shape")
+        raise RsdInputError(
+            f"lidar_depth {d.shape} and exact_depth {e.shape}: expected the same shape"
+        )
     sky = e <= 0
     hi = ndimage.maximum_filter(np.where(sky, -np.inf, e), size=3, mode="nearest")
     lo = ndimage.minimum_filter(np.where(sky, np.inf, e), size=3, mode="nearest")
     jump = ~sky & (hi - lo > jump_m)
-    near = ndimage.maximum_filter(jump, size=2 * radius_px + 1, mode="constant") if radius_px > 0 else jump
+    near = (
+        ndimage.maximum_filter(jump, size=2 * radius_px + 1, mode="constant")
+        if radius_px > 0
+        else jump
+    )
     pts = (d > 0) & near & ~sky
     n = int(np.count_nonzero(pts))
     off = int(np.count_nonzero(pts & (np.abs(d - e) > off_m)))

@@ -157,7 +157,9 @@ def stereo_consistent(
     check : StereoCheck
     """
     z = np.asarray(depth, dtype=np.float64)
-    ds = check_array(disparity, name="disparity", shape=z.shape, dtype_kind="fiu").astype(np.float64)
+    ds = check_array(disparity, name="disparity", shape=z.shape, dtype_kind="fiu").astype(
+        np.float64
+    )
     has = z > 0
     d_lidar = np.where(has, camera.fx * check.baseline_m / np.where(has, z, 1.0), 0.0)
     return has & (ds > 0) & (np.abs(d_lidar - ds) <= check.tolerance_px)

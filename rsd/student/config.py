@@ -24,13 +24,16 @@ from rsd._validate import RsdInputError, check_range
 
 __all__ = ["LOSSES", "LOSS_NAMES", "PRESETS", "StudentConfig", "TrainConfig", "get_preset"]
 
+
 def _check_keys(cls: type, data: dict[str, Any], what: str, source: str | None) -> None:
     """Unknown keys of a settings dict are an error that names ``source`` and the known keys."""
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(data) - known)
     if unknown:
         prefix = f"{source}: " if source else ""
-        raise RsdInputError(f"{prefix}{what}: unknown keys {unknown}; known: {', '.join(sorted(known))}")
+        raise RsdInputError(
+            f"{prefix}{what}: unknown keys {unknown}; known: {', '.join(sorted(known))}"
+        )
 
 
 #: Registry of the training losses (``name -> loss(pred, label, valid)``). Its entries are lazy
@@ -40,7 +43,9 @@ LOSSES: Registry[Any] = Registry("loss")
 LOSSES.register("silog", "rsd.student.losses:silog_loss", summary="scale-invariant log loss (BTS)")
 LOSSES.register("l1", "rsd.student.losses:l1_loss", summary="mean absolute depth error")
 LOSSES.register("log_l1", "rsd.student.losses:log_l1_loss", summary="mean absolute log-depth error")
-LOSSES.register("berhu", "rsd.student.losses:berhu_loss", summary="reverse Huber (Laina et al. 2016)")
+LOSSES.register(
+    "berhu", "rsd.student.losses:berhu_loss", summary="reverse Huber (Laina et al. 2016)"
+)
 #: Names of the training losses, in registration order.
 LOSS_NAMES = LOSSES.names()
 
@@ -90,8 +95,12 @@ class StudentConfig:
         check_range(self.min_depth, name="min_depth", low=0.0, low_open=True)
         check_range(self.max_depth, name="max_depth", low=self.min_depth, low_open=True)
         check_range(
-            self.init_depth, name="init_depth", low=self.min_depth, high=self.max_depth,
-            low_open=True, high_open=True,
+            self.init_depth,
+            name="init_depth",
+            low=self.min_depth,
+            high=self.max_depth,
+            low_open=True,
+            high_open=True,
         )
         check_range(self.input_height, name="input_height", low=1)
         check_range(self.input_width, name="input_width", low=1)
@@ -108,7 +117,10 @@ class StudentConfig:
 
     def widths(self) -> list[int]:
         """Channels of the stem and of each encoder stage."""
-        return [min(self.base_width * self.width_growth**i, self.max_width) for i in range(self.levels + 1)]
+        return [
+            min(self.base_width * self.width_growth**i, self.max_width)
+            for i in range(self.levels + 1)
+        ]
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -118,7 +130,6 @@ class StudentConfig:
         """Build from a dict (a checkpoint's or ``config.json``'s); unknown keys are an error."""
         _check_keys(cls, data, "student config", source)
         return cls(**data)
-
 
 
 @dataclass(frozen=True)

@@ -92,9 +92,13 @@ def check_sample(sample: StudentSample, *, name: str | None = None) -> StudentSa
             f"{int((~np.isfinite(label)).sum())} NaN/inf pixels"
         )
     if (label < 0).any():
-        raise RsdInputError(f"{where}: label: expected depth >= 0, got minimum {float(label.min())}")
+        raise RsdInputError(
+            f"{where}: label: expected depth >= 0, got minimum {float(label.min())}"
+        )
     if not (label > 0).any():
-        raise RsdInputError(f"{where}: label: empty valid mask (no pixel > 0); expected at least one")
+        raise RsdInputError(
+            f"{where}: label: empty valid mask (no pixel > 0); expected at least one"
+        )
     return StudentSample(rgb=rgb, label=label, name=sample.name or where)
 
 
@@ -150,9 +154,16 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
         Show a progress bar while spilling.
     """
 
-    def __init__(self, source: Sequence[StudentSample] | SampleSource, *, size: tuple[int, int],
-                 preload: bool = True, spill: str | Path | None = None,
-                 names: Sequence[str] | None = None, show_progress: bool = True) -> None:
+    def __init__(
+        self,
+        source: Sequence[StudentSample] | SampleSource,
+        *,
+        size: tuple[int, int],
+        preload: bool = True,
+        spill: str | Path | None = None,
+        names: Sequence[str] | None = None,
+        show_progress: bool = True,
+    ) -> None:
         if len(source) == 0:
             raise RsdInputError("training data: expected at least one sample, got none")
         self.source = source
@@ -171,7 +182,9 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
             self._rgb = torch.stack(rgbs)
             self._label = torch.stack(labels)
 
-    def _spill(self, folder: Path, names: Sequence[str] | None, show: bool) -> tuple[np.memmap[Any, Any], np.memmap[Any, Any]]:
+    def _spill(
+        self, folder: Path, names: Sequence[str] | None, show: bool
+    ) -> tuple[np.memmap[Any, Any], np.memmap[Any, Any]]:
         import hashlib
         import json
 
@@ -194,8 +207,14 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
         rgb = np.memmap(folder / "rgb.u8", dtype=np.uint8, mode=mode, shape=(n, 3, h, w))
         label = np.memmap(folder / "label.f32", dtype=np.float32, mode=mode, shape=(n, h, w))
         if done < n:
-            for i in progress_bar(range(done, n), desc="resizing frames", total=n, initial=done, unit="frame",
-                                  disable=not show):
+            for i in progress_bar(
+                range(done, n),
+                desc="resizing frames",
+                total=n,
+                initial=done,
+                unit="frame",
+                disable=not show,
+            ):
                 r, lab = self._load(i)
                 rgb[i] = torch.round(r * 255.0).to(torch.uint8).numpy()
                 label[i] = lab.numpy()
@@ -203,9 +222,9 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
                     rgb.flush()
                     label.flush()
                     io.write_json_atomic(info_path, {**want, "done": i + 1})
-        return np.memmap(folder / "rgb.u8", dtype=np.uint8, mode="r", shape=(n, 3, h, w)), np.memmap(
-            folder / "label.f32", dtype=np.float32, mode="r", shape=(n, h, w)
-        )
+        return np.memmap(
+            folder / "rgb.u8", dtype=np.uint8, mode="r", shape=(n, 3, h, w)
+        ), np.memmap(folder / "label.f32", dtype=np.float32, mode="r", shape=(n, h, w))
 
     def _load(self, index: int) -> tuple[Tensor, Tensor]:
         sample = check_sample(self.source[index], name=None)
@@ -225,7 +244,9 @@ class StudentDataset(Dataset[tuple[Tensor, Tensor]]):
             return self._rgb[index].float() / 255.0, self._label[index]
         if self._maps is not None:
             rgb, label = self._maps
-            return torch.from_numpy(np.array(rgb[index])).float() / 255.0, torch.from_numpy(np.array(label[index]))
+            return torch.from_numpy(np.array(rgb[index])).float() / 255.0, torch.from_numpy(
+                np.array(label[index])
+            )
         return self._load(index)
 
 
@@ -246,14 +267,17 @@ class FolderSamples:
         Frame names (file stems) to use; default every PNG in ``rgb_dir``.
     """
 
-    def __init__(self, rgb_dir: str | Path, labels_dir: str | Path, *,
-                 frames: Sequence[str] | None = None) -> None:
+    def __init__(
+        self, rgb_dir: str | Path, labels_dir: str | Path, *, frames: Sequence[str] | None = None
+    ) -> None:
         self.rgb_dir = Path(rgb_dir)
         self.labels_dir = Path(labels_dir)
         if not self.rgb_dir.is_dir():
             raise RsdInputError(f"{self.rgb_dir}: expected a folder of RGB frames (*.png)")
         if not self.labels_dir.is_dir():
-            raise RsdInputError(f"{self.labels_dir}: expected a folder of labels named like the frames")
+            raise RsdInputError(
+                f"{self.labels_dir}: expected a folder of labels named like the frames"
+            )
         rgb_files = io.list_frames(self.rgb_dir, suffixes=(".png",))
         if frames is not None:
             absent = [f for f in frames if f not in rgb_files]
@@ -291,4 +315,8 @@ class FolderSamples:
 
     def describe(self) -> dict[str, Any]:
         """Where the samples come from, for the run's config."""
-        return {"rgb_dir": str(self.rgb_dir), "labels_dir": str(self.labels_dir), "frames": len(self)}
+        return {
+            "rgb_dir": str(self.rgb_dir),
+            "labels_dir": str(self.labels_dir),
+            "frames": len(self),
+        }

@@ -47,7 +47,9 @@ class StudentEvaluation:
     aggregates: dict[str, dict[str, Any]]
     config: dict[str, Any] = field(default_factory=dict)
 
-    def table(self, keys: Sequence[str] = ("abs_rel", "sq_rel", "rmse", "rmse_log", "d1", "d2", "d3")) -> str:
+    def table(
+        self, keys: Sequence[str] = ("abs_rel", "sq_rel", "rmse", "rmse_log", "d1", "d2", "d3")
+    ) -> str:
         """A Markdown table, one row per ground truth, columns = ``keys`` (means over frames)."""
         head = "| gt | frames | " + " | ".join(keys) + " |"
         sep = "|---|---:|" + "---:|" * len(keys)
@@ -107,13 +109,21 @@ def evaluate(
     if not frames:
         raise RsdInputError("images: expected at least one held-out frame, got none")
     if not gts:
-        raise RsdInputError("gts: expected at least one ground truth (e.g. 'exact', 'lidar'), got none")
-    frame_names = [str(n) for n in names] if names is not None else [str(i) for i in range(len(frames))]
+        raise RsdInputError(
+            "gts: expected at least one ground truth (e.g. 'exact', 'lidar'), got none"
+        )
+    frame_names = (
+        [str(n) for n in names] if names is not None else [str(i) for i in range(len(frames))]
+    )
     if len(frame_names) != len(frames):
-        raise RsdInputError(f"names: expected {len(frames)} names (one per frame), got {len(frame_names)}")
+        raise RsdInputError(
+            f"names: expected {len(frames)} names (one per frame), got {len(frame_names)}"
+        )
     for gt_name, maps in gts.items():
         if len(maps) != len(frames):
-            raise RsdInputError(f"gts[{gt_name!r}]: expected {len(frames)} depth maps (one per frame), got {len(maps)}")
+            raise RsdInputError(
+                f"gts[{gt_name!r}]: expected {len(frames)} depth maps (one per frame), got {len(maps)}"
+            )
     model = _as_model(model_or_run, device)
     preds = predict(model, list(frames), batch_size=batch_size, device=device)
     rows: list[dict[str, Any]] = []
@@ -127,12 +137,19 @@ def evaluate(
                     f"gts[{gt_name!r}] frame {name}: expected shape {pred.shape} (the frame's H, W), "
                     f"got {gt_arr.shape}"
                 )
-            result = metrics.compute(pred, gt_arr, crop=crop, min_depth=min_depth, max_depth=max_depth)
+            result = metrics.compute(
+                pred, gt_arr, crop=crop, min_depth=min_depth, max_depth=max_depth
+            )
             per_frame.append(result)
             rows.append({"frame": name, "gt": gt_name, **result})
         aggregates[gt_name] = metrics.aggregate(per_frame, n_boot=n_boot, seed=seed)
-    config = {"crop": crop, "min_depth": min_depth, "max_depth": max_depth, "frames": len(frames),
-              "gts": list(gts)}
+    config = {
+        "crop": crop,
+        "min_depth": min_depth,
+        "max_depth": max_depth,
+        "frames": len(frames),
+        "gts": list(gts),
+    }
     return StudentEvaluation(rows=rows, aggregates=aggregates, config=config)
 
 
@@ -145,7 +162,10 @@ def _lidar_folder(drive: Path, lidar_mode: str) -> Path:
 
 
 #: Ground-truth name → folder of a rendered drive holding it (see docs/dataset-layout.md).
-GT_SOURCES: dict[str, Callable[[Path, str], Path]] = {"exact": _exact_folder, "lidar": _lidar_folder}
+GT_SOURCES: dict[str, Callable[[Path, str], Path]] = {
+    "exact": _exact_folder,
+    "lidar": _lidar_folder,
+}
 
 
 def drive_ground_truth(drive: str | Path, gt: str, *, lidar_mode: str = "raw") -> dict[str, Path]:
@@ -209,17 +229,30 @@ def evaluate_run(
     images: list[NDArray[np.uint8]] = []
     names: list[str] = []
     maps: dict[str, list[NDArray[np.float32]]] = {g: [] for g in gt_names}
-    for name, rgb_path, gt_paths in _drive_items(drives, gt_names, lidar_mode=lidar_mode, frames=frames):
+    for name, rgb_path, gt_paths in _drive_items(
+        drives, gt_names, lidar_mode=lidar_mode, frames=frames
+    ):
         rgb = io.read_rgb(rgb_path)
         images.append(rgb)
         names.append(name)
         for g in gt_names:
             maps[g].append(io.read_depth(gt_paths[g], expected_shape=rgb.shape[:2]))
     if not images:
-        raise RsdInputError(f"{', '.join(map(str, drives))}: no frame has every ground truth {gt_names}")
+        raise RsdInputError(
+            f"{', '.join(map(str, drives))}: no frame has every ground truth {gt_names}"
+        )
     result = evaluate(
-        model, images, maps, names=names, crop=crop, min_depth=min_depth, max_depth=max_depth,
-        batch_size=batch_size, device=device, n_boot=n_boot, seed=seed,
+        model,
+        images,
+        maps,
+        names=names,
+        crop=crop,
+        min_depth=min_depth,
+        max_depth=max_depth,
+        batch_size=batch_size,
+        device=device,
+        n_boot=n_boot,
+        seed=seed,
     )
     result.config.update(run=str(run_dir), drives=[str(d) for d in drives], lidar_mode=lidar_mode)
     if out is not None:
@@ -228,7 +261,11 @@ def evaluate_run(
 
 
 def _as_drives(dataset_dirs: str | Path | Sequence[str | Path]) -> list[Path]:
-    drives = [Path(dataset_dirs)] if isinstance(dataset_dirs, str | Path) else [Path(d) for d in dataset_dirs]
+    drives = (
+        [Path(dataset_dirs)]
+        if isinstance(dataset_dirs, str | Path)
+        else [Path(d) for d in dataset_dirs]
+    )
     if not drives:
         raise RsdInputError("dataset_dirs: expected at least one rendered drive, got none")
     return drives
@@ -246,7 +283,11 @@ def _drive_items(
         rgb_files = io.list_frames(rgb_dir, suffixes=(".png",))
         gt_files = {g: drive_ground_truth(drive, g, lidar_mode=lidar_mode) for g in gt_names}
         complete = drive_frame_names(drive)
-        wanted = list(frames) if frames is not None else (complete if complete is not None else sorted(rgb_files))
+        wanted = (
+            list(frames)
+            if frames is not None
+            else (complete if complete is not None else sorted(rgb_files))
+        )
         for name in wanted:
             lacking = [g for g in gt_names if name not in gt_files[g]]
             if name not in rgb_files or lacking:
@@ -254,7 +295,9 @@ def _drive_items(
                     continue  # a frame without every ground truth is left out of the default set
                 what = "rgb" if name not in rgb_files else ", ".join(lacking)
                 raise RsdInputError(f"{drive}: frame {name} lacks {what}")
-            items.append((f"{drive.name}/{name}", rgb_files[name], {g: gt_files[g][name] for g in gt_names}))
+            items.append(
+                (f"{drive.name}/{name}", rgb_files[name], {g: gt_files[g][name] for g in gt_names})
+            )
     return items
 
 
@@ -281,9 +324,15 @@ def iter_run_predictions(
     model = load_student(model_file, device=device or "cpu")
     items = _drive_items(_as_drives(dataset_dirs), gt_names, lidar_mode=lidar_mode, frames=frames)
     for start in range(0, len(items), batch_size):
-        chunk = items[start:start + batch_size]
+        chunk = items[start : start + batch_size]
         rgbs = [io.read_rgb(rgb_path) for _, rgb_path, _ in chunk]
         preds = predict(model, rgbs, batch_size=batch_size, device=device)
         for (name, _, gt_paths), rgb, pred in zip(chunk, rgbs, preds):
             gt_path = gt_paths[gt_names[0]]
-            yield name, model_file, pred, gt_path, io.read_depth(gt_path, expected_shape=rgb.shape[:2])
+            yield (
+                name,
+                model_file,
+                pred,
+                gt_path,
+                io.read_depth(gt_path, expected_shape=rgb.shape[:2]),
+            )

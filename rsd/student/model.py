@@ -125,7 +125,9 @@ class StudentNet(nn.Module):
             skip = skips.pop()
             y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
             y = block(torch.cat([y, skip], dim=1))
-        logits = F.interpolate(self.head(y), size=x.shape[-2:], mode="bilinear", align_corners=False)
+        logits = F.interpolate(
+            self.head(y), size=x.shape[-2:], mode="bilinear", align_corners=False
+        )
         log_depth = self._log_min + self._log_range * torch.sigmoid(logits[:, 0, :height, :width])
         return torch.exp(log_depth)
 

@@ -58,17 +58,25 @@ def predict(
     single = isinstance(images, np.ndarray) and images.ndim == 3
     stacked = isinstance(images, np.ndarray) and images.ndim == 4
     if isinstance(images, np.ndarray) and not (single or stacked):
-        raise RsdInputError(f"images: expected (H, W, 3) or (N, H, W, 3) uint8, got shape {images.shape}")
+        raise RsdInputError(
+            f"images: expected (H, W, 3) or (N, H, W, 3) uint8, got shape {images.shape}"
+        )
     frames = [images] if single else list(images)
     checked = []
     for i, frame in enumerate(frames):
         arr = check_array(frame, name=f"images[{i}]", ndim=3, dtype_kind="u")
         if arr.shape[2] != 3 or arr.dtype != np.uint8:
-            raise RsdInputError(f"images[{i}]: expected (H, W, 3) uint8, got {arr.shape} {arr.dtype}")
+            raise RsdInputError(
+                f"images[{i}]: expected (H, W, 3) uint8, got {arr.shape} {arr.dtype}"
+            )
         checked.append(arr)
     size = input_size or _model_input_size(model)
     params = next(model.parameters(), None)
-    dev = torch.device(device) if device is not None else (params.device if params is not None else torch.device("cpu"))
+    dev = (
+        torch.device(device)
+        if device is not None
+        else (params.device if params is not None else torch.device("cpu"))
+    )
     was_training = model.training
     model.eval()
     outputs: list[NDArray[np.float32]] = [np.empty(0, np.float32)] * len(checked)
@@ -81,12 +89,16 @@ def predict(
             for (h, w), idx in by_size.items():
                 net_size = size or (h, w)
                 for start in range(0, len(idx), batch_size):
-                    chunk = idx[start:start + batch_size]
-                    rgb = torch.from_numpy(np.stack([checked[i] for i in chunk])).permute(0, 3, 1, 2)
+                    chunk = idx[start : start + batch_size]
+                    rgb = torch.from_numpy(np.stack([checked[i] for i in chunk])).permute(
+                        0, 3, 1, 2
+                    )
                     rgb = resize_rgb(rgb.to(dev, torch.float32) / 255.0, net_size)
                     depth = model(rgb)[:, None]
                     if tuple(depth.shape[-2:]) != (h, w):
-                        depth = F.interpolate(depth, size=(h, w), mode="bilinear", align_corners=False)
+                        depth = F.interpolate(
+                            depth, size=(h, w), mode="bilinear", align_corners=False
+                        )
                     out = depth[:, 0].float().cpu().numpy()
                     for j, i in enumerate(chunk):
                         outputs[i] = out[j]

@@ -100,6 +100,9 @@ def drive_samples(drives: str | Path | Sequence[str | Path], labels: str | Path)
     for drive in paths:
         if not (drive / "rgb").is_dir():
             raise RsdInputError(f"{drive}: expected a rendered drive with an rgb/ folder")
-        sources.append(FolderSamples(drive / "rgb", resolve_label_folder(drive, labels),
-                                     frames=drive_frame_names(drive)))
+        sources.append(
+            FolderSamples(
+                drive / "rgb", resolve_label_folder(drive, labels), frames=drive_frame_names(drive)
+            )
+        )
     return ConcatSamples(sources)

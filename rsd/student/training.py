@@ -69,8 +69,14 @@ class WarmupCosine:
     :math:`r` = ``min_lr_ratio``. Its whole state is the step counter.
     """
 
-    def __init__(self, optimizer: torch.optim.Optimizer, *, total_steps: int,
-                 warmup_steps: int, min_lr_ratio: float) -> None:
+    def __init__(
+        self,
+        optimizer: torch.optim.Optimizer,
+        *,
+        total_steps: int,
+        warmup_steps: int,
+        min_lr_ratio: float,
+    ) -> None:
         self.optimizer = optimizer
         self.total_steps = total_steps
         self.warmup_steps = warmup_steps
@@ -100,9 +106,13 @@ class WarmupCosine:
         return float(self.optimizer.param_groups[0]["lr"])
 
     def state_dict(self) -> dict[str, Any]:
-        return {"step_count": self.step_count, "total_steps": self.total_steps,
-                "warmup_steps": self.warmup_steps, "min_lr_ratio": self.min_lr_ratio,
-                "base_lrs": list(self.base_lrs)}
+        return {
+            "step_count": self.step_count,
+            "total_steps": self.total_steps,
+            "warmup_steps": self.warmup_steps,
+            "min_lr_ratio": self.min_lr_ratio,
+            "base_lrs": list(self.base_lrs),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.step_count = int(state["step_count"])
@@ -213,11 +223,11 @@ def _pick_device(device: str | torch.device | None) -> torch.device:
 
 def _batches(dataset: StudentDataset, order: Tensor, flips: Tensor, batch_size: int):
     for start in range(0, len(order), batch_size):
-        idx = order[start:start + batch_size].tolist()
+        idx = order[start : start + batch_size].tolist()
         items = [dataset[i] for i in idx]
         rgb = torch.stack([it[0] for it in items])
         label = torch.stack([it[1] for it in items])
-        flip = flips[start:start + batch_size]
+        flip = flips[start : start + batch_size]
         if bool(flip.any()):
             rgb[flip] = rgb[flip].flip(-1)
             label[flip] = label[flip].flip(-1)
@@ -292,10 +302,18 @@ def train(
     dev = _pick_device(device)
 
     indices = select_frames(len(source), config.max_frames)
-    source_names = getattr(source, "names", None)  # FolderSamples, KittiTrainSamples: record them in a spill
+    source_names = getattr(
+        source, "names", None
+    )  # FolderSamples, KittiTrainSamples: record them in a spill
     names = [str(source_names[i]) for i in indices] if source_names is not None else None
-    dataset = StudentDataset(_Subset(source, indices), size=config.model.input_size, preload=preload,
-                             spill=spill, names=names, show_progress=show_progress)
+    dataset = StudentDataset(
+        _Subset(source, indices),
+        size=config.model.input_size,
+        preload=preload,
+        spill=spill,
+        names=names,
+        show_progress=show_progress,
+    )
     n = len(dataset)
     steps_per_epoch = math.ceil(n / config.batch_size)
     total_steps = steps_per_epoch * config.epochs
@@ -303,9 +321,12 @@ def train(
 
     with _deterministic_torch(threads, dev):
         model = build_student(config.model, seed=config.seed).to(dev)
-        optimizer = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+        optimizer = torch.optim.AdamW(
+            model.parameters(), lr=config.lr, weight_decay=config.weight_decay
+        )
         schedule = WarmupCosine(
-            optimizer, total_steps=total_steps,
+            optimizer,
+            total_steps=total_steps,
             warmup_steps=max(1, round(config.warmup_fraction * total_steps)),
             min_lr_ratio=config.min_lr_ratio,
         )
@@ -314,9 +335,13 @@ def train(
         if resume and last.exists():
             state = load_checkpoint(last, kind="train_state", expected_config=config.model)
             if state.get("train_config") != config.to_dict():
-                raise RsdInputError(f"{last}: checkpoint written with other settings than {run_dir / 'config.json'}")
+                raise RsdInputError(
+                    f"{last}: checkpoint written with other settings than {run_dir / 'config.json'}"
+                )
             if state.get("frames") != n:
-                raise RsdInputError(f"{last}: checkpoint trained on {state.get('frames')} frames, expected {n}")
+                raise RsdInputError(
+                    f"{last}: checkpoint trained on {state.get('frames')} frames, expected {n}"
+                )
             model.load_state_dict(state["model"])
             optimizer.load_state_dict(state["optimizer"])
             schedule.load_state_dict(state["schedule"])
@@ -346,7 +371,9 @@ def train(
             t0 = time.perf_counter()
             bar = progress_bar(
                 _batches(dataset, order, flips, config.batch_size),
-                desc=f"epoch {epoch + 1}/{config.epochs}", total=steps_per_epoch, unit="batch",
+                desc=f"epoch {epoch + 1}/{config.epochs}",
+                total=steps_per_epoch,
+                unit="batch",
                 disable=not show_progress,
             )
             for rgb, label in bar:
@@ -368,7 +395,9 @@ def train(
                 total_loss += float(loss.item()) * rgb.shape[0]
                 seen += rgb.shape[0]
                 elapsed = time.perf_counter() - t0
-                bar.set_postfix(loss=f"{total_loss / seen:.4f}", img_s=f"{seen / max(elapsed, 1e-9):.1f}")
+                bar.set_postfix(
+                    loss=f"{total_loss / seen:.4f}", img_s=f"{seen / max(elapsed, 1e-9):.1f}"
+                )
             seconds = time.perf_counter() - t0
             record = {
                 "epoch": epoch + 1,
@@ -380,15 +409,25 @@ def train(
             }
             history.append(record)
             state_payload = model_payload(
-                model, kind="train_state",
-                optimizer=optimizer.state_dict(), schedule=schedule.state_dict(),
-                rng=_rng_states(), epoch=epoch + 1, global_step=schedule.step_count,
-                train_config=config.to_dict(), frames=n, history=history,
+                model,
+                kind="train_state",
+                optimizer=optimizer.state_dict(),
+                schedule=schedule.state_dict(),
+                rng=_rng_states(),
+                epoch=epoch + 1,
+                global_step=schedule.step_count,
+                train_config=config.to_dict(),
+                frames=n,
+                history=history,
             )
             if config.keep_checkpoints > 0:
-                save_checkpoint(run_dir / "checkpoints" / f"epoch_{epoch + 1:03d}.pt", state_payload)
+                save_checkpoint(
+                    run_dir / "checkpoints" / f"epoch_{epoch + 1:03d}.pt", state_payload
+                )
             save_checkpoint(last, state_payload)
-            if record["loss"] <= min(h["loss"] for h in history):  # the best epoch so far, ties to the newest
+            if record["loss"] <= min(
+                h["loss"] for h in history
+            ):  # the best epoch so far, ties to the newest
                 save_checkpoint(run_dir / "best.pt", state_payload)
             _write_log(run_dir / "log.jsonl", history)
             _prune(run_dir / "checkpoints", config.keep_checkpoints)

@@ -9,7 +9,9 @@ from scipy import ndimage
 __all__ = ["guided_filter", "smooth_field"]
 
 
-def smooth_field(shape: tuple[int, int], scale_px: float, rng: np.random.Generator) -> NDArray[np.float64]:
+def smooth_field(
+    shape: tuple[int, int], scale_px: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
     """A zero-mean, unit-std Gaussian random field with correlation length ``scale_px`` pixels.
 
     White noise on a grid 8× coarser than ``shape`` is blurred (sigma ``scale_px/8`` cells) and
@@ -18,7 +20,9 @@ def smooth_field(shape: tuple[int, int], scale_px: float, rng: np.random.Generat
     h, w = shape
     step = 8
     gh, gw = h // step + 2, w // step + 2
-    coarse = ndimage.gaussian_filter(rng.standard_normal((gh, gw)), max(scale_px / step, 0.5), mode="reflect")
+    coarse = ndimage.gaussian_filter(
+        rng.standard_normal((gh, gw)), max(scale_px / step, 0.5), mode="reflect"
+    )
     coarse = (coarse - coarse.mean()) / max(float(coarse.std()), 1e-12)
     rows = np.arange(h) / step
     cols = np.arange(w) / step
@@ -37,4 +41,6 @@ def guided_filter(image: NDArray[np.float64], radius: int, eps: float) -> NDArra
     var = np.maximum(ndimage.uniform_filter(image * image, size, mode="reflect") - mean * mean, 0.0)
     a = var / (var + eps)
     b = (1.0 - a) * mean
-    return ndimage.uniform_filter(a, size, mode="reflect") * image + ndimage.uniform_filter(b, size, mode="reflect")
+    return ndimage.uniform_filter(a, size, mode="reflect") * image + ndimage.uniform_filter(
+        b, size, mode="reflect"
+    )

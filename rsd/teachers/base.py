@@ -124,7 +124,9 @@ class Teacher(Protocol):
         """Predict one frame; ``seed`` is the run seed (emulators derive the frame's from it)."""
         ...
 
-    def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
+    def predict_batch(
+        self, frames: Sequence[TeacherFrame], *, seed: int = 0
+    ) -> list[TeacherOutput]:
         """Predict several frames (models batch them; emulators loop)."""
         ...
 

@@ -67,15 +67,22 @@ class FilesTeacher:
         if not self.folder.is_dir():
             raise RsdInputError(f"files teacher: {self.folder} is not a folder of predictions")
         self.kind: Literal["metric", "relative"] = kind
-        self.space: Literal["depth", "disparity"] = space or ("depth" if kind == "metric" else "disparity")
+        self.space: Literal["depth", "disparity"] = space or (
+            "depth" if kind == "metric" else "disparity"
+        )
         check_choice(self.space, ("depth", "disparity"), name="space")
         if kind == "metric" and self.space != "depth":
             raise RsdInputError("files teacher: metric predictions are depth (space='depth')")
         self.size_policy = size_policy
 
     def params(self) -> dict[str, Any]:
-        return {"teacher": self.name, "folder": str(self.folder), "kind": self.kind, "space": self.space,
-                "size_policy": self.size_policy}
+        return {
+            "teacher": self.name,
+            "folder": str(self.folder),
+            "kind": self.kind,
+            "space": self.space,
+            "size_policy": self.size_policy,
+        }
 
     def path_for(self, name: str) -> Path:
         """The prediction file of frame ``name``; a clear error when there is none."""
@@ -105,12 +112,15 @@ class FilesTeacher:
                     f"{want[0]}x{want[1]}; pass size_policy='resize' to resize it"
                 )
             warnings.warn(
-                f"{path}: resized prediction from {pred.shape} to {want}", PredictionResizedWarning, stacklevel=2
+                f"{path}: resized prediction from {pred.shape} to {want}",
+                PredictionResizedWarning,
+                stacklevel=2,
             )
             info["resized_from"] = list(pred.shape)
             pred = resize_prediction(pred, want)
         return TeacherOutput(pred.astype(np.float32), self.kind, self.space, info=info)
 
-    def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
+    def predict_batch(
+        self, frames: Sequence[TeacherFrame], *, seed: int = 0
+    ) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
-

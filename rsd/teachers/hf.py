@@ -41,13 +41,19 @@ def _resized_size(h: int, w: int, size: int, multiple: int) -> tuple[int, int]:
 
 
 def preprocess(
-    rgb: NDArray[np.uint8], *, size: int = 518, multiple: int = 14,
-    mean: Sequence[float] = _MEAN, std: Sequence[float] = _STD,
+    rgb: NDArray[np.uint8],
+    *,
+    size: int = 518,
+    multiple: int = 14,
+    mean: Sequence[float] = _MEAN,
+    std: Sequence[float] = _STD,
 ) -> NDArray[np.float32]:
     """RGB (H, W, 3) uint8 → normalised (3, h, w) float32 network input (see module docstring)."""
     h, w = rgb.shape[:2]
     nh, nw = _resized_size(h, w, size, multiple)
-    img = Image.fromarray(np.asarray(rgb, dtype=np.uint8)).resize((nw, nh), Image.Resampling.BICUBIC)
+    img = Image.fromarray(np.asarray(rgb, dtype=np.uint8)).resize(
+        (nw, nh), Image.Resampling.BICUBIC
+    )
     scaled = np.asarray(img, dtype=np.float32) / np.float32(255.0)
     normalised = (scaled - np.asarray(mean, dtype=np.float32)) / np.asarray(std, dtype=np.float32)
     return np.ascontiguousarray(normalised.transpose(2, 0, 1), dtype=np.float32)
@@ -96,8 +102,12 @@ class TransformersTeacher:
 
         self.model_name = str(model)
         try:
-            config = AutoConfig.from_pretrained(self.model_name, local_files_only=True, cache_dir=cache_dir)
-            net = AutoModelForDepthEstimation.from_pretrained(self.model_name, local_files_only=True, cache_dir=cache_dir)
+            config = AutoConfig.from_pretrained(
+                self.model_name, local_files_only=True, cache_dir=cache_dir
+            )
+            net = AutoModelForDepthEstimation.from_pretrained(
+                self.model_name, local_files_only=True, cache_dir=cache_dir
+            )
         except (OSError, ValueError) as exc:
             raise RsdInputError(
                 f"transformers teacher: model {self.model_name!r} is neither a local folder nor in the local "
@@ -115,7 +125,9 @@ class TransformersTeacher:
         declared = getattr(config, "depth_estimation_type", None)
         resolved = (declared or "relative") if output == "auto" else output
         self.kind: Literal["metric", "relative"] = "metric" if resolved == "metric" else "relative"
-        self.space: Literal["depth", "disparity"] = "depth" if self.kind == "metric" else "disparity"
+        self.space: Literal["depth", "disparity"] = (
+            "depth" if self.kind == "metric" else "disparity"
+        )
         self.batch_size = batch_size
         pre = self._preprocessor_config()
         size_cfg = pre.get("size", {})
@@ -133,14 +145,23 @@ class TransformersTeacher:
         return {}
 
     def params(self) -> dict[str, Any]:
-        return {"teacher": self.name, "model": self.model_name, "kind": self.kind, "space": self.space,
-                "device": self.device, "batch_size": self.batch_size, "input_size": self.input_size,
-                "ensure_multiple_of": self.multiple}
+        return {
+            "teacher": self.name,
+            "model": self.model_name,
+            "kind": self.kind,
+            "space": self.space,
+            "device": self.device,
+            "batch_size": self.batch_size,
+            "input_size": self.input_size,
+            "ensure_multiple_of": self.multiple,
+        }
 
     def predict(self, frame: TeacherFrame, *, seed: int = 0) -> TeacherOutput:
         return self.predict_batch([frame], seed=seed)[0]
 
-    def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
+    def predict_batch(
+        self, frames: Sequence[TeacherFrame], *, seed: int = 0
+    ) -> list[TeacherOutput]:
         import torch
 
         for f in frames:
@@ -154,15 +175,31 @@ class TransformersTeacher:
         for (h, w), idx in by_size.items():
             for start in range(0, len(idx), self.batch_size):
                 chunk = idx[start : start + self.batch_size]
-                batch = np.stack([preprocess(frames[i].rgb, size=self.input_size, multiple=self.multiple,  # type: ignore[arg-type]
-                                             mean=self.mean, std=self.std) for i in chunk])
+                batch = np.stack(
+                    [
+                        preprocess(
+                            frames[i].rgb,
+                            size=self.input_size,
+                            multiple=self.multiple,  # type: ignore[arg-type]
+                            mean=self.mean,
+                            std=self.std,
+                        )
+                        for i in chunk
+                    ]
+                )
                 with torch.inference_mode():
-                    out = self.net(pixel_values=torch.from_numpy(batch).to(self.device)).predicted_depth
-                    out = torch.nn.functional.interpolate(out[:, None].float(), size=(h, w), mode="bilinear",
-                                                          align_corners=False)[:, 0]
+                    out = self.net(
+                        pixel_values=torch.from_numpy(batch).to(self.device)
+                    ).predicted_depth
+                    out = torch.nn.functional.interpolate(
+                        out[:, None].float(), size=(h, w), mode="bilinear", align_corners=False
+                    )[:, 0]
                 preds = out.cpu().numpy().astype(np.float32)
                 for j, i in enumerate(chunk):
-                    results[i] = TeacherOutput(preds[j], self.kind, self.space,
-                                               info={"frame": frames[i].name, "model": self.model_name})
+                    results[i] = TeacherOutput(
+                        preds[j],
+                        self.kind,
+                        self.space,
+                        info={"frame": frames[i].name, "model": self.model_name},
+                    )
         return [r for r in results if r is not None]
-

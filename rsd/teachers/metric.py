@@ -133,23 +133,42 @@ class MetricTeacherParams:
     def __post_init__(self) -> None:
         check_choice(self.blur, ("edge-preserving", "gaussian", "none"), name="blur")
         check_range(self.far_compression, name="far_compression", low=0.0, high=1.0, high_open=True)
-        for name in ("blur_radius_px", "blur_eps", "scale_sigma", "field_sigma", "artefact_rate",
-                     "artefact_sigma", "field_scale_px", "artefact_radius_px", "edge_blur_px", "thin_loss_px"):
+        for name in (
+            "blur_radius_px",
+            "blur_eps",
+            "scale_sigma",
+            "field_sigma",
+            "artefact_rate",
+            "artefact_sigma",
+            "field_scale_px",
+            "artefact_radius_px",
+            "edge_blur_px",
+            "thin_loss_px",
+        ):
             check_range(getattr(self, name), name=name, low=0.0)
         for name in ("far_pivot_m", "min_depth_m", "max_depth_m"):
             check_range(getattr(self, name), name=name, low=0.0, low_open=True)
         if self.sky_depth_m is not None:
             check_range(self.sky_depth_m, name="sky_depth_m", low=0.0, low_open=True)
         if self.min_depth_m >= self.max_depth_m:
-            raise RsdInputError(f"min_depth_m, max_depth_m: expected min < max, got {self.min_depth_m!r} >= {self.max_depth_m!r}")
+            raise RsdInputError(
+                f"min_depth_m, max_depth_m: expected min < max, got {self.min_depth_m!r} >= {self.max_depth_m!r}"
+            )
         depths = tuple(float(v) for v in self.band_depths_m)
         bias = tuple(float(v) for v in self.band_bias)
-        if not depths or any(v <= 0 for v in depths) or any(b <= a for a, b in itertools.pairwise(depths)):
-            raise RsdInputError(f"band_depths_m: expected increasing positive depths (m), got {list(self.band_depths_m)!r}")
+        if (
+            not depths
+            or any(v <= 0 for v in depths)
+            or any(b <= a for a, b in itertools.pairwise(depths))
+        ):
+            raise RsdInputError(
+                f"band_depths_m: expected increasing positive depths (m), got {list(self.band_depths_m)!r}"
+            )
         if len(bias) != len(depths):
             raise RsdInputError(
                 f"band_bias: expected one bias per band centre ({len(depths)} for band_depths_m "
-                f"{list(depths)}), got {len(bias)}")
+                f"{list(depths)}), got {len(bias)}"
+            )
         if not all(np.isfinite(bias)):
             raise RsdInputError(f"band_bias: expected finite ln-unit biases, got {list(bias)!r}")
         object.__setattr__(self, "band_depths_m", depths)
@@ -163,7 +182,11 @@ class MetricTeacherParams:
     @property
     def sky_m(self) -> float:
         """The depth predicted for sky: ``sky_depth_m`` or the cap, at most the cap, metres."""
-        return self.max_depth_m if self.sky_depth_m is None else min(self.sky_depth_m, self.max_depth_m)
+        return (
+            self.max_depth_m
+            if self.sky_depth_m is None
+            else min(self.sky_depth_m, self.max_depth_m)
+        )
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)
@@ -174,35 +197,40 @@ class MetricTeacherParams:
 #: Named parameter sets. ``kitti-vkitti2`` is identified by ``bench/validate_paper.py`` against the
 #: paper's Table 2 (fit set: the baseline row T_met and the MSE row on fitting scenes; the other
 #: rows held out); docs/validation.md records the fit, the held-out verdict and its limits.
-METRIC_PRESETS: Registry[MetricTeacherParams] = Registry.of("metric teacher preset", {
-    "default": MetricTeacherParams(),
-    # Family ``scale-field`` of bench/validate_paper.py, fitted on the fit set (baseline + MSE
-    # rows, fitting scenes): a log-normal per-image scale (median +13 %, spread 5.3 %), a
-    # low-frequency field and two strong local artefacts a frame; no band bias, no far
-    # compression. Held out: passes 6 of the 7 acceptance checks (docs/validation.md).
-    "kitti-vkitti2": MetricTeacherParams(
-        blur="edge-preserving",
-        blur_radius_px=8.0,
-        blur_eps=0.01,
-        band_bias=(0.0, 0.0, 0.0, 0.0, 0.0),
-        scale_bias=0.1230,
-        scale_sigma=0.0533,
-        far_pivot_m=20.0,
-        far_compression=0.0,
-        field_sigma=0.1015,
-        field_scale_px=150.0,
-        artefact_rate=2.0,
-        artefact_radius_px=30.0,
-        artefact_sigma=1.2760,
-    ),
-})
+METRIC_PRESETS: Registry[MetricTeacherParams] = Registry.of(
+    "metric teacher preset",
+    {
+        "default": MetricTeacherParams(),
+        # Family ``scale-field`` of bench/validate_paper.py, fitted on the fit set (baseline + MSE
+        # rows, fitting scenes): a log-normal per-image scale (median +13 %, spread 5.3 %), a
+        # low-frequency field and two strong local artefacts a frame; no band bias, no far
+        # compression. Held out: passes 6 of the 7 acceptance checks (docs/validation.md).
+        "kitti-vkitti2": MetricTeacherParams(
+            blur="edge-preserving",
+            blur_radius_px=8.0,
+            blur_eps=0.01,
+            band_bias=(0.0, 0.0, 0.0, 0.0, 0.0),
+            scale_bias=0.1230,
+            scale_sigma=0.0533,
+            far_pivot_m=20.0,
+            far_compression=0.0,
+            field_sigma=0.1015,
+            field_scale_px=150.0,
+            artefact_rate=2.0,
+            artefact_radius_px=30.0,
+            artefact_sigma=1.2760,
+        ),
+    },
+)
 
 
 def _softplus(x: NDArray[np.float64], width: float) -> NDArray[np.float64]:
     return width * np.logaddexp(0.0, x / width)
 
 
-def band_bias_curve(log_depth: NDArray[np.floating], params: MetricTeacherParams) -> NDArray[np.float64]:
+def band_bias_curve(
+    log_depth: NDArray[np.floating], params: MetricTeacherParams
+) -> NDArray[np.float64]:
     """The bias curve ``b(L)`` of step 5 (ln units) at log depths ``log_depth`` (ln m)."""
     return np.interp(log_depth, np.log(params.band_depths_m), params.band_bias)
 
@@ -228,7 +256,9 @@ class MetricDraws:
     scale_z: float
 
 
-def structure_log_depth(depth: NDArray[np.floating], params: MetricTeacherParams) -> NDArray[np.float64]:
+def structure_log_depth(
+    depth: NDArray[np.floating], params: MetricTeacherParams
+) -> NDArray[np.float64]:
     """Steps 1–4 (sky at the sky depth, thin-structure loss, detail loss, edge blur): ``L``, ln m.
 
     Deterministic; with :func:`draw_metric_noise` and :func:`finish_metric` it is
@@ -250,12 +280,18 @@ def structure_log_depth(depth: NDArray[np.floating], params: MetricTeacherParams
     return logd
 
 
-def draw_metric_noise(shape: tuple[int, int], params: MetricTeacherParams, rng: np.random.Generator) -> MetricDraws:
+def draw_metric_noise(
+    shape: tuple[int, int], params: MetricTeacherParams, rng: np.random.Generator
+) -> MetricDraws:
     """The random parts of :func:`emulate_metric` (one spawned stream per component)."""
     h, w = shape
     px = w / _REFERENCE_WIDTH
     field_rng, artefact_rng, scale_rng = rng.spawn(3)
-    field = smooth_field((h, w), params.field_scale_px * px, field_rng) if params.field_sigma > 0 else None
+    field = (
+        smooth_field((h, w), params.field_scale_px * px, field_rng)
+        if params.field_sigma > 0
+        else None
+    )
     n_art = int(artefact_rng.poisson(params.artefact_rate)) if params.artefact_rate > 0 else 0
     artefacts = None
     if n_art:
@@ -270,7 +306,10 @@ def draw_metric_noise(shape: tuple[int, int], params: MetricTeacherParams, rng: 
 
 
 def finish_metric(
-    log_depth: NDArray[np.float64], sky: NDArray[np.bool_], draws: MetricDraws, params: MetricTeacherParams
+    log_depth: NDArray[np.float64],
+    sky: NDArray[np.bool_],
+    draws: MetricDraws,
+    params: MetricTeacherParams,
 ) -> tuple[NDArray[np.float32], dict[str, Any]]:
     """Steps 5–10 on :func:`structure_log_depth`'s ``L``: band bias, compression, field,
     artefacts, per-image scale, cap (sky = the sky depth). Returns what :func:`emulate_metric` does."""
@@ -288,7 +327,11 @@ def finish_metric(
     pred = np.exp(logd).astype(np.float32)
     np.clip(pred, params.min_depth_m, params.max_depth_m, out=pred)
     pred[sky] = np.float32(params.sky_m)
-    return pred, {"log_scale": log_scale, "scale": float(np.exp(log_scale)), "artefacts": draws.n_artefacts}
+    return pred, {
+        "log_scale": log_scale,
+        "scale": float(np.exp(log_scale)),
+        "artefacts": draws.n_artefacts,
+    }
 
 
 def emulate_metric(
@@ -349,10 +392,17 @@ class MetricTeacherEmulator:
 
     def predict(self, frame: TeacherFrame, *, seed: int = 0) -> TeacherOutput:
         if frame.depth is None:
-            raise RsdInputError(f"metric-emulator: frame {frame.name!r} has no exact depth to emulate from")
-        pred, draws = emulate_metric(frame.depth, self.settings, frame_seed_rng(seed, frame.index, _STREAM))
-        return TeacherOutput(pred, "metric", "depth", info={"seed": seed, "frame": frame.name, **draws})
+            raise RsdInputError(
+                f"metric-emulator: frame {frame.name!r} has no exact depth to emulate from"
+            )
+        pred, draws = emulate_metric(
+            frame.depth, self.settings, frame_seed_rng(seed, frame.index, _STREAM)
+        )
+        return TeacherOutput(
+            pred, "metric", "depth", info={"seed": seed, "frame": frame.name, **draws}
+        )
 
-    def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
+    def predict_batch(
+        self, frames: Sequence[TeacherFrame], *, seed: int = 0
+    ) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
-

@@ -29,7 +29,13 @@ from scipy import ndimage
 from rsd._validate import RsdInputError, check_choice, check_range
 from rsd.classes import SemanticClass
 
-__all__ = ["DEFAULT_SEMANTIC_CLASSES", "OUTLIER_MODELS", "depth_edges", "outlier_count", "select_outliers"]
+__all__ = [
+    "DEFAULT_SEMANTIC_CLASSES",
+    "OUTLIER_MODELS",
+    "depth_edges",
+    "outlier_count",
+    "select_outliers",
+]
 
 #: Classes the ``semantic`` model corrupts by default.
 DEFAULT_SEMANTIC_CLASSES = ("glass", "vehicle", "vegetation")
@@ -59,21 +65,29 @@ def depth_edges(depth: NDArray[np.floating], threshold: float = 0.1) -> NDArray[
     return edges
 
 
-def _nearest_first(rows: NDArray[np.intp], cols: NDArray[np.intp], centre: tuple[float, float], k: int,
-                   rng: np.random.Generator) -> NDArray[np.intp]:
+def _nearest_first(
+    rows: NDArray[np.intp],
+    cols: NDArray[np.intp],
+    centre: tuple[float, float],
+    k: int,
+    rng: np.random.Generator,
+) -> NDArray[np.intp]:
     dist = np.hypot(rows - centre[0], cols - centre[1]) + rng.random(len(rows)) * 1e-3
     return np.argsort(dist, kind="stable")[:k]
 
 
-def _uniform(pop: NDArray[np.bool_], k: int, rng: np.random.Generator, **_: Any) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+def _uniform(
+    pop: NDArray[np.bool_], k: int, rng: np.random.Generator, **_: Any
+) -> tuple[NDArray[np.bool_], dict[str, Any]]:
     mask = np.zeros(pop.shape, dtype=bool)
     idx = np.flatnonzero(pop)
     mask.ravel()[rng.choice(idx, size=k, replace=False)] = True
     return mask, {}
 
 
-def _patches(pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *, patch_radius: float = 8.0,
-             **_: Any) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+def _patches(
+    pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *, patch_radius: float = 8.0, **_: Any
+) -> tuple[NDArray[np.bool_], dict[str, Any]]:
     check_range(patch_radius, name="patch_radius", low=0.5)
     h, w = pop.shape
     mask = np.zeros(pop.shape, dtype=bool)
@@ -108,9 +122,15 @@ def _class_ids(classes: Sequence[str | int]) -> list[int]:
     return ids
 
 
-def _semantic(pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *,
-              semantics: NDArray[np.integer] | None = None,
-              classes: Sequence[str | int] = DEFAULT_SEMANTIC_CLASSES, **_: Any) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+def _semantic(
+    pop: NDArray[np.bool_],
+    k: int,
+    rng: np.random.Generator,
+    *,
+    semantics: NDArray[np.integer] | None = None,
+    classes: Sequence[str | int] = DEFAULT_SEMANTIC_CLASSES,
+    **_: Any,
+) -> tuple[NDArray[np.bool_], dict[str, Any]]:
     if semantics is None:
         raise RsdInputError("outlier model 'semantic': needs a semantics map (class ids per pixel)")
     cand = pop & np.isin(semantics, _class_ids(classes))
@@ -141,9 +161,15 @@ def _semantic(pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *,
     return mask, info
 
 
-def _edges(pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *,
-           depth: NDArray[np.floating] | None = None, edge_threshold: float = 0.1,
-           **_: Any) -> tuple[NDArray[np.bool_], dict[str, Any]]:
+def _edges(
+    pop: NDArray[np.bool_],
+    k: int,
+    rng: np.random.Generator,
+    *,
+    depth: NDArray[np.floating] | None = None,
+    edge_threshold: float = 0.1,
+    **_: Any,
+) -> tuple[NDArray[np.bool_], dict[str, Any]]:
     if depth is None:
         raise RsdInputError("outlier model 'edges': needs the exact depth map")
     edges = depth_edges(depth, edge_threshold)
@@ -152,7 +178,10 @@ def _edges(pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *,
     order = np.lexsort((rng.random(len(idx)), np.asarray(dist).ravel()[idx]))
     mask = np.zeros(pop.shape, dtype=bool)
     mask.ravel()[idx[order[:k]]] = True
-    return mask, {"edge_pixels": int(edges.sum()), "max_edge_distance_px": float(np.asarray(dist).ravel()[idx[order[:k]]].max()) if k else 0.0}
+    return mask, {
+        "edge_pixels": int(edges.sum()),
+        "max_edge_distance_px": float(np.asarray(dist).ravel()[idx[order[:k]]].max()) if k else 0.0,
+    }
 
 
 OutlierModel = Callable[..., tuple[NDArray[np.bool_], dict[str, Any]]]

@@ -20,14 +20,26 @@ __all__ = ["TEACHERS", "create", "describe", "has", "names", "register"]
 #: Teacher factories by name (called as ``factory(**params)``).
 TEACHERS: Registry[Callable[..., Teacher]] = Registry("teacher")
 for _name, _target, _summary in (
-    ("files", "rsd.teachers.files:FilesTeacher",
-     "predictions read from a folder (EXR, KITTI PNG, NPY) by frame name"),
-    ("metric-emulator", "rsd.teachers.metric:MetricTeacherEmulator",
-     "metric teacher emulator: smooth errors, band bias, capped at 80 m (sky at the cap)"),
-    ("relative-emulator", "rsd.teachers.relative:RelativeTeacherEmulator",
-     "relative teacher emulator: affine-invariant, sharp, controlled outliers"),
-    ("transformers", "rsd.teachers.hf:TransformersTeacher",
-     "Depth Anything V1/V2 or any transformers depth-estimation model, local files only"),
+    (
+        "files",
+        "rsd.teachers.files:FilesTeacher",
+        "predictions read from a folder (EXR, KITTI PNG, NPY) by frame name",
+    ),
+    (
+        "metric-emulator",
+        "rsd.teachers.metric:MetricTeacherEmulator",
+        "metric teacher emulator: smooth errors, band bias, capped at 80 m (sky at the cap)",
+    ),
+    (
+        "relative-emulator",
+        "rsd.teachers.relative:RelativeTeacherEmulator",
+        "relative teacher emulator: affine-invariant, sharp, controlled outliers",
+    ),
+    (
+        "transformers",
+        "rsd.teachers.hf:TransformersTeacher",
+        "Depth Anything V1/V2 or any transformers depth-estimation model, local files only",
+    ),
 ):
     TEACHERS.register(_name, _target, summary=_summary)
 

@@ -39,7 +39,12 @@ from rsd.teachers._fields import smooth_field
 from rsd.teachers.base import AffineMap, Kind, TeacherFrame, TeacherOutput, frame_seed_rng
 from rsd.teachers.outliers import DEFAULT_SEMANTIC_CLASSES, OUTLIER_MODELS, select_outliers
 
-__all__ = ["RELATIVE_PRESETS", "RelativeTeacherEmulator", "RelativeTeacherParams", "emulate_relative"]
+__all__ = [
+    "RELATIVE_PRESETS",
+    "RelativeTeacherEmulator",
+    "RelativeTeacherParams",
+    "emulate_relative",
+]
 
 _REFERENCE_WIDTH = 1242.0
 _STREAM = 0x5E1
@@ -107,7 +112,14 @@ class RelativeTeacherParams:
         check_choice(self.space, ("disparity", "depth"), name="space")
         check_choice(self.outlier_model, OUTLIER_MODELS, name="outlier_model")
         check_range(self.outlier_rate, name="outlier_rate", low=0.0, high=0.9)
-        for name in ("noise_sigma", "warp_gamma", "field_sigma", "field_scale_px", "offset_sigma", "edge_threshold"):
+        for name in (
+            "noise_sigma",
+            "warp_gamma",
+            "field_sigma",
+            "field_scale_px",
+            "offset_sigma",
+            "edge_threshold",
+        ):
             check_range(getattr(self, name), name=name, low=0.0)
         check_range(self.outlier_min_factor, name="outlier_min_factor", low=1.0, low_open=True)
         check_range(self.outlier_max_factor, name="outlier_max_factor", low=self.outlier_min_factor)
@@ -134,17 +146,26 @@ class RelativeTeacherParams:
 #: ``depth-anything-v2-large``: fitted by ``bench/fit_relative_teacher.py`` so that, aligned by
 #: least squares in disparity space, its quality resembles Depth Anything V2 Large's zero-shot KITTI
 #: figures (AbsRel 0.074, d1 0.946, from its paper); docs/noise.md records the fit.
-RELATIVE_PRESETS: Registry[RelativeTeacherParams] = Registry.of("relative teacher preset", {
-    "default": RelativeTeacherParams(),
-    "exact": RelativeTeacherParams(noise_sigma=0.0),
-    "depth-anything-v2-large": RelativeTeacherParams(
-        space="disparity", noise_sigma=0.0024, warp_gamma=0.1, field_sigma=0.03, field_scale_px=150.0,
-        offset_sigma=0.0879,
-    ),
-})
+RELATIVE_PRESETS: Registry[RelativeTeacherParams] = Registry.of(
+    "relative teacher preset",
+    {
+        "default": RelativeTeacherParams(),
+        "exact": RelativeTeacherParams(noise_sigma=0.0),
+        "depth-anything-v2-large": RelativeTeacherParams(
+            space="disparity",
+            noise_sigma=0.0024,
+            warp_gamma=0.1,
+            field_sigma=0.03,
+            field_scale_px=150.0,
+            offset_sigma=0.0879,
+        ),
+    },
+)
 
 
-def _window_extremes(g: NDArray[np.float64], valid: NDArray[np.bool_]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _window_extremes(
+    g: NDArray[np.float64], valid: NDArray[np.bool_]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     big = np.where(valid, g, np.inf)
     small = np.where(valid, g, -np.inf)
     lo = ndimage.minimum_filter(big, size=5, mode="nearest")
@@ -188,7 +209,11 @@ def emulate_relative(
     (a_lo, a_hi), (b_lo, b_hi) = params.ranges()
     a = float(np.exp(frame_rng.uniform(np.log(a_lo), np.log(a_hi))))
     b = float(frame_rng.uniform(b_lo, b_hi))
-    gamma = float(frame_rng.uniform(-params.warp_gamma, params.warp_gamma)) if params.warp_gamma > 0 else 0.0
+    gamma = (
+        float(frame_rng.uniform(-params.warp_gamma, params.warp_gamma))
+        if params.warp_gamma > 0
+        else 0.0
+    )
     m = float(np.median(g[valid])) if valid.any() else 1.0
     if gamma and valid.any():
         g = np.where(g > 0, m * (np.maximum(g, 1e-12) / m) ** (1.0 + gamma), 0.0)
@@ -196,7 +221,9 @@ def emulate_relative(
     if params.field_sigma > 0:
         g = g * np.exp(params.field_sigma * smooth_field((h, w), field_px, noise_rng))
     if params.offset_sigma > 0:
-        shifted = np.maximum(g + params.offset_sigma * m * smooth_field((h, w), field_px, noise_rng), 0.2 * g)
+        shifted = np.maximum(
+            g + params.offset_sigma * m * smooth_field((h, w), field_px, noise_rng), 0.2 * g
+        )
         g = np.where(valid, shifted, g)
     if params.noise_sigma > 0:
         g = g * np.exp(params.noise_sigma * noise_rng.standard_normal((h, w)))
@@ -205,7 +232,9 @@ def emulate_relative(
     sem_classes = [c.lower() for c in params.outlier_classes]
     if params.outlier_model == "semantic" and "sky" in sem_classes:
         if semantics is None:
-            raise RsdInputError("outlier model 'semantic': needs a semantics map (class ids per pixel)")
+            raise RsdInputError(
+                "outlier model 'semantic': needs a semantics map (class ids per pixel)"
+            )
         population |= np.asarray(semantics) == int(SemanticClass.SKY)
     outliers, outlier_info = select_outliers(
         params.outlier_model,
@@ -227,14 +256,18 @@ def emulate_relative(
         new = flat[idx] * factor
         lo, hi = _window_extremes(g, valid)
         lo_i, hi_i = lo.ravel()[idx], hi.ravel()[idx]
-        flying_ok = np.isfinite(lo_i) & np.isfinite(hi_i) & (hi_i > lo_i * params.outlier_min_factor)
+        flying_ok = (
+            np.isfinite(lo_i) & np.isfinite(hi_i) & (hi_i > lo_i * params.outlier_min_factor)
+        )
         if params.outlier_model == "edges":
             mix = outlier_rng.uniform(0.2, 0.8, n)
             new = np.where(flying_ok, lo_i + mix * (hi_i - lo_i), new)
         on_sky = ~valid.ravel()[idx]
         if on_sky.any():
             valid_targets = g[valid]
-            new[on_sky] = outlier_rng.choice(valid_targets, int(on_sky.sum())) if len(valid_targets) else 1.0
+            new[on_sky] = (
+                outlier_rng.choice(valid_targets, int(on_sky.sum())) if len(valid_targets) else 1.0
+            )
         flat[idx] = new
         g = flat.reshape(h, w)
 
@@ -244,11 +277,23 @@ def emulate_relative(
         "affine": affine.to_dict(),
         "forward": {"a": a, "b": b},
         "warp_gamma": gamma,
-        "outliers": {"model": params.outlier_model, "rate": params.outlier_rate,
-                     "n_valid": int(population.sum()), "count": int(outliers.sum()), **outlier_info},
+        "outliers": {
+            "model": params.outlier_model,
+            "rate": params.outlier_rate,
+            "n_valid": int(population.sum()),
+            "count": int(outliers.sum()),
+            **outlier_info,
+        },
     }
-    return TeacherOutput(rel, "relative", params.space, affine=affine, outliers=outliers,
-                         population=population, info=info)
+    return TeacherOutput(
+        rel,
+        "relative",
+        params.space,
+        affine=affine,
+        outliers=outliers,
+        population=population,
+        info=info,
+    )
 
 
 class RelativeTeacherEmulator:
@@ -285,12 +330,19 @@ class RelativeTeacherEmulator:
 
     def predict(self, frame: TeacherFrame, *, seed: int = 0) -> TeacherOutput:
         if frame.depth is None:
-            raise RsdInputError(f"relative-emulator: frame {frame.name!r} has no exact depth to emulate from")
-        out = emulate_relative(frame.depth, self.settings, frame_seed_rng(seed, frame.index, _STREAM),
-                               semantics=frame.semantics)
+            raise RsdInputError(
+                f"relative-emulator: frame {frame.name!r} has no exact depth to emulate from"
+            )
+        out = emulate_relative(
+            frame.depth,
+            self.settings,
+            frame_seed_rng(seed, frame.index, _STREAM),
+            semantics=frame.semantics,
+        )
         out.info.update({"seed": seed, "frame": frame.name})
         return out
 
-    def predict_batch(self, frames: Sequence[TeacherFrame], *, seed: int = 0) -> list[TeacherOutput]:
+    def predict_batch(
+        self, frames: Sequence[TeacherFrame], *, seed: int = 0
+    ) -> list[TeacherOutput]:
         return [self.predict(f, seed=seed) for f in frames]
-

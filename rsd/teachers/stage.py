@@ -27,7 +27,9 @@ __all__ = ["default_run_id", "run_teacher"]
 def default_run_id(teacher: Teacher, seed: int) -> str:
     """``<preset-or-name>-<8 hex of the parameters and seed>``: the same settings, the same folder."""
     params = teacher.params()
-    digest = hashlib.sha1(json.dumps({"params": params, "seed": seed}, sort_keys=True, default=str).encode()).hexdigest()[:8]
+    digest = hashlib.sha1(
+        json.dumps({"params": params, "seed": seed}, sort_keys=True, default=str).encode()
+    ).hexdigest()[:8]
     label = str(params.get("preset") or teacher.name)
     return f"{re.sub(r'[^A-Za-z0-9._-]+', '-', label)}-{digest}"
 
@@ -60,7 +62,8 @@ def run_teacher(
     for batch in wrap(batches) if wrap else batches:
         inputs = [
             TeacherFrame(
-                drive.frame_names[i], i,
+                drive.frame_names[i],
+                i,
                 rgb=drive.read_rgb(i) if "rgb" in needs else None,
                 depth=drive.read_depth(i) if "depth" in needs else None,
                 semantics=drive.read_semantics(i) if "semantics" in needs else None,
@@ -71,7 +74,9 @@ def run_teacher(
         for frame, result in zip(inputs, teacher.predict_batch(inputs, seed=seed)):
             write_depth(out / f"{frame.name}.exr", result.prediction, negative="keep")
             if result.outliers is not None:
-                write_labels(out / "outliers" / f"{frame.name}.png", result.outliers.astype(np.uint8) * 255)
+                write_labels(
+                    out / "outliers" / f"{frame.name}.png", result.outliers.astype(np.uint8) * 255
+                )
             per_frame[frame.name] = {
                 "kind": result.kind,
                 "space": result.space,
@@ -93,7 +98,10 @@ def run_teacher(
         from rsd.io import read_json
 
         old = read_json(path)
-        if old.get("params") == json.loads(json.dumps(record["params"], default=str)) and old.get("seed") == seed:
+        if (
+            old.get("params") == json.loads(json.dumps(record["params"], default=str))
+            and old.get("seed") == seed
+        ):
             record["frames"] = {**old.get("frames", {}), **per_frame}
     write_json_atomic(path, record)
     return out, record

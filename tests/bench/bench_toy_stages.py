@@ -63,13 +63,21 @@ def toy_eval(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
     return {"metrics": rows}
 
 
-def toy_tasks(frames: int = 3, rates: tuple[float, ...] = (0.0, 0.1), *, sleep: float = 0.0) -> list[Task]:
+def toy_tasks(
+    frames: int = 3, rates: tuple[float, ...] = (0.0, 0.1), *, sleep: float = 0.0
+) -> list[Task]:
     """Render per frame, label and evaluation per (frame, rate)."""
     tasks = []
     for f in range(frames):
         frame = f"toy/s0/f{f:06d}"
         params: dict[str, Any] = {"frame": frame, "sleep": sleep}
-        render = Task(task_key("render", "1", params, {}), "render", f"render {frame}", f"{MOD}:toy_render", params)
+        render = Task(
+            task_key("render", "1", params, {}),
+            "render",
+            f"render {frame}",
+            f"{MOD}:toy_render",
+            params,
+        )
         tasks.append(render)
         for rate in rates:
             p = {"frame": frame, "rate": rate, "sleep": sleep}
@@ -86,7 +94,9 @@ def toy_tasks(frames: int = 3, rates: tuple[float, ...] = (0.0, 0.1), *, sleep: 
     return tasks
 
 
-def run_toy(results: Path, *, workers: int = 1, frames: int = 3, sleep: float = 0.0, fail_fast: bool = False) -> Any:
+def run_toy(
+    results: Path, *, workers: int = 1, frames: int = 3, sleep: float = 0.0, fail_fast: bool = False
+) -> Any:
     """Run the toy graph into ``results`` (lock, store, cache, executor), as the runner does."""
     from rsd.bench.cache import StageCache
     from rsd.bench.executors import create_executor

@@ -38,8 +38,14 @@ def tiny_render_cache(tmp_path_factory: pytest.TempPathFactory, tiny_suite: Suit
     plan = build_plan(tiny_suite)
     tasks = [t for t in plan.tasks if t.stage in ("render", "sensors")]
     with ResultsStore(root / "results") as store:
-        summary = run_tasks(tasks, results_dir=root / "results", store=store, cache=StageCache(root / "cache"),
-                            executor=InlineExecutor(), run_id=new_run_id())
+        summary = run_tasks(
+            tasks,
+            results_dir=root / "results",
+            store=store,
+            cache=StageCache(root / "cache"),
+            executor=InlineExecutor(),
+            run_id=new_run_id(),
+        )
     assert summary.n_failed == 0, summary.format()
     return root / "cache"
 
@@ -50,5 +56,7 @@ def tiny_cache(tmp_path: Path, tiny_render_cache: Path) -> Path:
     cache of results directory ``tmp_path/results``)."""
     cache = tmp_path / "results" / "cache"
     for stage in ("render", "sensors"):
-        shutil.copytree(tiny_render_cache / stage, cache / stage, ignore=shutil.ignore_patterns(".locks"))
+        shutil.copytree(
+            tiny_render_cache / stage, cache / stage, ignore=shutil.ignore_patterns(".locks")
+        )
     return cache

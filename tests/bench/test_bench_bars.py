@@ -53,6 +53,8 @@ def test_eta_comes_from_each_stages_task_times_in_this_run() -> None:
     assert out.getvalue().splitlines()[-1].endswith("eta ~1 s")
     bars.report("start")
     bars.report("end", 2.5)
-    assert out.getvalue().splitlines()[-2:] == ["progress report: building the report",
-                                                "progress report: report done in 2.5 s"]
+    assert out.getvalue().splitlines()[-2:] == [
+        "progress report: building the report",
+        "progress report: report done in 2.5 s",
+    ]
     bars.close()

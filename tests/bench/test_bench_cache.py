@@ -30,7 +30,12 @@ def test_build_once_then_reuse(tmp_path: Path) -> None:
     rows2, computed2 = cache.build("render", "k1", _writer(calls))
     assert not computed2 and rows2 == rows and len(calls) == 1
     entry = cache.entry("render", "k1")
-    assert sorted(p.name for p in entry.iterdir()) == ["a.npy", "manifest.json", "rows.json.gz", "sub"]
+    assert sorted(p.name for p in entry.iterdir()) == [
+        "a.npy",
+        "manifest.json",
+        "rows.json.gz",
+        "sub",
+    ]
     assert not [p for p in (tmp_path / "render").iterdir() if p.name.startswith(".tmp-")]
 
 
@@ -83,9 +88,13 @@ def test_resumable_build_keeps_partial_work_and_good_files(tmp_path: Path) -> No
 
 def test_keys_and_seeds_are_content_derived() -> None:
     a = task_key("teachers", "1", {"rate": 0.1, "frame": "f"}, {"render": "r"})
-    assert a == task_key("teachers", "1", {"frame": "f", "rate": 0.1}, {"render": "r"})  # order-free
+    assert a == task_key(
+        "teachers", "1", {"frame": "f", "rate": 0.1}, {"render": "r"}
+    )  # order-free
     assert a != task_key("teachers", "1", {"frame": "f", "rate": 0.2}, {"render": "r"})
-    assert a != task_key("teachers", "2", {"frame": "f", "rate": 0.1}, {"render": "r"})  # code version
+    assert a != task_key(
+        "teachers", "2", {"frame": "f", "rate": 0.1}, {"render": "r"}
+    )  # code version
     assert a != task_key("teachers", "1", {"frame": "f", "rate": 0.1}, {"render": "r2"})  # an input
     assert derive_seed(0, "x", "f1") == derive_seed(0, "x", "f1") != derive_seed(0, "x", "f2")
     assert 0 <= derive_seed(1, 2, 3) < 2**31
@@ -97,7 +106,12 @@ def test_rows_are_compressed_and_old_plain_rows_still_read(tmp_path: Path) -> No
     import json
 
     cache = StageCache(tmp_path)
-    rows = {"metrics": [{"frame_id": "urban/s0/f000000", "metric": "abs_rel", "value": i / 7} for i in range(500)]}
+    rows = {
+        "metrics": [
+            {"frame_id": "urban/s0/f000000", "metric": "abs_rel", "value": i / 7}
+            for i in range(500)
+        ]
+    }
     cache.build("evaluation", "k", lambda out: rows)
     entry = cache.entry("evaluation", "k")
     plain = json.dumps(rows, sort_keys=True).encode()
@@ -107,7 +121,12 @@ def test_rows_are_compressed_and_old_plain_rows_still_read(tmp_path: Path) -> No
     (entry / "rows.json.gz").unlink()
     (entry / "rows.json").write_bytes(plain)
     manifest = json.loads((entry / "manifest.json").read_text())
-    manifest["files"] = {"rows.json": {"size": len(plain), "sha256": hashlib.sha256(plain).hexdigest()}}
+    manifest["files"] = {
+        "rows.json": {"size": len(plain), "sha256": hashlib.sha256(plain).hexdigest()}
+    }
     (entry / "manifest.json").write_text(json.dumps(manifest))
     old = StageCache(tmp_path)
-    assert old.verify("evaluation", "k") and old.build("evaluation", "k", lambda out: {}) == (rows, False)
+    assert old.verify("evaluation", "k") and old.build("evaluation", "k", lambda out: {}) == (
+        rows,
+        False,
+    )

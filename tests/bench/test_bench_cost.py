@@ -14,15 +14,18 @@ from rsd.bench.runner import run_suite
 from rsd.bench.suite import Suite, load_suite, suite_from_dict
 
 
-def test_without_measurements_the_constants_are_used_and_said(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_without_measurements_the_constants_are_used_and_said(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     from rsd.cli import main
 
     monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
     plan = build_plan(load_suite("quick"))
     plain = estimate_cost(plan)
     assert plain.measured == () and plain.wall_factor == 1.0
-    assert estimate_cost(plan, measurements=load_measurements()).wall_s == plain.wall_s  # nothing measured yet
+    assert (
+        estimate_cost(plan, measurements=load_measurements()).wall_s == plain.wall_s
+    )  # nothing measured yet
     # The fused task: a fit and a scored prediction per method x space, plus the oracle.
     shape = plan_shape(plan)
     assert shape.n_fits == 30 * 2 * 18 and shape.n_scored == shape.n_fits + 60
@@ -35,8 +38,9 @@ def test_without_measurements_the_constants_are_used_and_said(tmp_path: Path, mo
     assert main(["bench", "list", "--count"]) == 0
 
 
-def test_a_run_calibrates_the_estimate_of_its_own_plan(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path,
-                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_run_calibrates_the_estimate_of_its_own_plan(
+    tmp_path: Path, tiny_suite: Suite, tiny_cache: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     costs = tmp_path / "costs.json"
     monkeypatch.setenv("RSD_BENCH_COSTS", str(costs))
     data = tiny_suite.to_dict()
@@ -47,7 +51,9 @@ def test_a_run_calibrates_the_estimate_of_its_own_plan(tmp_path: Path, tiny_suit
     (run,) = json.loads(costs.read_text())["runs"]
     assert run["machine"] == cost.machine() and run["suite"] == "tiny" and run["frames"] == 4
     stages = run["stages"]
-    assert stages["render"]["tasks"] == 0 and "cpu" not in stages["render"]  # cached: no rate, but its bytes
+    assert (
+        stages["render"]["tasks"] == 0 and "cpu" not in stages["render"]
+    )  # cached: no rate, but its bytes
     assert stages["render"]["disk"] > 0 and stages["store"]["disk"] > 0
     assert stages["pseudo_labels"]["cpu"] == pytest.approx(summary.stages["pseudo_labels"].cpu_s)
     measurements = load_measurements()
@@ -64,17 +70,29 @@ def test_a_run_calibrates_the_estimate_of_its_own_plan(tmp_path: Path, tiny_suit
     assert load_measurements().runs == [] and len(load_measurements().other_runs) == 1
 
 
-def test_a_cold_run_calibrates_the_wall_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_cold_run_calibrates_the_wall_time(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A run that computed everything: the estimate of its plan is its wall time."""
     monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
     measurements = load_measurements()
     plan = build_plan(load_suite("quick"))
     model = estimate_cost(plan, workers=2)
-    stages = {name: {"tasks": 1.0, "cpu": 2.0 * v, "model_cpu": v} for name, v in model.cpu_s.items()}
+    stages = {
+        name: {"tasks": 1.0, "cpu": 2.0 * v, "model_cpu": v} for name, v in model.cpu_s.items()
+    }
     measured_cpu = {k: 2.0 * v for k, v in model.cpu_s.items()}
     model_wall = cost._wall(measured_cpu, model.n_tasks, 2)
-    measurements.runs.append({"machine": cost.machine(), "suite": "quick", "finished": "-", "wall_s": 1.5 * model_wall,
-                              "model_wall_s": model_wall, "stages": stages})
+    measurements.runs.append(
+        {
+            "machine": cost.machine(),
+            "suite": "quick",
+            "finished": "-",
+            "wall_s": 1.5 * model_wall,
+            "model_wall_s": model_wall,
+            "stages": stages,
+        }
+    )
     assert model_wall >= cost.MIN_MODEL_WALL_S
     est = estimate_cost(plan, workers=2, measurements=measurements)
     # Every stage the constants put at >= 1 CPU-s is measured at twice that, the wall at 1.5x the model's.

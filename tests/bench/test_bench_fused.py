@@ -31,11 +31,17 @@ def _unfused_relative(task: Task, dirs: dict[str, Any], out: Path) -> str:
     params = {**p["relative_teacher"], "frame_id": p["frame_id"], "index": p["index"], "preview": False,
               "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"]}  # fmt: skip
     out.mkdir()
-    run_relative_teacher(StageContext(TaskSpec(Task("k", "teachers", "", "", params), "", "", {"render": dirs["render"]}), out))
+    run_relative_teacher(
+        StageContext(
+            TaskSpec(Task("k", "teachers", "", "", params), "", "", {"render": dirs["render"]}), out
+        )
+    )
     return str(out)
 
 
-def _unfused_rows(task: Task, dirs: dict[str, Any], fit: list[Any], out: Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+def _unfused_rows(
+    task: Task, dirs: dict[str, Any], fit: list[Any], out: Path
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """The calibration row and metric rows of one fit the way the unfused runner made them."""
     method, space, region, seed = fit
     p = task.params
@@ -54,7 +60,12 @@ def _unfused_rows(task: Task, dirs: dict[str, Any], fit: list[Any], out: Path) -
         "subject": "pseudo_label", "method": method, "space": space,
         "fit_region": region if method != "baseline" else "-",
     }  # fmt: skip
-    eval_dirs = {"render": dirs["render"], "sensors": dirs["sensors"], "prediction": str(out), "relative": dirs["relative"]}
+    eval_dirs = {
+        "render": dirs["render"],
+        "sensors": dirs["sensors"],
+        "prediction": str(out),
+        "relative": dirs["relative"],
+    }
     spec = TaskSpec(Task("k", "evaluation", "", "", eval_params), "", "", eval_dirs)
     return cal, evaluate_prediction(StageContext(spec, out))["metrics"]
 
@@ -65,7 +76,9 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
+def test_fused_rows_equal_the_unfused_path(
+    tmp_path: Path, tiny_suite: Suite, tiny_cache: Path
+) -> None:
     suite = _fit_regions_suite(tiny_suite)
     results = tmp_path / "results"
     summary = run_suite(suite, results, workers=1)
@@ -90,11 +103,18 @@ def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, ti
             spec = TaskSpec(Task("k", "evaluation", "", "", oracle), "", "",
                             {"render": dirs["render"], "sensors": dirs["sensors"], "prediction": dirs["relative"],
                              "relative": dirs["relative"]})  # fmt: skip
-            want_oracle = {(r["gt"], r["region"], r["metric"]): r["value"]
-                           for r in evaluate_prediction(StageContext(spec, tmp_path))["metrics"]}
-            got_oracle = {(g, r, m): v for g, r, m, v in store.query(
-                "SELECT gt, region, metric, value FROM metrics WHERE frame_id = ? AND subject = 'teacher_relative' "
-                "AND outlier_model = ? AND outlier_rate = ?", (p["frame_id"], p["outlier_model"], p["outlier_rate"]))}
+            want_oracle = {
+                (r["gt"], r["region"], r["metric"]): r["value"]
+                for r in evaluate_prediction(StageContext(spec, tmp_path))["metrics"]
+            }
+            got_oracle = {
+                (g, r, m): v
+                for g, r, m, v in store.query(
+                    "SELECT gt, region, metric, value FROM metrics WHERE frame_id = ? AND subject = 'teacher_relative' "
+                    "AND outlier_model = ? AND outlier_rate = ?",
+                    (p["frame_id"], p["outlier_model"], p["outlier_rate"]),
+                )
+            }
             assert want_oracle and got_oracle == want_oracle
             for i, fit in enumerate(task.params["fits"]):
                 method, space, _, _ = fit
@@ -102,7 +122,14 @@ def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, ti
                 stored = store.query(
                     "SELECT * FROM calibrations WHERE frame_id = ? AND method = ? AND space = ? AND fit_region = ? "
                     "AND outlier_model = ? AND outlier_rate = ?",
-                    (cal["frame_id"], method, space, cal["fit_region"], cal["outlier_model"], cal["outlier_rate"]),
+                    (
+                        cal["frame_id"],
+                        method,
+                        space,
+                        cal["fit_region"],
+                        cal["outlier_model"],
+                        cal["outlier_rate"],
+                    ),
                 )
                 assert len(stored) == 1
                 row = dict(zip(cols_c, stored[0]))
@@ -120,7 +147,8 @@ def test_fused_rows_equal_the_unfused_path(tmp_path: Path, tiny_suite: Suite, ti
                 checked += 1
         assert checked == len(fused) * len(fused[0].params["fits"])
         # The oracle rows too: one set per frame and setting.
-        n_oracle = store.query("SELECT COUNT(DISTINCT frame_id || outlier_model || outlier_rate) FROM metrics "
-                               "WHERE subject = 'teacher_relative'")[0][0]
+        n_oracle = store.query(
+            "SELECT COUNT(DISTINCT frame_id || outlier_model || outlier_rate) FROM metrics "
+            "WHERE subject = 'teacher_relative'"
+        )[0][0]
         assert n_oracle == len(fused)
-

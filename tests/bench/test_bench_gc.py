@@ -13,8 +13,13 @@ def test_gc_removes_only_unreferenced_entries(tmp_path: Path, capsys) -> None:  
     results = tmp_path / "results"
     run_toy(results)
     cache = results / "cache"
-    kept = sorted(p for stage in cache.iterdir() if stage.is_dir() for p in stage.iterdir()
-                  if p.is_dir() and not p.name.startswith("."))
+    kept = sorted(
+        p
+        for stage in cache.iterdir()
+        if stage.is_dir()
+        for p in stage.iterdir()
+        if p.is_dir() and not p.name.startswith(".")
+    )
     stage = kept[0].parent
     orphan = stage / ("0" * 16)
     (orphan / "sub").mkdir(parents=True)

@@ -89,7 +89,14 @@ def test_kitti_part_runs_calibrates_evaluates_and_reports(
     notes = "\n".join(plan.notes)
     assert "3 of 652 frames usable" in notes and "2 frame(s) calibrated and evaluated" in notes
     assert "1 frame(s) have no relative prediction" in notes and frames[2].file_stem in notes
-    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", report=build_report, kitti_root=root)
+    summary = run_suite(
+        suite,
+        results,
+        workers=1,
+        report_out=tmp_path / "report",
+        report=build_report,
+        kitti_root=root,
+    )
     assert summary.status == "done", summary.format()
     assert "no relative prediction" in summary.format()
 
@@ -97,36 +104,59 @@ def test_kitti_part_runs_calibrates_evaluates_and_reports(
     used = [f.name for f in frames[:2]]
     with ResultsStore(results) as store:
         q = store.query
-        kitti = q("SELECT frame_id, split, width, height FROM frames WHERE dataset = 'kitti' ORDER BY frame_id")
+        kitti = q(
+            "SELECT frame_id, split, width, height FROM frames WHERE dataset = 'kitti' ORDER BY frame_id"
+        )
         assert kitti == sorted((f, "test", W, H) for f in used)
         assert q("SELECT COUNT(*) FROM frames WHERE dataset = 'synthetic'")[0][0] == 4
-        cal = q("SELECT frame_id, method, space, status, true_scale FROM calibrations WHERE frame_id LIKE 'kitti/%'")
-        assert {(f, m, s) for f, m, s, _, _ in cal} == {(f, m, s) for f in used for m in methods for s in spaces}
+        cal = q(
+            "SELECT frame_id, method, space, status, true_scale FROM calibrations WHERE frame_id LIKE 'kitti/%'"
+        )
+        assert {(f, m, s) for f, m, s, _, _ in cal} == {
+            (f, m, s) for f in used for m in methods for s in spaces
+        }
         assert all(st in ("ok", "fallback") and ts is None for *_, st, ts in cal)
         gts = {r[0] for r in q("SELECT DISTINCT gt FROM metrics WHERE frame_id LIKE 'kitti/%'")}
         assert gts == {"lidar_annotated"}
-        regions = {r[0] for r in q("SELECT DISTINCT region FROM metrics WHERE frame_id LIKE 'kitti/%'")}
+        regions = {
+            r[0] for r in q("SELECT DISTINCT region FROM metrics WHERE frame_id LIKE 'kitti/%'")
+        }
         assert regions == {"all", "band:0-20", "band:20-80"}
         # Stored values are rsd.metrics.compute of the stored label against the KITTI ground truth.
         for f in frames[:2]:
             gt = read_depth(f.annotated_paths(root)[0])
             for method, space in (("mse", "depth"), ("masked_ransac", "disparity")):
-                label = np.load(results / "cache" / "pseudo_labels" / plan.kitti.labels[(f.name, method, space)].key
-                                / "label.npy")
+                label = np.load(
+                    results
+                    / "cache"
+                    / "pseudo_labels"
+                    / plan.kitti.labels[(f.name, method, space)].key
+                    / "label.npy"
+                )
                 expected = compute(label, gt, crop="garg")
-                stored = dict(q("SELECT metric, value FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' "
-                                "AND method = ? AND space = ? AND region = 'all'", (f.name, method, space)))
+                stored = dict(
+                    q(
+                        "SELECT metric, value FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' "
+                        "AND method = ? AND space = ? AND region = 'all'",
+                        (f.name, method, space),
+                    )
+                )
                 assert set(stored) == set(expected)
                 for k, v in expected.items():
                     assert stored[k] == pytest.approx(float(v), rel=1e-12)
             metric = np.load(root / "predictions" / "metric" / f"{f.file_stem}.npy")
-            stored_m = q("SELECT value FROM metrics WHERE frame_id = ? AND subject = 'teacher_metric' "
-                         "AND region = 'all' AND metric = 'abs_rel'", (f.name,))[0][0]
+            stored_m = q(
+                "SELECT value FROM metrics WHERE frame_id = ? AND subject = 'teacher_metric' "
+                "AND region = 'all' AND metric = 'abs_rel'",
+                (f.name,),
+            )[0][0]
             assert stored_m == pytest.approx(compute(metric, gt, crop="garg")["abs_rel"], rel=1e-12)
         # The calibration recovers the relative teacher's scale: masked RANSAC in disparity space beats
         # nothing being fitted (AbsRel well under the baseline's 10 % bias).
-        ransac = q("SELECT AVG(value) FROM metrics WHERE frame_id LIKE 'kitti/%' AND method = 'masked_ransac' "
-                   "AND space = 'disparity' AND region = 'all' AND metric = 'abs_rel'")[0][0]
+        ransac = q(
+            "SELECT AVG(value) FROM metrics WHERE frame_id LIKE 'kitti/%' AND method = 'masked_ransac' "
+            "AND space = 'disparity' AND region = 'all' AND metric = 'abs_rel'"
+        )[0][0]
         assert ransac < 0.2
         assert frames[2].name not in {r[0] for r in q("SELECT frame_id FROM frames")}
         run = store.last_run()
@@ -140,10 +170,14 @@ def test_kitti_part_runs_calibrates_evaluates_and_reports(
     tables = html_tables(tmp_path / "report" / "report.html")
     table = tables["kitti-pseudo-labels-table-lidar-annotated-none-0-0"]
     col = table.column("AbsRel ↓")
-    mean = sqlite3.connect(results / "results.sqlite").execute(
-        "SELECT AVG(value) FROM metrics WHERE frame_id LIKE 'kitti/%' AND subject = 'pseudo_label' AND "
-        "method = 'mse' AND space = 'depth' AND region = 'all' AND metric = 'abs_rel'"
-    ).fetchone()[0]
+    mean = (
+        sqlite3.connect(results / "results.sqlite")
+        .execute(
+            "SELECT AVG(value) FROM metrics WHERE frame_id LIKE 'kitti/%' AND subject = 'pseudo_label' AND "
+            "method = 'mse' AND space = 'depth' AND region = 'all' AND metric = 'abs_rel'"
+        )
+        .fetchone()[0]
+    )
     row = next(r for r in table.rows if r[0].text == "mse" and r[1].text == "depth")
     assert row[col].value == pytest.approx(mean)
     sources = {r[0].text for r in tables["kitti-paper-pseudo-label"].rows}
@@ -154,12 +188,26 @@ def test_kitti_part_runs_calibrates_evaluates_and_reports(
     assert sum(s.computed + s.cached for s in again.stages.values()) == 0
 
 
-def test_cli_kitti_flag(tmp_path: Path, tiny_cache: Path, kitti_root: tuple[Path, list[KittiFrame]]) -> None:
+def test_cli_kitti_flag(
+    tmp_path: Path, tiny_cache: Path, kitti_root: tuple[Path, list[KittiFrame]]
+) -> None:
     from rsd.cli import main
 
     root, _ = kitti_root
-    rc = main(["bench", "run", str(SUITE), "--results", str(tmp_path / "results"), "--workers", "1",
-               "--no-report", "--kitti", str(root)])
+    rc = main(
+        [
+            "bench",
+            "run",
+            str(SUITE),
+            "--results",
+            str(tmp_path / "results"),
+            "--workers",
+            "1",
+            "--no-report",
+            "--kitti",
+            str(root),
+        ]
+    )
     assert rc == 0
     with ResultsStore(tmp_path / "results") as store:
         assert store.query("SELECT COUNT(*) FROM frames WHERE dataset = 'kitti'")[0][0] == 2
@@ -175,8 +223,14 @@ def _run_kitti_tasks(tmp_path: Path, suite: Suite, root: Path, executor=None):  
     tasks = [t for t in plan.tasks if t.params.get("dataset") == "kitti"]
     results = tmp_path / "results"
     with ResultsStore(results) as store:
-        summary = run_tasks(tasks, results_dir=results, store=store, cache=StageCache(results / "cache"),
-                            executor=executor or InlineExecutor(), run_id=new_run_id())
+        summary = run_tasks(
+            tasks,
+            results_dir=results,
+            store=store,
+            cache=StageCache(results / "cache"),
+            executor=executor or InlineExecutor(),
+            run_id=new_run_id(),
+        )
     return plan, results, summary
 
 
@@ -198,12 +252,25 @@ def test_velodyne_ground_truth_is_the_projected_scan(tmp_path: Path) -> None:
     plan, results, summary = _run_kitti_tasks(tmp_path, suite, root)
     assert summary.n_failed == 0, summary.format()
     assert plan.kitti is not None
-    gt = project_velodyne(read_velodyne(f.velodyne_path(root)), KittiCalibration.from_dir(f.calib_dir(root)))
+    gt = project_velodyne(
+        read_velodyne(f.velodyne_path(root)), KittiCalibration.from_dir(f.calib_dir(root))
+    )
     assert np.count_nonzero(gt) > 0
-    label = np.load(results / "cache" / "pseudo_labels" / plan.kitti.labels[(f.name, "mse", "depth")].key / "label.npy")
+    label = np.load(
+        results
+        / "cache"
+        / "pseudo_labels"
+        / plan.kitti.labels[(f.name, "mse", "depth")].key
+        / "label.npy"
+    )
     with ResultsStore(results) as store:
-        rows = dict(store.query("SELECT metric, value FROM metrics WHERE frame_id = ? AND method = 'mse' AND "
-                                "space = 'depth' AND gt = 'lidar_raw' AND region = 'all'", (f.name,)))
+        rows = dict(
+            store.query(
+                "SELECT metric, value FROM metrics WHERE frame_id = ? AND method = 'mse' AND "
+                "space = 'depth' AND gt = 'lidar_raw' AND region = 'all'",
+                (f.name,),
+            )
+        )
     expected = compute(label, gt, crop="garg")
     assert rows["n_valid"] == expected["n_valid"] > 0
     assert rows["abs_rel"] == pytest.approx(expected["abs_rel"], rel=1e-12)
@@ -213,17 +280,24 @@ def test_wrong_size_prediction_fails_its_frame_only(tmp_path: Path) -> None:
     frames = read_split("eigen_benchmark")[:3]
     root = tmp_path / "kitti"
     write_kitti_root(root, frames)
-    np.save(root / "predictions" / "metric" / f"{frames[1].file_stem}.npy", np.ones((H, W + 1), np.float32))
+    np.save(
+        root / "predictions" / "metric" / f"{frames[1].file_stem}.npy",
+        np.ones((H, W + 1), np.float32),
+    )
     data = load_suite(SUITE).to_dict()
     data["kitti"]["frames"] = 2  # the third frame is not planned
     plan, results, summary = _run_kitti_tasks(tmp_path, suite_from_dict(data), root)
     assert any("the first 2 of 3 usable frames" in n for n in plan.notes)
-    assert plan.kitti is not None and [r["frame_id"] for r in plan.kitti.frame_rows] == [f.name for f in frames[:2]]
+    assert plan.kitti is not None and [r["frame_id"] for r in plan.kitti.frame_rows] == [
+        f.name for f in frames[:2]
+    ]
     bad = [f for f in summary.failures if frames[1].name in f[1]]
     assert bad and all(frames[0].name not in f[1] for f in summary.failures)
     assert any("prediction is 24x65" in err for _, _, err in bad)
     with ResultsStore(results) as store:
-        ok = store.query("SELECT COUNT(*) FROM calibrations WHERE frame_id = ?", (frames[0].name,))[0][0]
+        ok = store.query("SELECT COUNT(*) FROM calibrations WHERE frame_id = ?", (frames[0].name,))[
+            0
+        ][0]
     assert ok == 6
 
 
@@ -237,13 +311,19 @@ def _student_suite(**kitti: object) -> Suite:
     return suite_from_dict(data)
 
 
-def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_path: Path, tiny_cache: Path) -> None:
+def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(
+    tmp_path: Path, tiny_cache: Path
+) -> None:
     from rsd.student import load_student, predict
 
     test, train = read_split("eigen_benchmark")[:2], read_split("eigen_train")[:4]
     root = tmp_path / "kitti"
-    write_kitti_root(root, [*test, *train], skip_relative=frozenset({3}))  # train[1] lacks its relative file
-    suite = _student_suite(train_split="eigen_train", train_frames=3, train_sides="lr")  # r, r, l, r
+    write_kitti_root(
+        root, [*test, *train], skip_relative=frozenset({3})
+    )  # train[1] lacks its relative file
+    suite = _student_suite(
+        train_split="eigen_train", train_frames=3, train_sides="lr"
+    )  # r, r, l, r
     assert suite_from_dict(suite.to_dict()).kitti == suite.kitti
     plan = build_plan(suite, kitti_root=root)
     assert plan.kitti is not None
@@ -254,16 +334,30 @@ def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_p
     assert plan.kitti.train_frames == [f.name for f in used]
     # Training frames get pseudo-labels of the label sources only, and no evaluation tasks.
     assert {k for k in plan.kitti.labels if k[0] == used[0].name} == {
-        (used[0].name, "baseline", "depth"), (used[0].name, "masked_ransac", "depth")}
-    assert not [t for t in plan.tasks if t.stage == "evaluation" and t.params.get("frame_id") == used[0].name]
+        (used[0].name, "baseline", "depth"),
+        (used[0].name, "masked_ransac", "depth"),
+    }
+    assert not [
+        t
+        for t in plan.tasks
+        if t.stage == "evaluation" and t.params.get("frame_id") == used[0].name
+    ]
 
     results = tmp_path / "results"
-    summary = run_suite(suite, results, workers=1, report_out=tmp_path / "report", report=build_report, kitti_root=root)
+    summary = run_suite(
+        suite,
+        results,
+        workers=1,
+        report_out=tmp_path / "report",
+        report=build_report,
+        kitti_root=root,
+    )
     assert summary.status == "done", summary.format()
     with ResultsStore(results) as store:
         q = store.query
-        assert q("SELECT frame_id, split FROM frames WHERE dataset = 'kitti' AND split = 'train' ORDER BY frame_id") \
-            == sorted((f.name, "train") for f in used)
+        assert q(
+            "SELECT frame_id, split FROM frames WHERE dataset = 'kitti' AND split = 'train' ORDER BY frame_id"
+        ) == sorted((f.name, "train") for f in used)
         students = {r[0]: r[1:] for r in q("SELECT student_id, status, n_train FROM students")}
         assert students["kitti:baseline/-/quick"] == ("done", 2)
         assert students["kitti:masked_ransac/depth/quick"] == ("done", 2)
@@ -271,19 +365,25 @@ def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_p
         for source, space in (("baseline", "-"), ("masked_ransac", "depth")):
             task = plan.kitti.students[source]
             run = results / "cache" / "student" / task.key / "run"
-            assert not (run.parent / "spill").exists()  # the resized frames are removed once trained
+            assert not (
+                run.parent / "spill"
+            ).exists()  # the resized frames are removed once trained
             model = load_student(run / "model.pt")
             for f in test:
                 gt = read_depth(f.annotated_paths(root)[0])
                 pred = np.asarray(predict(model, read_rgb(f.image_path(root))))
                 expected = compute(pred, gt, crop="garg")
-                stored = dict(q("SELECT metric, value FROM metrics WHERE frame_id = ? AND subject = 'student' AND "
-                                "method = ? AND space = ? AND region = 'all' AND gt = 'lidar_annotated'",
-                                (f.name, source, space)))
+                stored = dict(
+                    q(
+                        "SELECT metric, value FROM metrics WHERE frame_id = ? AND subject = 'student' AND "
+                        "method = ? AND space = ? AND region = 'all' AND gt = 'lidar_annotated'",
+                        (f.name, source, space),
+                    )
+                )
                 assert stored["n_valid"] == expected["n_valid"] > 0
                 assert stored["abs_rel"] == pytest.approx(float(expected["abs_rel"]), rel=1e-5)
     text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
-    kitti_part = text[text.index("## Real KITTI"):]
+    kitti_part = text[text.index("## Real KITTI") :]
     assert "No student metrics for kitti frames" not in kitti_part
     tables = html_tables(tmp_path / "report" / "report.html")
     kitti_students = {r[0].text for r in tables["kitti-students-students"].rows}
@@ -297,7 +397,11 @@ def test_students_train_on_kitti_pseudo_labels_and_score_on_the_test_split(tmp_p
 def test_kitti_students_need_a_train_split_and_a_student(tmp_path: Path) -> None:
     write_kitti_root(tmp_path, read_split("eigen_benchmark")[:1])
     plan = build_plan(_student_suite(), kitti_root=tmp_path)
-    assert any("no train_split" in n for n in plan.notes) and plan.kitti is not None and not plan.kitti.students
+    assert (
+        any("no train_split" in n for n in plan.notes)
+        and plan.kitti is not None
+        and not plan.kitti.students
+    )
     data = load_suite(SUITE).to_dict()
     data["kitti"]["train_split"] = "eigen_train"
     plan = build_plan(suite_from_dict(data), kitti_root=tmp_path)
@@ -321,7 +425,9 @@ def test_kitti_students_need_a_train_split_and_a_student(tmp_path: Path) -> None
     write_kitti_root(tmp_path, read_split("eigen_train")[:3])  # r, r, l
     plan = build_plan(suite_from_dict(data), kitti_root=tmp_path)
     assert plan.kitti is not None and set(plan.kitti.students) == {"masked_ransac"}
-    assert plan.kitti.train_frames == [read_split("eigen_train")[2].name]  # the left camera by default
+    assert plan.kitti.train_frames == [
+        read_split("eigen_train")[2].name
+    ]  # the left camera by default
     assert any("'exact' has no KITTI counterpart" in n for n in plan.notes)
 
 
@@ -344,7 +450,9 @@ def test_kitti_part_with_students_gives_the_same_rows_on_ray_as_inline(tmp_path:
             executor.close()
         assert summary.n_failed == 0, summary.format()
         with ResultsStore(results) as store:
-            dumps[name] = {t: store.dump(t, exclude=RUN_COLUMNS)
-                           for t in ("calibrations", "metrics", "students")}
+            dumps[name] = {
+                t: store.dump(t, exclude=RUN_COLUMNS)
+                for t in ("calibrations", "metrics", "students")
+            }
     assert len(dumps["inline"]["students"]) == 2 and dumps["inline"]["metrics"]
     assert dumps["ray"] == dumps["inline"]

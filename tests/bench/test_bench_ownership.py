@@ -19,27 +19,46 @@ TINY = Path(__file__).parent / "suites" / "tiny.toml"
 
 def _store_with(root: Path, *, suite: str, keys: dict[str, str]) -> ResultsStore:
     store = ResultsStore(root)
-    store.start_run(run_id="r0", suite=suite, suite_hash="0123abcd", command="rsd bench run", config={}, env={})
+    store.start_run(
+        run_id="r0", suite=suite, suite_hash="0123abcd", command="rsd bench run", config={}, env={}
+    )
     for key, stage in keys.items():
-        store.write_task({"key": key, "stage": stage, "label": key, "status": "done", "run_id": "r0",
-                          "finished_at": "2026-01-01T00:00:00+00:00"})
+        store.write_task(
+            {
+                "key": key,
+                "stage": stage,
+                "label": key,
+                "status": "done",
+                "run_id": "r0",
+                "finished_at": "2026-01-01T00:00:00+00:00",
+            }
+        )
     return store
 
 
 def test_another_suite_is_refused_unless_replace(tmp_path: Path, tiny_suite: Suite) -> None:
-    with _store_with(tmp_path / "r", suite="standard", keys={"a": "evaluation", "b": "evaluation"}) as store:
-        with pytest.raises(ResultsOwnedError, match=r"holds suite 'standard', not 'tiny'.*delete 2 task.*--replace"):
+    with _store_with(
+        tmp_path / "r", suite="standard", keys={"a": "evaluation", "b": "evaluation"}
+    ) as store:
+        with pytest.raises(
+            ResultsOwnedError, match=r"holds suite 'standard', not 'tiny'.*delete 2 task.*--replace"
+        ):
             check_owner(store, tiny_suite, ["c"], replace=False)
         assert len(store.task_status()) == 2  # nothing changed
         check_owner(store, tiny_suite, ["c"], replace=True)
 
 
-def test_changed_configuration_is_refused_but_a_new_report_folder_is_not(tmp_path: Path, tiny_suite: Suite) -> None:
+def test_changed_configuration_is_refused_but_a_new_report_folder_is_not(
+    tmp_path: Path, tiny_suite: Suite
+) -> None:
     keys = {"a": "evaluation", "rep": "report"}
     with _store_with(tmp_path / "r", suite="tiny", keys=keys) as store:
         check_owner(store, tiny_suite, ["a"], replace=False)  # only an old report task: fine
         check_owner(store, tiny_suite, ["a", "rep", "more"], replace=False)  # only additions: fine
-        with pytest.raises(ResultsOwnedError, match=r"1 task\(s\) of an earlier configuration of suite 'tiny'.*1 evaluation"):
+        with pytest.raises(
+            ResultsOwnedError,
+            match=r"1 task\(s\) of an earlier configuration of suite 'tiny'.*1 evaluation",
+        ):
             check_owner(store, tiny_suite, ["other"], replace=False)
 
 
@@ -54,7 +73,9 @@ def test_suite_names_are_plain_names(tiny_suite: Suite) -> None:
         assert suite_from_dict(data).name == good
 
 
-def test_bad_workers_create_no_store_and_no_lock(tmp_path: Path, tiny_suite: Suite, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_workers_create_no_store_and_no_lock(
+    tmp_path: Path, tiny_suite: Suite, capsys: pytest.CaptureFixture[str]
+) -> None:
     results = tmp_path / "results"
     with pytest.raises(RsdInputError, match="workers"):
         run_suite(tiny_suite, results, workers=-2)
@@ -84,8 +105,9 @@ def test_unrelated_sqlite_file_is_not_taken_for_a_store(tmp_path: Path) -> None:
         ResultsStore(root)
 
 
-def test_suite_limits_are_checked_before_planning(tiny_suite: Suite, monkeypatch: pytest.MonkeyPatch,
-                                                  tmp_path: Path) -> None:
+def test_suite_limits_are_checked_before_planning(
+    tiny_suite: Suite, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     from rsd._validate import RsdLimitError
     from rsd.bench.runner import check_suite_limits
 
@@ -96,7 +118,9 @@ def test_suite_limits_are_checked_before_planning(tiny_suite: Suite, monkeypatch
         run_suite(huge, tmp_path / "results")  # refused in milliseconds, not after GBs of planning
     assert not (tmp_path / "results").exists()
     data = tiny_suite.to_dict()
-    data["student"]["params"] = {"epochs": 1_000_000_000}  # an int: a float epoch count is a type error at load
+    data["student"]["params"] = {
+        "epochs": 1_000_000_000
+    }  # an int: a float epoch count is a type error at load
     with pytest.raises(RsdLimitError, match=r"student\.params\.epochs.*RSD_MAX_EPOCHS"):
         check_suite_limits(suite_from_dict(data))
     monkeypatch.setenv("RSD_MAX_EPOCHS", "2000000000")  # raised deliberately
@@ -114,22 +138,30 @@ def test_a_task_failing_on_a_full_disk_is_recorded_as_disk_full() -> None:
     def numpy_full() -> None:  # what np.save says on a full disk: no errno, only byte counts
         raise OSError("53248 requested and 37856 written")
 
-    for raise_it in (numpy_full, lambda: (_ for _ in ()).throw(OSError(errno.ENOSPC, "No space left on device"))):
+    for raise_it in (
+        numpy_full,
+        lambda: (_ for _ in ()).throw(OSError(errno.ENOSPC, "No space left on device")),
+    ):
         try:
             raise_it()
         except OSError as exc:
-            assert _error_summary(exc).startswith("disk full (no space left on the device): OSError")
+            assert _error_summary(exc).startswith(
+                "disk full (no space left on the device): OSError"
+            )
     try:
         np.zeros(3) @ np.zeros(4)
     except ValueError as exc:
         assert _error_summary(exc).startswith("ValueError: ")
 
 
-def test_status_of_a_folder_with_an_unrelated_sqlite_file_is_one_line(tmp_path: Path,
-                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_status_of_a_folder_with_an_unrelated_sqlite_file_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     root = _unrelated_sqlite(tmp_path)
     with pytest.raises(RsdInputError, match="not an rsd results store"):
         ResultsStore(root, readonly=True)
     assert main(["bench", "status", str(root)]) == 2
     err = capsys.readouterr().err
-    assert "rsd bench: error:" in err and "not an rsd results store" in err and "Traceback" not in err
+    assert (
+        "rsd bench: error:" in err and "not an rsd results store" in err and "Traceback" not in err
+    )

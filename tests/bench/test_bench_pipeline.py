@@ -41,17 +41,25 @@ def without_student(suite: Suite) -> Suite:
     return suite_from_dict(data, source="tiny without student")
 
 
-def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
+def test_tiny_suite_records_every_figure(
+    tmp_path: Path, tiny_suite: Suite, tiny_cache: Path
+) -> None:
     results = tmp_path / "results"
-    summary = run_suite(tiny_suite, results, workers=1, report_out=tmp_path / "report", report=build_report)
+    summary = run_suite(
+        tiny_suite, results, workers=1, report_out=tmp_path / "report", report=build_report
+    )
     assert summary.status == "done", summary.format()
     assert summary.stages["render"].cached == 2 and summary.stages["sensors"].cached == 4
     # One fused task per frame and setting: every method x space, each label scored in memory.
     assert summary.stages["pseudo_labels"].computed == 8
     assert summary.stages["evaluation"].computed == 4  # the metric teacher, once per frame
-    assert (tmp_path / "report" / "report.md").is_file() and (tmp_path / "report" / "report.html").is_file()
+    assert (tmp_path / "report" / "report.md").is_file() and (
+        tmp_path / "report" / "report.html"
+    ).is_file()
     report_md = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
-    assert "Calibration scatter of masked_ransac" in report_md and "figures/scatter.png" in report_md
+    assert (
+        "Calibration scatter of masked_ransac" in report_md and "figures/scatter.png" in report_md
+    )
 
     frames, settings = tiny_suite.frames(), tiny_suite.outlier_settings()
     methods, spaces = tiny_suite.calibration.methods, tiny_suite.calibration.spaces
@@ -62,18 +70,31 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
         n_cal = len(frames) * len(settings) * len(methods) * len(spaces)
         assert q("SELECT COUNT(*) FROM calibrations")[0][0] == n_cal
         # A fitted method has (s, t), the true map in its teacher's space, inliers and a time.
-        row = q("SELECT scale, shift, true_scale, true_shift, inlier_fraction, calib_ms, status FROM calibrations "
-                "WHERE method = 'masked_ransac' AND space = 'disparity' AND outlier_model = 'none' LIMIT 1")[0]
+        row = q(
+            "SELECT scale, shift, true_scale, true_shift, inlier_fraction, calib_ms, status FROM calibrations "
+            "WHERE method = 'masked_ransac' AND space = 'disparity' AND outlier_model = 'none' LIMIT 1"
+        )[0]
         assert all(v is not None for v in row) and row[6] in ("ok", "fallback")
-        assert q("SELECT COUNT(*) FROM calibrations WHERE method = 'baseline' AND scale IS NOT NULL")[0][0] == 0
+        assert (
+            q("SELECT COUNT(*) FROM calibrations WHERE method = 'baseline' AND scale IS NOT NULL")[
+                0
+            ][0]
+            == 0
+        )
         # Metrics: every subject, every ground truth, regions at the clean setting.
         subjects = {r[0] for r in q("SELECT DISTINCT subject FROM metrics")}
         assert subjects == {"pseudo_label", "teacher_metric", "teacher_relative", "student"}
         assert {r[0] for r in q("SELECT DISTINCT gt FROM metrics")} == {"exact", "lidar_raw"}
-        regions = {r[0] for r in q("SELECT DISTINCT region FROM metrics WHERE outlier_model = 'none'")}
+        regions = {
+            r[0] for r in q("SELECT DISTINCT region FROM metrics WHERE outlier_model = 'none'")
+        }
         assert regions == {"all", "class:road", "class:building", "band:0-20", "band:20-80"}
-        assert {r[0] for r in q("SELECT DISTINCT region FROM metrics WHERE outlier_model = 'uniform'")} == {"all", "clean"}
-        n = q("SELECT COUNT(*) FROM metrics WHERE subject = 'pseudo_label' AND region = 'all' AND metric = 'abs_rel'")
+        assert {
+            r[0] for r in q("SELECT DISTINCT region FROM metrics WHERE outlier_model = 'uniform'")
+        } == {"all", "clean"}
+        n = q(
+            "SELECT COUNT(*) FROM metrics WHERE subject = 'pseudo_label' AND region = 'all' AND metric = 'abs_rel'"
+        )
         assert n[0][0] == n_cal * 2  # x 2 ground truths
         # The stored value is the metric of the stored label (nothing recomputed differently).
         from rsd.datasets.rendered import RenderedDrive
@@ -85,53 +106,78 @@ def test_tiny_suite_records_every_figure(tmp_path: Path, tiny_suite: Suite, tiny
 
         # A student's train label is on disk (the others stay in memory).
         f = next(f for f in frames if f.split == "train")
-        label_task = plan.labels[(f.frame_id, OutlierSetting("none", 0.0), "masked_ransac", "depth", "uncapped")]
+        label_task = plan.labels[
+            (f.frame_id, OutlierSetting("none", 0.0), "masked_ransac", "depth", "uncapped")
+        ]
         entry = results / "cache" / "pseudo_labels" / label_task.key
         label = np.load(entry / "label_masked_ransac_depth_uncapped.npy")
         assert not (entry / "label_mse_depth_uncapped.npy").exists()
         drive = RenderedDrive(results / "cache" / "render" / plan.renders[(f.recipe, f.seed)].key)
         expected = compute(label, drive.read_depth(f.index), crop="garg")["abs_rel"]
-        stored = q("SELECT value FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' AND method = 'masked_ransac' "
-                   "AND space = 'depth' AND outlier_model = 'none' AND gt = 'exact' AND region = 'all' "
-                   "AND metric = 'abs_rel'", (f.frame_id,))[0][0]
+        stored = q(
+            "SELECT value FROM metrics WHERE frame_id = ? AND subject = 'pseudo_label' AND method = 'masked_ransac' "
+            "AND space = 'depth' AND outlier_model = 'none' AND gt = 'exact' AND region = 'all' "
+            "AND metric = 'abs_rel'",
+            (f.frame_id,),
+        )[0][0]
         assert stored == pytest.approx(expected, rel=1e-12)
         # Student row and test-frame metrics.
         student = q("SELECT student_id, status, n_train, n_params, run_dir FROM students")
         assert student[0][:3] == ("masked_ransac/depth/quick", "done", 2) and student[0][3] > 0
         test_ids = {f.frame_id for f in frames if f.split == "test"}
-        assert {r[0] for r in q("SELECT DISTINCT frame_id FROM metrics WHERE subject = 'student'")} == test_ids
+        assert {
+            r[0] for r in q("SELECT DISTINCT frame_id FROM metrics WHERE subject = 'student'")
+        } == test_ids
         # Artifacts point at files, relative to the results directory.
         arts = q("SELECT kind, path FROM artifacts")
         kinds = {k for k, _ in arts}
-        assert {"rgb", "depth", "semantics", "lidar_raw", "teacher_metric", "teacher_relative",
-                "pseudo_label:masked_ransac:disparity"} <= kinds
+        assert {
+            "rgb",
+            "depth",
+            "semantics",
+            "lidar_raw",
+            "teacher_metric",
+            "teacher_relative",
+            "pseudo_label:masked_ransac:disparity",
+        } <= kinds
         assert all(not Path(p).is_absolute() and (results / p).is_file() for _, p in arts)
         # The calibration scatter of the preview frame: masked_ransac in each space, its fitted
         # line the calibrations row's, its inlier flags the row's inlier fraction.
         scatters = q("SELECT frame_id, kind, path FROM artifacts WHERE kind LIKE 'scatter:%'")
-        assert {k for _, k, _ in scatters} == {"scatter:masked_ransac:depth", "scatter:masked_ransac:disparity"}
+        assert {k for _, k, _ in scatters} == {
+            "scatter:masked_ransac:depth",
+            "scatter:masked_ransac:disparity",
+        }
         for frame_id, kind, path in scatters:
             space = kind.split(":")[2]
-            cal = q("SELECT scale, shift, true_scale, true_shift, inlier_fraction, n_support FROM calibrations "
-                    "WHERE frame_id = ? AND method = 'masked_ransac' AND space = ? AND outlier_model = 'none'",
-                    (frame_id, space))
+            cal = q(
+                "SELECT scale, shift, true_scale, true_shift, inlier_fraction, n_support FROM calibrations "
+                "WHERE frame_id = ? AND method = 'masked_ransac' AND space = ? AND outlier_model = 'none'",
+                (frame_id, space),
+            )
             assert len(cal) == 1
             scale, shift, true_scale, true_shift, inlier_fraction, n_support = cal[0]
             with np.load(results / path, allow_pickle=False) as z:
                 assert (float(z["scale"]), float(z["shift"])) == (scale, shift)
                 true = (float(z["true_scale"]), float(z["true_shift"]))
-                assert true == (true_scale, true_shift) or (true_scale is None and all(np.isnan(true)))
+                assert true == (true_scale, true_shift) or (
+                    true_scale is None and all(np.isnan(true))
+                )
                 n = z["metric"].size
                 assert n == z["relative"].size == z["support"].size == z["inlier"].size
                 assert n == min(5000, int(z["n_valid"]))  # 64 x 24 pixels: none left out
                 assert int(z["support"].sum()) == n_support
                 assert not (z["inlier"] & ~z["support"]).any()
-                assert z["inlier"].sum() / z["support"].sum() == pytest.approx(inlier_fraction, abs=1e-9)
+                assert z["inlier"].sum() / z["support"].sum() == pytest.approx(
+                    inlier_fraction, abs=1e-9
+                )
                 assert str(z["unit"]) == {"depth": "m", "disparity": "1/m"}[space]
         run = store.last_run()
         assert run is not None and run["status"] == "done" and run["config"] == tiny_suite.to_dict()
         assert {"commit", "numpy", "torch", "threads_per_task", "executor"} <= set(run["env"])
-        timings = {r[0] for r in q("SELECT stage FROM stage_timings WHERE run_id = ?", (run["run_id"],))}
+        timings = {
+            r[0] for r in q("SELECT stage FROM stage_timings WHERE run_id = ?", (run["run_id"],))
+        }
         assert {"render", "pseudo_labels", "evaluation", "student", "report"} <= timings
 
     _, stages, failed = suite_status(results)
@@ -157,7 +203,9 @@ def test_executors_agree(tmp_path: Path, tiny_suite: Suite, tiny_render_cache: P
     assert dumps["ray"] == dumps["inline"]
 
 
-def test_corrupt_cached_render_is_detected_and_recomputed(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
+def test_corrupt_cached_render_is_detected_and_recomputed(
+    tmp_path: Path, tiny_suite: Suite, tiny_cache: Path
+) -> None:
     suite = without_student(tiny_suite)
     plan = build_plan(suite)
     render = next(iter(plan.renders.values()))
@@ -195,7 +243,10 @@ def test_failing_frame_is_recorded_and_the_suite_goes_on(
     assert summary.stages["pseudo_labels"].computed == 3 * per_frame
     with ResultsStore(results) as store:
         failed = {label: err for _, label, err in store.failed_tasks()}
-        assert "ValueError: emulated teacher crash" in failed["urban/s0/f000001 metric metric-emulator"]
+        assert (
+            "ValueError: emulated teacher crash"
+            in failed["urban/s0/f000001 metric metric-emulator"]
+        )
         assert store.query("SELECT COUNT(DISTINCT frame_id) FROM calibrations")[0][0] == 3
     with pytest.raises(TaskFailedError, match="emulated teacher crash"):  # the retry fails again
         run_suite(suite, results, workers=1, fail_fast=True)
@@ -206,20 +257,28 @@ def test_failing_frame_is_recorded_and_the_suite_goes_on(
     assert again.stages["pseudo_labels"].computed == per_frame
 
 
-def test_changing_one_rate_recomputes_only_its_tasks(tmp_path: Path, tiny_suite: Suite, tiny_cache: Path) -> None:
+def test_changing_one_rate_recomputes_only_its_tasks(
+    tmp_path: Path, tiny_suite: Suite, tiny_cache: Path
+) -> None:
     suite = without_student(tiny_suite)
     results = tmp_path / "results"
     run_suite(suite, results, workers=1)
     data = suite.to_dict()
     data["outliers"]["rates"] = [0.0, 0.5]
     changed = suite_from_dict(data)
-    with pytest.raises(ResultsOwnedError, match=r"earlier configuration of suite 'tiny'.*--replace"):
+    with pytest.raises(
+        ResultsOwnedError, match=r"earlier configuration of suite 'tiny'.*--replace"
+    ):
         run_suite(changed, results, workers=1)  # refused: it would delete results
     summary = run_suite(changed, results, workers=1, replace=True)
-    per_frame = 1  # one fused task per frame and setting: the relative teacher, every method x space
+    per_frame = (
+        1  # one fused task per frame and setting: the relative teacher, every method x space
+    )
     assert summary.pruned == 4 * per_frame  # the old rate's fused tasks
     assert summary.stages["render"].computed == summary.stages["sensors"].computed == 0
-    assert summary.stages["teachers"].computed == 0  # the metric teacher does not depend on the rate
+    assert (
+        summary.stages["teachers"].computed == 0
+    )  # the metric teacher does not depend on the rate
     assert summary.stages["pseudo_labels"].computed == 4 * per_frame
     with ResultsStore(results) as store:
         rates = {r[0] for r in store.query("SELECT DISTINCT outlier_rate FROM calibrations")}
@@ -229,20 +288,37 @@ def test_changing_one_rate_recomputes_only_its_tasks(tmp_path: Path, tiny_suite:
 def test_second_runner_refuses_with_the_holders_pid(tmp_path: Path) -> None:
     results = tmp_path / "results"
     holder = subprocess.Popen(
-        [sys.executable, "-c", textwrap.dedent(f"""
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent(f"""
             import time
             from rsd.results.lock import RunLock
             with RunLock({str(results)!r}):
                 print("locked", flush=True)
                 time.sleep(60)
-        """)],
-        stdout=subprocess.PIPE, text=True,
+        """),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
         cli = subprocess.run(
-            [sys.executable, "-m", "rsd.cli", "bench", "run", str(TINY), "--results", str(results), "--no-report"],
-            capture_output=True, text=True, timeout=120,
+            [
+                sys.executable,
+                "-m",
+                "rsd.cli",
+                "bench",
+                "run",
+                str(TINY),
+                "--results",
+                str(results),
+                "--no-report",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
         assert cli.returncode == 2
         assert f"in use by another runner (pid {holder.pid} " in cli.stderr
@@ -254,8 +330,11 @@ def test_second_runner_refuses_with_the_holders_pid(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_real_resume_after_kill_equals_uninterrupted(tmp_path: Path, tiny_suite: Suite, tiny_render_cache: Path) -> None:
+def test_real_resume_after_kill_equals_uninterrupted(
+    tmp_path: Path, tiny_suite: Suite, tiny_render_cache: Path
+) -> None:
     """SIGKILL `rsd bench run` at a random point; the resumed store equals an uninterrupted one."""
+
     def fresh(name: str) -> Path:
         results = tmp_path / name
         for stage in ("render", "sensors"):
@@ -265,9 +344,25 @@ def test_real_resume_after_kill_equals_uninterrupted(tmp_path: Path, tiny_suite:
     reference = fresh("reference")
     run_suite(tiny_suite, reference, workers=1)
     killed = fresh("killed")
-    cmd = [sys.executable, "-m", "rsd.cli", "bench", "run", str(TINY), "--results", str(killed),
-           "--workers", "2", "--no-report"]
-    proc = subprocess.Popen(cmd, env={**os.environ, "RSD_PROGRESS": "0"}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cmd = [
+        sys.executable,
+        "-m",
+        "rsd.cli",
+        "bench",
+        "run",
+        str(TINY),
+        "--results",
+        str(killed),
+        "--workers",
+        "2",
+        "--no-report",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        env={**os.environ, "RSD_PROGRESS": "0"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 120
     target = random.randint(5, 100)
     while time.monotonic() < deadline and proc.poll() is None:
@@ -278,14 +373,21 @@ def test_real_resume_after_kill_equals_uninterrupted(tmp_path: Path, tiny_suite:
         except (sqlite3.OperationalError, Exception):
             pass
         time.sleep(0.05)
-    workers = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "multiprocessing.spawn"],
-                             capture_output=True, text=True).stdout.split()
+    workers = subprocess.run(
+        ["pgrep", "-P", str(proc.pid), "-f", "multiprocessing.spawn"],
+        capture_output=True,
+        text=True,
+    ).stdout.split()
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     time.sleep(1.0)
     # The pool's workers die with the runner (seen left behind, blocked, before PR_SET_PDEATHSIG).
-    assert not [w for w in workers if Path(f"/proc/{w}").exists()
-                and Path(f"/proc/{w}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    assert not [
+        w
+        for w in workers
+        if Path(f"/proc/{w}").exists()
+        and Path(f"/proc/{w}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    ]
     with ResultsStore(killed) as store:
         assert len(store.task_status()) < len(build_plan(tiny_suite).tasks)
     resumed = run_suite(tiny_suite, killed, workers=1)
@@ -305,7 +407,10 @@ def test_status_and_export_commands(tmp_path: Path, tiny_suite: Suite, tiny_cach
     assert main(["bench", "status", str(results)]) == 0
     # Without a student, only the preview frame's headline labels (3 methods x 2 spaces) and its
     # relative map are written, at the clean setting.
-    manifests = [json.loads(m.read_text()) for m in (results / "cache" / "pseudo_labels").glob("*/manifest.json")]
+    manifests = [
+        json.loads(m.read_text())
+        for m in (results / "cache" / "pseudo_labels").glob("*/manifest.json")
+    ]
     assert {m["stage"] for m in manifests} == {"pseudo_labels"}
     assert sum(name.startswith("label_") for m in manifests for name in m["files"]) == 6
     assert sum(name == "relative.npy" for m in manifests for name in m["files"]) == 1

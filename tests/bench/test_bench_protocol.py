@@ -28,7 +28,11 @@ def test_one_relative_map_per_frame_and_setting_whatever_the_spaces(tiny_suite: 
         by_frame.setdefault((frame_id, setting.label), set()).add(task.key)
     assert by_frame and all(len(keys) == 1 for keys in by_frame.values())
     assert {tuple(f[:2]) for t in relative for f in t.params["fits"] if f[0] != "baseline"} == {
-        (m, sp) for m in tiny_suite.calibration.methods if m != "baseline" for sp in tiny_suite.calibration.spaces}
+        (m, sp)
+        for m in tiny_suite.calibration.methods
+        if m != "baseline"
+        for sp in tiny_suite.calibration.spaces
+    }
 
 
 def test_fit_regions_multiply_the_fits_but_not_the_baseline(tiny_suite: Suite) -> None:
@@ -40,11 +44,17 @@ def test_fit_regions_multiply_the_fits_but_not_the_baseline(tiny_suite: Suite) -
     assert regions == {"uncapped", "all", "eval"}
     assert {key[4] for key in plan.labels if key[2] == "baseline"} == {"uncapped"}
     evals = {t.key: t for k, t in plan.labels.items() if k[4] == "eval"}
-    assert evals and all("render" in t.inputs for t in evals.values())  # the oracle region reads ground truth
+    assert evals and all(
+        "render" in t.inputs for t in evals.values()
+    )  # the oracle region reads ground truth
     n_fits = len(suite.frames()) * len(suite.outlier_settings()) * len(suite.calibration.spaces)
-    assert len(plan.labels) == n_fits * (1 + 2 * 3)  # baseline once, mse and masked_ransac per region
+    assert len(plan.labels) == n_fits * (
+        1 + 2 * 3
+    )  # baseline once, mse and masked_ransac per region
     fused = {t.key: t for t in plan.labels.values()}
-    assert len(fused) == len(suite.frames()) * len(suite.outlier_settings())  # one task holds them all
+    assert len(fused) == len(suite.frames()) * len(
+        suite.outlier_settings()
+    )  # one task holds them all
     assert all(len(t.params["fits"]) == len(suite.calibration.spaces) * 7 for t in fused.values())
 
 
@@ -69,7 +79,9 @@ def test_match_is_refused_with_what_changed(tiny_suite: Suite) -> None:
         ({"metric_cap": 0}, "metric_cap"),
     ],
 )
-def test_calibration_params_are_checked_at_load(tiny_suite: Suite, params: dict, match: str) -> None:
+def test_calibration_params_are_checked_at_load(
+    tiny_suite: Suite, params: dict, match: str
+) -> None:
     data = _data(tiny_suite)
     data["calibration"]["params"] = params
     with pytest.raises(RsdInputError, match=match) as info:
@@ -101,6 +113,8 @@ def test_the_oracle_has_zero_fit_error() -> None:
     truth = {"space": "disparity", "scale": out.affine.scale, "shift": out.affine.shift}
     oracle = _oracle(out.prediction, truth)
     assert compute(oracle, depth, crop="none")["abs_rel"] < 1e-5
-    metric = np.where(depth > 0, depth, 80.0).astype(np.float32)  # the metric teacher at its cap on sky
+    metric = np.where(depth > 0, depth, 80.0).astype(
+        np.float32
+    )  # the metric teacher at its cap on sky
     fit = calibrate(metric, out.prediction, method="masked_ransac", space="disparity")
     assert fit.scale is not None and abs(fit.scale / out.affine.scale - 1.0) < 1e-4

@@ -64,7 +64,9 @@ def test_missing_upstream_output_is_recomputed_when_needed(tmp_path: Path) -> No
     assert (cache.entry("render", render.key) / "depth.npy").is_file()
 
 
-def test_failing_task_is_recorded_and_the_rest_goes_on(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_failing_task_is_recorded_and_the_rest_goes_on(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("RSD_TOY_FAIL", "toy/s0/f000001")
     summary = run_toy(tmp_path)
     assert summary.stages["pseudo_labels"].failed == 2
@@ -85,7 +87,9 @@ def test_failing_task_is_recorded_and_the_rest_goes_on(tmp_path: Path, monkeypat
     assert dump(tmp_path) == dump(clean)
 
 
-def test_fail_fast_stops_at_the_first_failure(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_fail_fast_stops_at_the_first_failure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     monkeypatch.setenv("RSD_TOY_FAIL", "toy/s0/f000000")
     with pytest.raises(TaskFailedError, match="toy failure on toy/s0/f000000"):
         run_toy(tmp_path, frames=3, fail_fast=True)
@@ -106,7 +110,9 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path: Path) -> None:
     run_toy(reference, frames=6, sleep=0.05)
     killed = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(HERE) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen([sys.executable, str(HERE / "bench_toy_stages.py"), str(killed), "6", "0.05"], env=env)
+    proc = subprocess.Popen(
+        [sys.executable, str(HERE / "bench_toy_stages.py"), str(killed), "6", "0.05"], env=env
+    )
     store_file = killed / "results.sqlite"
     deadline = time.monotonic() + 30
     n_done = 0
@@ -146,18 +152,31 @@ def test_run_tasks_rejects_a_bad_graph(tmp_path: Path) -> None:
 
     tasks = toy_tasks(1)
     with ResultsStore(tmp_path) as store, pytest.raises(RsdInputError, match="needs unknown task"):
-        run_tasks(tasks[1:], results_dir=tmp_path, store=store, cache=StageCache(tmp_path / "c"),
-                  executor=InlineExecutor(), run_id=new_run_id())
+        run_tasks(
+            tasks[1:],
+            results_dir=tmp_path,
+            store=store,
+            cache=StageCache(tmp_path / "c"),
+            executor=InlineExecutor(),
+            run_id=new_run_id(),
+        )
 
 
 def test_killed_runner_leaves_no_workers(tmp_path: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(HERE) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen([sys.executable, str(HERE / "bench_toy_stages.py"), str(tmp_path / "r"), "20", "0.2", "2"], env=env)
+    proc = subprocess.Popen(
+        [sys.executable, str(HERE / "bench_toy_stages.py"), str(tmp_path / "r"), "20", "0.2", "2"],
+        env=env,
+    )
     deadline = time.monotonic() + 60
     workers: list[str] = []
     while time.monotonic() < deadline and len(workers) < 2:
         time.sleep(0.2)
-        out = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "multiprocessing.spawn"], capture_output=True, text=True)
+        out = subprocess.run(
+            ["pgrep", "-P", str(proc.pid), "-f", "multiprocessing.spawn"],
+            capture_output=True,
+            text=True,
+        )
         workers = out.stdout.split()
     assert len(workers) >= 2, "the pool should have started"
     proc.send_signal(signal.SIGKILL)

@@ -39,9 +39,13 @@ def test_committed_suites_load_and_plan() -> None:
     n_combos = len(cal.spaces) * (("baseline" in cal.methods) + n_fit * len(cal.fit_regions))
     assert suite.relative_output == "disparity"  # one relative map per frame and setting
     assert plan.count() == {
-        "render": sum(len(d.seeds) for d in suite.drives), "sensors": n_frames, "teachers": n_frames,  # metric
-        "pseudo_labels": n_frames * n_settings,  # fused: the relative teacher, every method x space x region
-        "evaluation": n_frames, "student": 3,  # the metric teacher; labels and oracles are scored in the fused task
+        "render": sum(len(d.seeds) for d in suite.drives),
+        "sensors": n_frames,
+        "teachers": n_frames,  # metric
+        "pseudo_labels": n_frames
+        * n_settings,  # fused: the relative teacher, every method x space x region
+        "evaluation": n_frames,
+        "student": 3,  # the metric teacher; labels and oracles are scored in the fused task
     }
     fused = [t for t in plan.tasks if t.stage == "pseudo_labels"]
     assert {len(t.params["fits"]) for t in fused} == {n_combos}
@@ -54,16 +58,22 @@ def test_committed_suites_load_and_plan() -> None:
 def test_relative_output_is_one_declared_space_for_every_fit() -> None:
     suite = load_suite("quick")
     plan = build_plan(suite)
-    relative = {t.key: t.params["relative_teacher"]["params"]["space"] for t in plan.tasks
-                if t.stage == "pseudo_labels"}
+    relative = {
+        t.key: t.params["relative_teacher"]["params"]["space"]
+        for t in plan.tasks
+        if t.stage == "pseudo_labels"
+    }
     assert set(relative.values()) == {"disparity"}
     labels = [t for t in plan.tasks if t.stage == "pseudo_labels"]
     assert {fit[1] for t in labels for fit in t.params["fits"]} == set(suite.calibration.spaces)
     data = suite.to_dict()
     data["teachers"]["relative_output"] = "depth"  # the depth-affine hypothesis
     hypothesis = build_plan(suite_from_dict(data))
-    assert {t.params["relative_teacher"]["params"]["space"] for t in hypothesis.tasks
-            if t.stage == "pseudo_labels"} == {"depth"}
+    assert {
+        t.params["relative_teacher"]["params"]["space"]
+        for t in hypothesis.tasks
+        if t.stage == "pseudo_labels"
+    } == {"depth"}
     data["teachers"]["relative_output"] = "metric"
     with pytest.raises(RsdInputError, match=r"teachers\.relative_output.*known: disparity, depth"):
         suite_from_dict(data)
@@ -93,32 +103,92 @@ def test_round_trip_through_the_stored_config() -> None:
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda d: d["render"].update(colour=1), r"tiny\.toml: field 'render\.colour': unknown key; known keys here: height, spp, width"),
+        (
+            lambda d: d["render"].update(colour=1),
+            r"tiny\.toml: field 'render\.colour': unknown key; known keys here: height, spp, width",
+        ),
         (lambda d: d.update(extra={}), r"field 'extra': unknown key"),
-        (lambda d: d["render"].update(width="wide"), r"field 'render\.width': expected int, got str"),
-        (lambda d: d["render"].update(width=4), r"'render\.width'.*outside the allowed range \[16, 8192\]"),
-        (lambda d: d["calibration"].update(methods=["ransack"]), r"calibration\.methods.*unknown value 'ransack' \(did you mean 'ransac'\?\); known: baseline, mse, masked_mse, ransac, masked_ransac"),
-        (lambda d: d["calibration"].update(spaces=["log"]), r"calibration\.spaces.*known: depth, disparity"),
-        (lambda d: d["outliers"].update(models=["gaussian"]), r"outliers\.models.*unknown value 'gaussian'; known: uniform"),
-        (lambda d: d["outliers"].update(rates=[0.0, 1.5]), r"outliers\.rates\[1\].*outside the allowed range \[0, 0\.9\]"),
-        (lambda d: d["outliers"].update(models=[]), r"rates above 0 need at least one outlier model"),
-        (lambda d: d["evaluation"].update(crop="centre"), r"evaluation\.crop.*known: garg, eigen, none"),
-        (lambda d: d["evaluation"].update(metrics=["accuracy"]), r"evaluation\.metrics.*known: d1, d2"),
-        (lambda d: d["evaluation"].update(gt=["lidar_annotated"]), r"needs sensor mode 'annotated'"),
-        (lambda d: d["evaluation"].update(classes=["sky_scraper"]), r"evaluation\.classes.*known: sky, road"),
-        (lambda d: d["evaluation"].update(bands=[[20, 10]]), r"evaluation\.bands\[0\]': expected 0 <= low < high"),
+        (
+            lambda d: d["render"].update(width="wide"),
+            r"field 'render\.width': expected int, got str",
+        ),
+        (
+            lambda d: d["render"].update(width=4),
+            r"'render\.width'.*outside the allowed range \[16, 8192\]",
+        ),
+        (
+            lambda d: d["calibration"].update(methods=["ransack"]),
+            r"calibration\.methods.*unknown value 'ransack' \(did you mean 'ransac'\?\); known: baseline, mse, masked_mse, ransac, masked_ransac",
+        ),
+        (
+            lambda d: d["calibration"].update(spaces=["log"]),
+            r"calibration\.spaces.*known: depth, disparity",
+        ),
+        (
+            lambda d: d["outliers"].update(models=["gaussian"]),
+            r"outliers\.models.*unknown value 'gaussian'; known: uniform",
+        ),
+        (
+            lambda d: d["outliers"].update(rates=[0.0, 1.5]),
+            r"outliers\.rates\[1\].*outside the allowed range \[0, 0\.9\]",
+        ),
+        (
+            lambda d: d["outliers"].update(models=[]),
+            r"rates above 0 need at least one outlier model",
+        ),
+        (
+            lambda d: d["evaluation"].update(crop="centre"),
+            r"evaluation\.crop.*known: garg, eigen, none",
+        ),
+        (
+            lambda d: d["evaluation"].update(metrics=["accuracy"]),
+            r"evaluation\.metrics.*known: d1, d2",
+        ),
+        (
+            lambda d: d["evaluation"].update(gt=["lidar_annotated"]),
+            r"needs sensor mode 'annotated'",
+        ),
+        (
+            lambda d: d["evaluation"].update(classes=["sky_scraper"]),
+            r"evaluation\.classes.*known: sky, road",
+        ),
+        (
+            lambda d: d["evaluation"].update(bands=[[20, 10]]),
+            r"evaluation\.bands\[0\]': expected 0 <= low < high",
+        ),
         (lambda d: d["drives"][0].update(split="val"), r"drives\[0\]\.split.*known: train, test"),
         (lambda d: d["drives"][1].update(seeds=[0]), r"drive urban/s0 is already listed"),
-        (lambda d: d["drives"][0].update(recipe="moon"), r"drives\[0\]\.recipe.*unknown value 'moon'"),
-        (lambda d: d["drives"][0].pop("frames"), r"field 'drives\[0\]\.frames': required key is missing"),
+        (
+            lambda d: d["drives"][0].update(recipe="moon"),
+            r"drives\[0\]\.recipe.*unknown value 'moon'",
+        ),
+        (
+            lambda d: d["drives"][0].pop("frames"),
+            r"field 'drives\[0\]\.frames': required key is missing",
+        ),
         (lambda d: d["student"].update(preset="huge"), r"student\.preset.*known: quick"),
-        (lambda d: d["student"].update(label_sources=["lidar"]), r"student\.label_sources.*known: baseline, mse, masked_ransac, exact"),
+        (
+            lambda d: d["student"].update(label_sources=["lidar"]),
+            r"student\.label_sources.*known: baseline, mse, masked_ransac, exact",
+        ),
         (lambda d: d["sensors"].update(modes=["sonar"]), r"sensors\.modes.*known: raw, annotated"),
-        (lambda d: d["sensors"].update(params={"range_nosie": 0.1}), r"sensors\.params\.range_nosie': unknown sensor parameter \(did you mean 'range_noise'\?\); known: "),
+        (
+            lambda d: d["sensors"].update(params={"range_nosie": 0.1}),
+            r"sensors\.params\.range_nosie': unknown sensor parameter \(did you mean 'range_noise'\?\); known: ",
+        ),
         (lambda d: d["sensors"].update(params={"base_drop": 2.0}), r"sensors\.params.*base_drop"),
-        (lambda d: d["teachers"].update(metric="oracle-teacher"), r"teachers\.metric.*unknown value 'oracle-teacher'; known: .*metric-emulator"),
-        (lambda d: d["teachers"].update(metric_params={"preset": "kitti"}), r"teachers\.metric_params.*known: default, kitti-vkitti2"),
-        (lambda d: d["teachers"].update(relative_params={"outlier_rate": 0.1}), r"'outlier_rate' is set by the \[outliers\] grid"),
+        (
+            lambda d: d["teachers"].update(metric="oracle-teacher"),
+            r"teachers\.metric.*unknown value 'oracle-teacher'; known: .*metric-emulator",
+        ),
+        (
+            lambda d: d["teachers"].update(metric_params={"preset": "kitti"}),
+            r"teachers\.metric_params.*known: default, kitti-vkitti2",
+        ),
+        (
+            lambda d: d["teachers"].update(relative_params={"outlier_rate": 0.1}),
+            r"'outlier_rate' is set by the \[outliers\] grid",
+        ),
         (lambda d: d["student"].update(params={"epochz": 1}), r"student\.params.*epochz"),
         (lambda d: d["suite"].update(name="a b"), r"suite\.name"),
     ],

@@ -30,13 +30,31 @@ def _load(edit: Any) -> None:
 @pytest.mark.parametrize(
     ("params", "message"),
     [
-        ({"treshold": 0.1}, r"bench/x\.toml: field 'calibration\.params\.treshold': unknown calibration option \(did you mean 'threshold'\?\); known: "),
-        ({"iterations": -5}, r"bench/x\.toml: field 'calibration\.params\.iterations': -5 is outside the allowed range \[1, inf\]"),
-        ({"iterations": 2.5}, r"bench/x\.toml: field 'calibration\.params\.iterations': expected an int, got float 2\.5"),
-        ({"threshold": "0.1"}, r"field 'calibration\.params\.threshold': expected a number or none, got str"),
+        (
+            {"treshold": 0.1},
+            r"bench/x\.toml: field 'calibration\.params\.treshold': unknown calibration option \(did you mean 'threshold'\?\); known: ",
+        ),
+        (
+            {"iterations": -5},
+            r"bench/x\.toml: field 'calibration\.params\.iterations': -5 is outside the allowed range \[1, inf\]",
+        ),
+        (
+            {"iterations": 2.5},
+            r"bench/x\.toml: field 'calibration\.params\.iterations': expected an int, got float 2\.5",
+        ),
+        (
+            {"threshold": "0.1"},
+            r"field 'calibration\.params\.threshold': expected a number or none, got str",
+        ),
         ({"clip_to_cap": 1}, r"field 'calibration\.params\.clip_to_cap': expected a bool"),
-        ({"low": 70, "high": 30}, r"bench/x\.toml: field 'calibration\.params': low, high: expected low <= high"),
-        ({"method": "mse"}, r"field 'calibration\.params\.method': unknown calibration option"),  # set per task
+        (
+            {"low": 70, "high": 30},
+            r"bench/x\.toml: field 'calibration\.params': low, high: expected low <= high",
+        ),
+        (
+            {"method": "mse"},
+            r"field 'calibration\.params\.method': unknown calibration option",
+        ),  # set per task
         ({"sample_sise": 10}, r"did you mean 'sample_size'"),
     ],
 )
@@ -54,25 +72,43 @@ def test_teacher_params(kind: str) -> None:
     cls = MetricTeacherParams if kind == "metric" else RelativeTeacherParams
     name = next(f.name for f in fields(cls) if f.type == "float")
     typo = name[:-1]
-    with pytest.raises(RsdInputError, match=rf"bench/x\.toml: field 'teachers\.{kind}_params\.{typo}': unknown .*teacher parameter \(did you mean '{name}'\?\)"):
+    with pytest.raises(
+        RsdInputError,
+        match=rf"bench/x\.toml: field 'teachers\.{kind}_params\.{typo}': unknown .*teacher parameter \(did you mean '{name}'\?\)",
+    ):
         _load(lambda d: d["teachers"].update({f"{kind}_params": {typo: 1.0}}))
-    with pytest.raises(RsdInputError, match=rf"field 'teachers\.{kind}_params\.{name}': expected a number, got str"):
+    with pytest.raises(
+        RsdInputError, match=rf"field 'teachers\.{kind}_params\.{name}': expected a number, got str"
+    ):
         _load(lambda d: d["teachers"].update({f"{kind}_params": {name: "big"}}))
 
 
 def test_sensor_params() -> None:
-    with pytest.raises(RsdInputError, match=r"bench/x\.toml: field 'sensors\.params\.max_rnage': unknown sensor parameter \(did you mean 'max_range'\?\)"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"bench/x\.toml: field 'sensors\.params\.max_rnage': unknown sensor parameter \(did you mean 'max_range'\?\)",
+    ):
         _load(lambda d: d["sensors"].update(params={"max_rnage": 80.0}))
-    with pytest.raises(RsdInputError, match=r"field 'sensors\.params\.max_range': expected a number, got str"):
+    with pytest.raises(
+        RsdInputError, match=r"field 'sensors\.params\.max_range': expected a number, got str"
+    ):
         _load(lambda d: d["sensors"].update(params={"max_range": "far"}))
-    with pytest.raises(RsdInputError, match=r"field 'sensors\.params\.window': -1 is outside the allowed range \[0, inf\]"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"field 'sensors\.params\.window': -1 is outside the allowed range \[0, inf\]",
+    ):
         _load(lambda d: d["sensors"].update(params={"window": -1}))
 
 
 def test_student_params() -> None:
-    with pytest.raises(RsdInputError, match=r"bench/x\.toml: field 'student\.params\.epoch': unknown student parameter \(did you mean 'epochs'\?\)"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"bench/x\.toml: field 'student\.params\.epoch': unknown student parameter \(did you mean 'epochs'\?\)",
+    ):
         _load(lambda d: d["student"].update(params={"epoch": 1}))
-    with pytest.raises(RsdInputError, match=r"field 'student\.params\.epochs': expected an int, got float"):
+    with pytest.raises(
+        RsdInputError, match=r"field 'student\.params\.epochs': expected an int, got float"
+    ):
         _load(lambda d: d["student"].update(params={"epochs": 1.5}))
     with pytest.raises(RsdInputError, match=r"field 'student\.params\.lr'"):
         _load(lambda d: d["student"].update(params={"lr": -1.0}))
@@ -83,6 +119,12 @@ def test_good_params_give_the_typed_options() -> None:
     data["calibration"]["params"] = {"threshold": 0.05, "iterations": 200, "schedule": [[64, 8]]}
     suite = suite_from_dict(data, source="bench/x.toml")
     opts = suite.calibration.options(method="masked_mse", space="depth")
-    assert opts.inlier_threshold == 0.05 and opts.fit.iterations == 200 and opts.fit.schedule == ((64, 8),)
+    assert (
+        opts.inlier_threshold == 0.05
+        and opts.fit.iterations == 200
+        and opts.fit.schedule == ((64, 8),)
+    )
     assert opts.method == "masked_mse" and opts.fit_config.threshold == 0.05
-    assert dict(suite.calibration.params) == data["calibration"]["params"]  # the plain table is kept
+    assert (
+        dict(suite.calibration.params) == data["calibration"]["params"]
+    )  # the plain table is kept

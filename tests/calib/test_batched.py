@@ -41,10 +41,16 @@ def _separated_batch(space: str, *, invalid: tuple[float, ...] = (0.0, 0.3, 0.6)
     # 0.5 % outliers: the percentile support gathers them (their metric depth is 3-4x too far), and
     # still most 50-point samples of the support are clean.
     frames = [
-        make_separated_outlier_frame(space=space, outlier_fraction=0.005, invalid_fraction=f, seed=i)
+        make_separated_outlier_frame(
+            space=space, outlier_fraction=0.005, invalid_fraction=f, seed=i
+        )
         for i, f in enumerate(invalid)
     ]
-    return np.stack([f[0] for f in frames]), np.stack([f[1] for f in frames]), np.stack([f[2] for f in frames])
+    return (
+        np.stack([f[0] for f in frames]),
+        np.stack([f[1] for f in frames]),
+        np.stack([f[2] for f in frames]),
+    )
 
 
 def test_batched_methods_are_the_paper_lsq_and_ransac_ones() -> None:
@@ -108,7 +114,9 @@ def test_lsq_recovers_exact_affine_data() -> None:
 def test_ransac_finds_the_numpy_inlier_set_on_separated_outliers(method: str, space: str) -> None:
     metric, relative, is_outlier = _separated_batch(space)
     thr = ROBUST_THRESHOLD[space]
-    got = calibrate_batch(metric, relative, method=method, space=space, device="cpu", seed=3, threshold=thr)
+    got = calibrate_batch(
+        metric, relative, method=method, space=space, device="cpu", seed=3, threshold=thr
+    )
     expected = _numpy(metric, relative, method=method, space=space, seed=3, threshold=thr)
     for i, exp in enumerate(expected):
         mine = got.scale_shift(i)
@@ -133,10 +141,20 @@ def test_ransac_consensus_within_half_a_percent_of_numpy_on_hard_data(method: st
     relative = np.stack([f.relative for f in frames])
     ours, theirs, ours_in, theirs_in = 0, 0, 0, 0
     for seed in range(3):  # fit_region "all": the far outliers are the point of the test
-        got = calibrate_batch(metric, relative, method=method, device="cpu", seed=seed, fit_region="all", space="depth")
+        got = calibrate_batch(
+            metric,
+            relative,
+            method=method,
+            device="cpu",
+            seed=seed,
+            fit_region="all",
+            space="depth",
+        )
         ours += int(got.consensus.sum())
         ours_in += int(got.n_inliers.sum())
-        for exp in _numpy(metric, relative, method=method, seed=seed, fit_region="all", space="depth"):
+        for exp in _numpy(
+            metric, relative, method=method, seed=seed, fit_region="all", space="depth"
+        ):
             theirs += int(exp.fit.consensus)
             theirs_in += int(exp.fit.n_inliers)
     assert abs(ours / theirs - 1.0) < 0.005, (ours, theirs)
@@ -151,7 +169,15 @@ def test_ransac_small_frames_and_exhaustive_schedule() -> None:
     batch_m[1].reshape(-1)[300:] = 0.0
     batch_r = np.stack([relative, relative])
     for schedule in [(), ((1024, 160), (8192, 40))]:
-        got = calibrate_batch(batch_m, batch_r, method="ransac", device="cpu", schedule=schedule, fit_region="all", space="depth")
+        got = calibrate_batch(
+            batch_m,
+            batch_r,
+            method="ransac",
+            device="cpu",
+            schedule=schedule,
+            fit_region="all",
+            space="depth",
+        )
         assert got.ok.all()
         for i in range(2):
             valid = batch_m[i] > 0
@@ -194,7 +220,9 @@ def test_restrict_to_valid_and_nonpositive_counts() -> None:
     relative = relative.copy()
     relative[0, :3] = -10.0  # calibrated to a negative depth
     metric[1, :4] = 0.0
-    got = calibrate_batch(metric, relative, method="ransac", device="cpu", restrict_to_valid=True, space="depth")
+    got = calibrate_batch(
+        metric, relative, method="ransac", device="cpu", restrict_to_valid=True, space="depth"
+    )
     exp = calibrate(metric, relative, method="ransac", restrict_to_valid=True, space="depth")
     assert int(got.n_nonpositive[0]) == exp.n_nonpositive == 3
     assert (got.depth[0, 1, :4] == 0).all() and (got.depth[0, 0, :3] == 0).all()
@@ -226,7 +254,13 @@ def test_cuda_equals_cpu() -> None:
     metric, relative, _ = _separated_batch("depth")
     for method in ("masked_mse", "masked_ransac"):
         cpu = calibrate_batch(metric, relative, method=method, device="cpu", space="depth")
-        gpu = calibrate_batch(torch.from_numpy(metric).cuda(), torch.from_numpy(relative).cuda(), method=method, device="cuda", space="depth")
+        gpu = calibrate_batch(
+            torch.from_numpy(metric).cuda(),
+            torch.from_numpy(relative).cuda(),
+            method=method,
+            device="cuda",
+            space="depth",
+        )
         assert gpu.device.type == "cuda"
         torch.testing.assert_close(gpu.scale.cpu(), cpu.scale, rtol=1e-6, atol=0)
         assert torch.equal(gpu.inliers.cpu(), cpu.inliers)

@@ -71,7 +71,9 @@ def test_baseline_is_the_metric_teacher_unchanged(frame) -> None:  # type: ignor
 
 def test_masked_ransac_recovers_the_frames_map(frame) -> None:  # type: ignore[no-untyped-def]
     result = calibrate(frame.metric, frame.relative, space="depth", fit_region="all")
-    assert result.method == "masked_ransac" and result.space == "depth" and result.fit_region == "all"
+    assert (
+        result.method == "masked_ransac" and result.space == "depth" and result.fit_region == "all"
+    )
     assert result.scale == pytest.approx(frame.scale, rel=0.05)
     np.testing.assert_array_equal(result.support, select_support(frame.metric))
     assert result.n_support == int(result.support.sum())

@@ -79,7 +79,9 @@ def test_eval_region_needs_a_mask_and_uses_it():
         calibrate(metric, relative, method="mse", fit_region="eval")
     region = np.zeros(metric.shape, bool)
     region[30:, :32] = True
-    res = calibrate(metric, relative, method="mse", space="disparity", fit_region="eval", region=region)
+    res = calibrate(
+        metric, relative, method="mse", space="disparity", fit_region="eval", region=region
+    )
     assert res.n_valid == int(region.sum())
     assert not (res.support & ~region).any()
 
@@ -107,7 +109,9 @@ def test_fit_region_mask_matches_calibrate():
 
 def test_pseudo_label_passes_the_region():
     depth, metric, relative, sky, _ = _frame(seed=2)
-    label = pseudo_label(metric, relative, method="masked_mse", space="disparity", fit_region="uncapped")
+    label = pseudo_label(
+        metric, relative, method="masked_mse", space="disparity", fit_region="uncapped"
+    )
     np.testing.assert_allclose(label[~sky], depth[~sky], rtol=1e-3)
 
 

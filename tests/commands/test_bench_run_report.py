@@ -42,4 +42,3 @@ def test_bench_run_passes_the_report_builder_and_no_report_drops_it(
     assert seen["report"] is build_report
     assert main(["bench", "run", "quick", "--no-report"]) == 0
     assert seen["report"] is None
-

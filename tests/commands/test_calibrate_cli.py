@@ -38,8 +38,12 @@ def test_single_file_disparity_recovers_exact_affine_map(tmp_path, capsys):
     assert side["scale"] == pytest.approx(0.5, rel=1e-4)
     assert side["shift"] == pytest.approx(0.005, abs=1e-6)
     assert side["inlier_fraction"] == 1.0 and side["fallback"] is False
-    assert side["frame"] == "metric" and side["output"] == str(out)  # single file: named after --metric
-    assert side["metric"] == str(tmp_path / "metric.exr") and side["relative"] == str(tmp_path / "rel.npy")
+    assert side["frame"] == "metric" and side["output"] == str(
+        out
+    )  # single file: named after --metric
+    assert side["metric"] == str(tmp_path / "metric.exr") and side["relative"] == str(
+        tmp_path / "rel.npy"
+    )
     assert "timings" not in side
     assert "calibrated 1 frame with masked_ransac in disparity space" in capsys.readouterr().out
 
@@ -54,7 +58,9 @@ def test_single_file_depth_space_with_negative_relative_values(tmp_path):
     assert main(["calibrate", "--metric", str(tmp_path / "m.npy"), "--relative", str(tmp_path / "r.npy"),
                  "--method", "mse", "--space", "depth", "--metric-cap", "1000", "--out", str(out)]) == 0  # fmt: skip
     side = read_json(tmp_path / "p.json")
-    assert side["scale"] == pytest.approx(4.0, rel=1e-5) and side["shift"] == pytest.approx(30.0, rel=1e-5)
+    assert side["scale"] == pytest.approx(4.0, rel=1e-5) and side["shift"] == pytest.approx(
+        30.0, rel=1e-5
+    )
     assert side["inlier_fraction"] is not None
     pseudo = read_depth(out)
     np.testing.assert_allclose(pseudo[depth > 0], depth[depth > 0], rtol=1e-4)
@@ -67,7 +73,9 @@ def test_folder_matches_the_library_and_is_deterministic(tmp_path):
         noise = np.random.default_rng(i).normal(1.0, 0.05, SHAPE).astype(np.float32)
         metric_noisy[name] = depth * noise
     write_depth_folder(tmp_path / "metric", metric_noisy, ext=".png")
-    write_depth_folder(tmp_path / "rel", {n: r for n, (_, r) in frames.items()}, ext=".npy", negative="keep")
+    write_depth_folder(
+        tmp_path / "rel", {n: r for n, (_, r) in frames.items()}, ext=".npy", negative="keep"
+    )
     args = ["calibrate", "--metric", str(tmp_path / "metric"), "--relative", str(tmp_path / "rel"),
             "--method", "masked_ransac", "--space", "disparity", "--format", "npy"]  # fmt: skip
     assert main([*args, "--out", str(tmp_path / "out1")]) == 0
@@ -79,7 +87,9 @@ def test_folder_matches_the_library_and_is_deterministic(tmp_path):
         got = read_depth(tmp_path / "out1" / f"{name}.npy")
         np.testing.assert_array_equal(got, expected.depth)
         side = read_json(tmp_path / "out1" / f"{name}.json")
-        assert side["scale"] == expected.scale and side["inlier_fraction"] == expected.inlier_fraction
+        assert (
+            side["scale"] == expected.scale and side["inlier_fraction"] == expected.inlier_fraction
+        )
         for ext in (".npy", ".json"):
             a = (tmp_path / "out1" / f"{name}{ext}").read_bytes()
             b = (tmp_path / "out2" / f"{name}{ext}").read_bytes().replace(b"out2", b"out1")
@@ -111,7 +121,15 @@ def test_unmatched_frames_fail_unless_allowed(tmp_path, capsys):
     depth, rel = _pair(0)
     write_depth_folder(tmp_path / "m", {"a": depth, "b": depth, "only_metric": depth})
     write_depth_folder(tmp_path / "r", {"a": rel, "b": rel, "only_rel": rel}, negative="keep")
-    args = ["calibrate", "--metric", str(tmp_path / "m"), "--relative", str(tmp_path / "r"), "--out", str(tmp_path / "o")]
+    args = [
+        "calibrate",
+        "--metric",
+        str(tmp_path / "m"),
+        "--relative",
+        str(tmp_path / "r"),
+        "--out",
+        str(tmp_path / "o"),
+    ]
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "1 frame in --metric" in err and "only_metric" in err
@@ -157,7 +175,9 @@ def test_bad_out_and_format(tmp_path, capsys):
 
 def test_unknown_method_lists_the_registry(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["calibrate", "--metric", "m", "--relative", "r", "--out", "o.exr", "--method", "magic"])
+        main(
+            ["calibrate", "--metric", "m", "--relative", "r", "--out", "o.exr", "--method", "magic"]
+        )
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "masked_ransac" in err and "baseline" in err
@@ -191,7 +211,10 @@ def test_failed_fit_falls_back_and_is_reported(tmp_path, capsys):
     side = read_json(tmp_path / "o.json")
     assert side["fallback"] is True and side["reason"] and side["scale"] is None
     assert (read_depth(tmp_path / "o.npy") == 0).all()
-    assert "1 frame(s) fell back to the metric teacher's map: m (no valid pixels)" in capsys.readouterr().err
+    assert (
+        "1 frame(s) fell back to the metric teacher's map: m (no valid pixels)"
+        in capsys.readouterr().err
+    )
 
 
 def test_baseline_copies_the_metric_teacher(tmp_path):

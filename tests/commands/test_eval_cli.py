@@ -24,7 +24,9 @@ def test_single_files_print_the_table(tmp_path, capsys):
     pred = road_depth(SHAPE, seed=0) * np.float32(1.1)  # same texture: every ratio is 1.1
     write_depth(tmp_path / "gt.png", gt)
     write_depth(tmp_path / "pred.exr", pred)
-    assert main(["eval", "--pred", str(tmp_path / "pred.exr"), "--gt", str(tmp_path / "gt.png")]) == 0
+    assert (
+        main(["eval", "--pred", str(tmp_path / "pred.exr"), "--gt", str(tmp_path / "gt.png")]) == 0
+    )
     out = capsys.readouterr().out
     lines = {line.split()[0]: line.split() for line in out.splitlines() if line.strip()}
     assert set(METRIC_KEYS) <= set(lines)
@@ -49,7 +51,9 @@ def test_folder_json_matches_the_library(tmp_path, capsys):
     assert [f["frame"] for f in record["frames"]] == list(gts)
     expected_frames = []
     for name in gts:
-        gt = (np.rint(gts[name].astype(np.float64) * 256) / 256).astype(np.float32)  # as read back from PNG
+        gt = (np.rint(gts[name].astype(np.float64) * 256) / 256).astype(
+            np.float32
+        )  # as read back from PNG
         expected_frames.append(compute(preds[name], gt, crop="eigen", max_depth=50.0))
     for row, expected in zip(record["frames"], expected_frames):
         for k in (*METRIC_KEYS, "n_valid"):
@@ -58,7 +62,9 @@ def test_folder_json_matches_the_library(tmp_path, capsys):
     assert record["aggregate"]["n_frames"] == 4
     for k in METRIC_KEYS:
         assert record["aggregate"][k] == pytest.approx(expected_agg[k], rel=1e-12)
-        assert record["aggregate"][f"{k}_ci"] == pytest.approx(list(expected_agg[f"{k}_ci"]), rel=1e-12)
+        assert record["aggregate"][f"{k}_ci"] == pytest.approx(
+            list(expected_agg[f"{k}_ci"]), rel=1e-12
+        )
     assert record["config"]["crop"] == "eigen" and record["config"]["max_depth"] == 50.0
     assert record["command"][:2] == ["rsd", "eval"] and "--crop" in record["command"]
     out = capsys.readouterr().out
@@ -82,7 +88,19 @@ def test_unmatched_frames_fail_unless_allowed(tmp_path, capsys):
 def test_no_common_frames(tmp_path, capsys):
     write_depth_folder(tmp_path / "gt", {"a": _gt(0)})
     write_depth_folder(tmp_path / "pred", {"b": _gt(0)})
-    assert main(["eval", "--pred", str(tmp_path / "pred"), "--gt", str(tmp_path / "gt"), "--allow-unmatched"]) == 2
+    assert (
+        main(
+            [
+                "eval",
+                "--pred",
+                str(tmp_path / "pred"),
+                "--gt",
+                str(tmp_path / "gt"),
+                "--allow-unmatched",
+            ]
+        )
+        == 2
+    )
     assert "no frames to process" in capsys.readouterr().err
 
 
@@ -105,7 +123,9 @@ def test_file_against_folder_is_an_error(tmp_path, capsys):
 
 
 def test_missing_and_corrupt_inputs(tmp_path, capsys):
-    assert main(["eval", "--pred", str(tmp_path / "none.exr"), "--gt", str(tmp_path / "gt.exr")]) == 2
+    assert (
+        main(["eval", "--pred", str(tmp_path / "none.exr"), "--gt", str(tmp_path / "gt.exr")]) == 2
+    )
     assert "none.exr: no such file or folder" in capsys.readouterr().err
     write_depth(tmp_path / "p.png", _gt(0))
     (tmp_path / "gt.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 30)

@@ -23,7 +23,9 @@ def _imports_after(argv: list[str]) -> tuple[list[str], str]:
         "print(out.getvalue())\n"
     )
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=ROOT, check=True
+    )
     first, _, rest = done.stdout.partition("\n")
     return ast.literal_eval(first.split(" ", 1)[1]), rest
 
@@ -48,4 +50,7 @@ def test_bench_list_agrees_with_the_validated_suites() -> None:
     for name in list_suites():
         suite = load_suite(name)
         light = describe_suite_file(SUITES_DIR / f"{name}.toml")
-        assert (light["frames"], light["res"]) == (len(suite.frames()), f"{suite.width}x{suite.height}")
+        assert (light["frames"], light["res"]) == (
+            len(suite.frames()),
+            f"{suite.width}x{suite.height}",
+        )

@@ -24,7 +24,15 @@ def _meaning(action: argparse.Action) -> tuple[str, str, str, str]:
     typ = getattr(action.type, "__name__", repr(action.type)) if action.type is not None else "str"
     if action.choices is not None:
         typ = "str"  # a choice of names is a name; which names depends on the command
-    if isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction, argparse._VersionAction, argparse._HelpAction)):
+    if isinstance(
+        action,
+        (
+            argparse._StoreTrueAction,
+            argparse._StoreFalseAction,
+            argparse._VersionAction,
+            argparse._HelpAction,
+        ),
+    ):
         typ = "-"
     metavar = action.metavar if isinstance(action.metavar, str) else ""
     return kind, typ, metavar, str(action.nargs)
@@ -63,10 +71,13 @@ def test_outputs_are_out_and_sizes_are_width_by_height() -> None:
         assert not names & {"--output", "--output-dir", "--outdir"}, path
 
 
-@pytest.mark.parametrize("argv", [
-    ["sensors", "lidar", "d", "--frames", "0:2"],
-    ["teachers", "run", "--teacher", "metric-emulator", "d", "--frames", "0:2"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["sensors", "lidar", "d", "--frames", "0:2"],
+        ["teachers", "run", "--teacher", "metric-emulator", "d", "--frames", "0:2"],
+    ],
+)
 def test_frames_slice_points_to_frame_range(argv: list[str], capsys) -> None:
     with pytest.raises(SystemExit):
         main(argv)

@@ -26,7 +26,9 @@ def kitti(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Path, Path, 
     return drive, out, out / "rsd_export_files.txt"
 
 
-def _write_predictions(drive: Path, split: Path, folder: Path, *, skip: int | None = None) -> list[dict]:
+def _write_predictions(
+    drive: Path, split: Path, folder: Path, *, skip: int | None = None
+) -> list[dict]:
     native = RenderedDrive(drive)
     rows = []
     for k, frame in enumerate(read_split(split)):
@@ -42,10 +44,28 @@ def _write_predictions(drive: Path, split: Path, folder: Path, *, skip: int | No
 
 def test_export_prints_what_it_wrote(kitti, capsys) -> None:  # type: ignore[no-untyped-def]
     drive, out, split = kitti
-    assert split.read_text().splitlines() == [f"2000_01_01/2000_01_01_drive_0001_sync {i} l" for i in range(3)]
-    assert main(["export", "kitti", str(drive), "--out", str(out)]) == 2  # an earlier export: refused
+    assert split.read_text().splitlines() == [
+        f"2000_01_01/2000_01_01_drive_0001_sync {i} l" for i in range(3)
+    ]
+    assert (
+        main(["export", "kitti", str(drive), "--out", str(out)]) == 2
+    )  # an earlier export: refused
     assert "earlier KITTI export" in capsys.readouterr().err
-    assert main(["export", "kitti", str(drive), "--out", str(out), "--overwrite", "--gt-source", "exact"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                "kitti",
+                str(drive),
+                "--out",
+                str(out),
+                "--overwrite",
+                "--gt-source",
+                "exact",
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     assert "3 frames, gt exact" in captured.out and "velodyne_points not written" in captured.err
 
@@ -57,7 +77,9 @@ def test_check_reports_present_and_missing(kitti, capsys, monkeypatch) -> None: 
     monkeypatch.setenv("RSD_KITTI_ROOT", str(out))
     assert main(["kitti", "check", "--split", str(split), "--gt-source", "velodyne"]) == 1
     captured = capsys.readouterr()
-    assert "0 of 3 frames usable" in captured.out and "missing velodyne scan: 3 frames" in captured.out
+    assert (
+        "0 of 3 frames usable" in captured.out and "missing velodyne scan: 3 frames" in captured.out
+    )
     # the shipped Eigen benchmark split against this root: every drive absent
     assert main(["kitti", "check"]) == 1
     assert "652 without calibration files" in capsys.readouterr().out
@@ -71,7 +93,20 @@ def test_eval_scores_predictions_named_by_frame(kitti, tmp_path, capsys) -> None
     preds = tmp_path / "preds"
     rows = _write_predictions(drive, split, preds)
     record_path = tmp_path / "kitti.json"
-    code = main(["kitti", "eval", "--pred", str(preds), "--kitti", str(out), "--split", str(split), "--json", str(record_path)])
+    code = main(
+        [
+            "kitti",
+            "eval",
+            "--pred",
+            str(preds),
+            "--kitti",
+            str(out),
+            "--split",
+            str(split),
+            "--json",
+            str(record_path),
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     expected = aggregate(rows)
@@ -87,14 +122,47 @@ def test_eval_scores_predictions_named_by_frame(kitti, tmp_path, capsys) -> None
 def test_eval_stacked_predictions_in_split_order(kitti, tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     drive, out, split = kitti
     rows = _write_predictions(drive, split, tmp_path / "preds")
-    stack = np.stack([read_depth_file(tmp_path / "preds" / f"{f.file_stem}.exr") for f in read_split(split)])
+    stack = np.stack(
+        [read_depth_file(tmp_path / "preds" / f"{f.file_stem}.exr") for f in read_split(split)]
+    )
     np.save(tmp_path / "stack.npy", stack)
     record_path = tmp_path / "k.json"
-    assert main(["kitti", "eval", "--pred", str(tmp_path / "stack.npy"), "--kitti", str(out), "--split", str(split),
-                 "--out", str(record_path)]) == 0
-    assert read_json(record_path)["aggregate"]["abs_rel"] == pytest.approx(aggregate(rows)["abs_rel"], rel=1e-6)
+    assert (
+        main(
+            [
+                "kitti",
+                "eval",
+                "--pred",
+                str(tmp_path / "stack.npy"),
+                "--kitti",
+                str(out),
+                "--split",
+                str(split),
+                "--out",
+                str(record_path),
+            ]
+        )
+        == 0
+    )
+    assert read_json(record_path)["aggregate"]["abs_rel"] == pytest.approx(
+        aggregate(rows)["abs_rel"], rel=1e-6
+    )
     np.save(tmp_path / "short.npy", stack[:2])
-    assert main(["kitti", "eval", "--pred", str(tmp_path / "short.npy"), "--kitti", str(out), "--split", str(split)]) == 2
+    assert (
+        main(
+            [
+                "kitti",
+                "eval",
+                "--pred",
+                str(tmp_path / "short.npy"),
+                "--kitti",
+                str(out),
+                "--split",
+                str(split),
+            ]
+        )
+        == 2
+    )
     assert "2 stacked predictions" in capsys.readouterr().err
 
 
@@ -122,8 +190,22 @@ def test_kitti_predict_writes_what_a_kitti_suite_reads(tmp_path) -> None:  # typ
     write_kitti_root(root, frames)
     model = tiny_depth_anything(tmp_path / "tiny")
     out = root / "predictions" / "da"
-    argv = ["kitti", "predict", "--kitti", str(root), "--teacher", "transformers",
-            "--param", f"model={model}", "--param", "device=cpu", "--out", str(out), "--batch", "2"]
+    argv = [
+        "kitti",
+        "predict",
+        "--kitti",
+        str(root),
+        "--teacher",
+        "transformers",
+        "--param",
+        f"model={model}",
+        "--param",
+        "device=cpu",
+        "--out",
+        str(out),
+        "--batch",
+        "2",
+    ]
     assert main(argv) == 0
     w, h = KITTI_FIXTURE_SIZE
     for f in frames:
@@ -154,12 +236,28 @@ def test_kitti_predict_on_training_frames_needs_no_ground_truth(tmp_path) -> Non
         for p in f.annotated_paths(root):
             p.unlink(missing_ok=True)
     model = tiny_depth_anything(tmp_path / "tiny")
-    argv = ["kitti", "predict", "--kitti", str(root), "--split", "eigen_train", "--teacher", "transformers",
-            "--param", f"model={model}", "--param", "device=cpu", "--batch", "2"]
+    argv = [
+        "kitti",
+        "predict",
+        "--kitti",
+        str(root),
+        "--split",
+        "eigen_train",
+        "--teacher",
+        "transformers",
+        "--param",
+        f"model={model}",
+        "--param",
+        "device=cpu",
+        "--batch",
+        "2",
+    ]
     assert main([*argv, "--out", str(tmp_path / "left")]) == 0
     assert sorted(p.stem for p in (tmp_path / "left").glob("*.npy")) == [frames[2].file_stem]
     assert main([*argv, "--sides", "lr", "--out", str(tmp_path / "both")]) == 0
-    assert sorted(p.stem for p in (tmp_path / "both").glob("*.npy")) == sorted(f.file_stem for f in frames)
+    assert sorted(p.stem for p in (tmp_path / "both").glob("*.npy")) == sorted(
+        f.file_stem for f in frames
+    )
     # With --gt annotated, frames without annotated depth are left out.
     assert main([*argv, "--gt", "annotated", "--sides", "lr", "--out", str(tmp_path / "gt")]) == 0
     assert not list((tmp_path / "gt").glob("*.npy"))

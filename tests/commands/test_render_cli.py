@@ -12,7 +12,23 @@ from rsd.datasets import RenderedDrive
 
 def test_render_command_writes_a_drive(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "drive"
-    argv = ["render", "--recipe", "highway", "--seed", "1", "--frames", "2", "--size", "64x24", "--spp", "1", "--path-length", "2", "--out", str(out)]
+    argv = [
+        "render",
+        "--recipe",
+        "highway",
+        "--seed",
+        "1",
+        "--frames",
+        "2",
+        "--size",
+        "64x24",
+        "--spp",
+        "1",
+        "--path-length",
+        "2",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     assert "2 frames rendered, 0 reused" in capsys.readouterr().out
     assert RenderedDrive(out).frame_names == ["000000", "000001"]

@@ -26,7 +26,9 @@ def test_make_quick_writes_only_under_runs() -> None:
     assert "/runs/" in (ROOT / ".gitignore").read_text().split()
 
 
-def test_bench_run_puts_the_report_inside_its_results(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+def test_bench_run_puts_the_report_inside_its_results(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     import rsd.bench.runner as runner
 
     seen: dict = {}
@@ -47,5 +49,7 @@ def test_bench_run_puts_the_report_inside_its_results(monkeypatch: pytest.Monkey
     assert seen["results"] == Path("runs/quick") and seen["report_out"] == Path("runs/quick/report")
     assert main(["bench", "run", "quick", "--out", str(tmp_path / "r")]) == 0
     assert seen["report_out"] == tmp_path / "r" / "report"
-    assert main(["bench", "run", "quick", "--results", str(tmp_path / "old")]) == 0  # the old name still works
+    assert (
+        main(["bench", "run", "quick", "--results", str(tmp_path / "old")]) == 0
+    )  # the old name still works
     assert seen["results"] == tmp_path / "old"

@@ -34,9 +34,7 @@ def write_calib(date_dir: Path) -> None:
         f"S_rect_02: {W} {H}\n"
     )
     # Velodyne (x fwd, y left, z up) -> camera (x right, y down, z fwd), 0.27 m behind, 0.08 m up.
-    (date_dir / "calib_velo_to_cam.txt").write_text(
-        "R: 0 -1 0 0 0 -1 1 0 0\nT: 0.0 -0.08 -0.27\n"
-    )
+    (date_dir / "calib_velo_to_cam.txt").write_text("R: 0 -1 0 0 0 -1 1 0 0\nT: 0.0 -0.08 -0.27\n")
 
 
 def test_shipped_splits_have_the_published_sizes():
@@ -66,7 +64,9 @@ def test_calibration_reads_fields_and_camera(tmp_path):
     assert calib.image_size == (W, H)
     cam = calib.camera()
     assert (cam.fx, cam.cx, cam.cy, cam.width, cam.height) == (FX, CX, CY, W, H)
-    assert read_calib_file(tmp_path / "2011_09_26" / "calib_cam_to_cam.txt")["S_rect_02"].tolist() == [W, H]
+    assert read_calib_file(tmp_path / "2011_09_26" / "calib_cam_to_cam.txt")[
+        "S_rect_02"
+    ].tolist() == [W, H]
 
 
 def test_calibration_missing_field_names_file_and_field(tmp_path):
@@ -95,7 +95,9 @@ def test_project_velodyne_nearest_wins_and_behind_dropped():
     calib = KittiCalibration(
         P_rect=np.array([[FX, 0, CX, 0], [0, FX, CY, 0], [0, 0, 1, 0]], dtype=float),
         R_rect=np.eye(4),
-        cam0_from_velo=np.array([[0, -1, 0, 0], [0, 0, -1, 0], [1, 0, 0, 0], [0, 0, 0, 1]], dtype=float),
+        cam0_from_velo=np.array(
+            [[0, -1, 0, 0], [0, 0, -1, 0], [1, 0, 0, 0], [0, 0, 0, 1]], dtype=float
+        ),
         image_size=(W, H),
     )
     # Two points on one camera ray (same pixel) and one behind the LiDAR.

@@ -41,7 +41,9 @@ CAMERA = Camera.kitti(96, 32)
 def drives(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """A real 2-frame render (Mitsuba) and a copy of it with emulated annotated LiDAR maps."""
     rendered = tmp_path_factory.mktemp("rendered")
-    render_drive(rendered, load_recipe("urban"), seed=1, frames=2, camera=CAMERA, spp=2, max_depth=2)
+    render_drive(
+        rendered, load_recipe("urban"), seed=1, frames=2, camera=CAMERA, spp=2, max_depth=2
+    )
     with_lidar = tmp_path_factory.mktemp("with_lidar") / "drive"
     shutil.copytree(rendered, with_lidar)
     folder = with_lidar / "lidar" / "annotated"
@@ -50,7 +52,10 @@ def drives(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     rng = np.random.default_rng(0)
     for name in reader.frame_names:
         depth = reader.read_depth(name)
-        np.save(folder / f"{name}.npy", np.where(rng.random(depth.shape) < 0.3, depth * 1.01, 0).astype(np.float32))
+        np.save(
+            folder / f"{name}.npy",
+            np.where(rng.random(depth.shape) < 0.3, depth * 1.01, 0).astype(np.float32),
+        )
     return rendered, with_lidar
 
 
@@ -66,12 +71,26 @@ def _dataset(export, gt: str = "annotated") -> KittiDataset:  # type: ignore[no-
 
 def test_layout_split_and_manifest(export) -> None:  # type: ignore[no-untyped-def]
     root = export.root
-    assert [d.drive for d in export.drives] == ["2000_01_01_drive_0001_sync", "2000_01_01_drive_0002_sync"]
+    assert [d.drive for d in export.drives] == [
+        "2000_01_01_drive_0001_sync",
+        "2000_01_01_drive_0002_sync",
+    ]
     assert [d.gt for d in export.drives] == ["exact", "annotated"]
     for d in export.drives:
         base = root / "2000_01_01" / d.drive
-        assert sorted(p.name for p in (base / "image_02" / "data").iterdir()) == ["0000000000.png", "0000000001.png"]
-        gt_dir = root / "data_depth_annotated" / "train" / d.drive / "proj_depth" / "groundtruth" / "image_02"
+        assert sorted(p.name for p in (base / "image_02" / "data").iterdir()) == [
+            "0000000000.png",
+            "0000000001.png",
+        ]
+        gt_dir = (
+            root
+            / "data_depth_annotated"
+            / "train"
+            / d.drive
+            / "proj_depth"
+            / "groundtruth"
+            / "image_02"
+        )
         assert sorted(p.name for p in gt_dir.iterdir()) == ["0000000000.png", "0000000001.png"]
         stamps = (base / "image_02" / "timestamps.txt").read_text().splitlines()
         assert stamps == ["2000-01-01 00:00:00.000000000", "2000-01-01 00:00:00.100000000"]
@@ -79,7 +98,9 @@ def test_layout_split_and_manifest(export) -> None:  # type: ignore[no-untyped-d
     assert (root / "2000_01_01" / "calib_cam_to_cam.txt").is_file()
     lines = (root / SPLIT_FILE).read_text().splitlines()
     assert lines[0] == "2000_01_01/2000_01_01_drive_0001_sync 0 l" and len(lines) == 4
-    assert [f.name for f in read_split(root / SPLIT_FILE)][3] == "kitti/2000_01_01_drive_0002_sync/0000000001/l"
+    assert [f.name for f in read_split(root / SPLIT_FILE)][
+        3
+    ] == "kitti/2000_01_01_drive_0002_sync/0000000001/l"
     manifest = json.loads((root / "rsd_export.json").read_text())
     assert manifest["drives"][1]["gt"] == "annotated" and manifest["options"]["gt"] == "auto"
     assert any("velodyne_points not written" in n for n in export.notes)
@@ -99,7 +120,10 @@ def test_images_and_calibration_round_trip_exactly(export, drives) -> None:  # t
     for frame, (source, index) in zip(ds, [(d, i) for d in drives for i in (0, 1)]):
         native = RenderedDrive(source)
         np.testing.assert_array_equal(ds.read_rgb(frame), native.read_rgb(index))
-        assert frame.image_path(ds.root).read_bytes() == (source / "rgb" / f"{index:06d}.png").read_bytes()
+        assert (
+            frame.image_path(ds.root).read_bytes()
+            == (source / "rgb" / f"{index:06d}.png").read_bytes()
+        )
         calib = ds.calibration(frame)
         assert ds.camera(frame) == native.camera  # fx, fy, cx, cy bit-exact: no half-pixel shift
         np.testing.assert_array_equal(calib.cam0_from_velo, native.cam_from_lidar)
@@ -142,7 +166,9 @@ def test_velodyne_convention_equals_rsd_kitti_rounding(export) -> None:  # type:
     calib = ds.calibration(frame)
     native = RenderedDrive(export.drives[0].source)
     rng = np.random.default_rng(5)
-    lidar = np.stack([rng.uniform(2, 60, 20000), rng.uniform(-30, 30, 20000), rng.uniform(-2, 1.5, 20000)], 1)
+    lidar = np.stack(
+        [rng.uniform(2, 60, 20000), rng.uniform(-30, 30, 20000), rng.uniform(-2, 1.5, 20000)], 1
+    )
     scan = np.zeros((len(lidar), 4), np.float32)
     scan[:, :3] = lidar
     path = ds.root / "scan.bin"
@@ -187,7 +213,9 @@ def test_gt_choices_and_refusals(tmp_path: Path) -> None:
     result = export_kitti([lidar], tmp_path / "e", gt="exact")
     assert result.drives[0].gt == "exact"
     ds = KittiDataset(result.root, split=result.split_file)
-    np.testing.assert_array_equal(ds.read_gt(ds.frames[0]), RenderedDrive(lidar).read_depth(0, png=True))
+    np.testing.assert_array_equal(
+        ds.read_gt(ds.frames[0]), RenderedDrive(lidar).read_depth(0, png=True)
+    )
     with pytest.raises(RsdInputError, match="earlier KITTI export"):
         export_kitti([lidar], tmp_path / "e")
     again = export_kitti([lidar], tmp_path / "e", gt="annotated", overwrite=True)
@@ -244,7 +272,9 @@ def test_any_calibration_number_reads_back_bit_exactly(value: float) -> None:
 
 
 @pytest.mark.slow
-def test_annotated_maps_of_rsd_sensors_lidar_are_exported_byte_for_byte(drives, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_annotated_maps_of_rsd_sensors_lidar_are_exported_byte_for_byte(
+    drives, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
     from rsd.cli import main
 
     drive = tmp_path / "drive"

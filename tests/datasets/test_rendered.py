@@ -22,17 +22,29 @@ CAMERA = Camera.kitti(96, 32)
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("drive")
-    result = render_drive(out, load_recipe("urban"), seed=1, frames=3, camera=CAMERA, spp=2, max_depth=2)
+    result = render_drive(
+        out, load_recipe("urban"), seed=1, frames=3, camera=CAMERA, spp=2, max_depth=2
+    )
     assert result.rendered == [0, 1, 2] and not result.reused
     return out
 
 
 def test_layout_and_metadata(drive: Path) -> None:
-    for folder, suffix in (("rgb", "png"), ("depth", "exr"), ("depth_png", "png"), ("semantics", "png")):
-        assert sorted(p.name for p in (drive / folder).iterdir()) == [f"00000{i}.{suffix}" for i in range(3)]
+    for folder, suffix in (
+        ("rgb", "png"),
+        ("depth", "exr"),
+        ("depth_png", "png"),
+        ("semantics", "png"),
+    ):
+        assert sorted(p.name for p in (drive / folder).iterdir()) == [
+            f"00000{i}.{suffix}" for i in range(3)
+        ]
     meta = json.loads((drive / "dataset.json").read_text())
     assert meta["format"] == FORMAT and meta["seed"] == 1 and meta["frames"] == 3
-    assert meta["recipe"]["name"] == "urban" and meta["recipe"]["resolved"]["road"]["lanes"] == [2, 4]
+    assert meta["recipe"]["name"] == "urban" and meta["recipe"]["resolved"]["road"]["lanes"] == [
+        2,
+        4,
+    ]
     assert meta["classes"] == class_table() and meta["size"] == [96, 32]
     assert {"rsd", "mitsuba", "drjit"} <= set(meta["versions"]) and meta["mitsuba_variant"]
     calib = json.loads((drive / "calib.json").read_text())
@@ -98,7 +110,9 @@ def test_other_settings_are_refused_unless_overwrite(tmp_path: Path) -> None:
     render_drive(tmp_path, recipe, seed=0, frames=1, camera=CAMERA, spp=1, max_depth=2)
     with pytest.raises(RsdInputError, match=r"other settings.*seed"):
         render_drive(tmp_path, recipe, seed=5, frames=1, camera=CAMERA, spp=1, max_depth=2)
-    result = render_drive(tmp_path, recipe, seed=5, frames=1, camera=CAMERA, spp=1, max_depth=2, overwrite=True)
+    result = render_drive(
+        tmp_path, recipe, seed=5, frames=1, camera=CAMERA, spp=1, max_depth=2, overwrite=True
+    )
     assert result.rendered == [0]
     assert json.loads((tmp_path / "dataset.json").read_text())["seed"] == 5
 
@@ -110,14 +124,18 @@ def test_same_recipe_and_seed_give_byte_identical_depth_and_semantics(tmp_path: 
     for folder in ("depth", "depth_png", "semantics"):
         for i in range(2):
             name = f"{i:06d}.{'exr' if folder == 'depth' else 'png'}"
-            assert (tmp_path / "a" / folder / name).read_bytes() == (tmp_path / "b" / folder / name).read_bytes()
+            assert (tmp_path / "a" / folder / name).read_bytes() == (
+                tmp_path / "b" / folder / name
+            ).read_bytes()
 
 
 @pytest.mark.slow
 def test_parallel_workers_give_the_same_depth(tmp_path: Path) -> None:
     recipe = load_recipe("urban")
     render_drive(tmp_path / "one", recipe, seed=2, frames=4, camera=CAMERA, spp=1, max_depth=2)
-    result = render_drive(tmp_path / "two", recipe, seed=2, frames=4, camera=CAMERA, spp=1, max_depth=2, workers=2)
+    result = render_drive(
+        tmp_path / "two", recipe, seed=2, frames=4, camera=CAMERA, spp=1, max_depth=2, workers=2
+    )
     assert sorted(result.rendered) == [0, 1, 2, 3]
     for i in range(4):
         a, b = RenderedDrive(tmp_path / "one"), RenderedDrive(tmp_path / "two")

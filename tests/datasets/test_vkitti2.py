@@ -16,7 +16,9 @@ from tests.factories import relative_inverse_depth, road_depth
 SHAPE = (40, 120)
 
 
-def write_vkitti2(root: Path, *, scenes=("Scene01", "Scene02"), frames: int = 2) -> dict[str, np.ndarray]:
+def write_vkitti2(
+    root: Path, *, scenes=("Scene01", "Scene02"), frames: int = 2
+) -> dict[str, np.ndarray]:
     """Depth PNGs (cm, sky 65535), RGB JPEGs and intrinsic.txt as Virtual KITTI 2 ships them."""
     truth = {}
     for s, scene in enumerate(scenes):
@@ -28,7 +30,9 @@ def write_vkitti2(root: Path, *, scenes=("Scene01", "Scene02"), frames: int = 2)
             (var / "frames" / "depth" / "Camera_0").mkdir(parents=True, exist_ok=True)
             (var / "frames" / "rgb" / "Camera_0").mkdir(parents=True, exist_ok=True)
             Image.fromarray(cm).save(var / "frames" / "depth" / "Camera_0" / f"depth_{i:05d}.png")
-            Image.fromarray(np.zeros((*SHAPE, 3), np.uint8)).save(var / "frames" / "rgb" / "Camera_0" / f"rgb_{i:05d}.jpg")
+            Image.fromarray(np.zeros((*SHAPE, 3), np.uint8)).save(
+                var / "frames" / "rgb" / "Camera_0" / f"rgb_{i:05d}.jpg"
+            )
             lines += [f"{i} 0 725.0087 725.0087 620.5 187", f"{i} 1 725.0087 725.0087 620.5 187"]
             truth[f"{scene}_clone_{i:05d}"] = np.where(cm == 65535, 0, cm / 100).astype(np.float32)
         (var / "intrinsic.txt").write_text("\n".join(lines) + "\n")
@@ -57,14 +61,46 @@ def test_eval_and_calibrate_read_a_vkitti2_folder(tmp_path, capsys) -> None:
     truth = write_vkitti2(tmp_path / "vk")
     for name, depth in truth.items():
         write_depth(tmp_path / "pred" / f"{name}.exr", depth)
-        write_depth(tmp_path / "rel" / f"{name}.npy", relative_inverse_depth(depth), negative="keep")
+        write_depth(
+            tmp_path / "rel" / f"{name}.npy", relative_inverse_depth(depth), negative="keep"
+        )
     out = tmp_path / "r.json"
-    assert main(["eval", "--pred", str(tmp_path / "pred"), "--gt", str(tmp_path / "vk"), "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--pred",
+                str(tmp_path / "pred"),
+                "--gt",
+                str(tmp_path / "vk"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     record = read_json(out)
     assert len(record["frames"]) == 4 and record["aggregate"]["abs_rel"] < 1e-4  # cm read as cm
-    assert main(["calibrate", "--metric", str(tmp_path / "vk"), "--relative", str(tmp_path / "rel"),
-                 "--space", "disparity", "--metric-cap", "1000",  # VKITTI2 depth reaches 655 m, not an 80 m cap
-                 "--out", str(tmp_path / "labels")]) == 0
+    assert (
+        main(
+            [
+                "calibrate",
+                "--metric",
+                str(tmp_path / "vk"),
+                "--relative",
+                str(tmp_path / "rel"),
+                "--space",
+                "disparity",
+                "--metric-cap",
+                "1000",  # VKITTI2 depth reaches 655 m, not an 80 m cap
+                "--out",
+                str(tmp_path / "labels"),
+            ]
+        )
+        == 0
+    )
     name = sorted(truth)[0]
     valid = truth[name] > 0
-    np.testing.assert_allclose(read_depth(tmp_path / "labels" / f"{name}.exr")[valid], truth[name][valid], rtol=1e-3)
+    np.testing.assert_allclose(
+        read_depth(tmp_path / "labels" / f"{name}.exr")[valid], truth[name][valid], rtol=1e-3
+    )

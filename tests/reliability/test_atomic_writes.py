@@ -49,7 +49,9 @@ def test_read_only_file_system_is_one_clear_error(readonly_fs: Path, kind: str) 
         WRITERS[kind](readonly_fs / "x")
 
 
-def test_exr_writer_failing_silently_is_caught(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_exr_writer_failing_silently_is_caught(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     # The OpenEXR binding returns normally and leaves 0 bytes when the disk fills up.
     monkeypatch.setattr(io, "_write_exr", lambda tmp, depth: tmp.write_bytes(b""))
     target = tmp_path / "d.exr"
@@ -57,13 +59,17 @@ def test_exr_writer_failing_silently_is_caught(tmp_path: Path, monkeypatch: pyte
         io.write_depth(target, DEPTH)
     assert _leftovers(tmp_path) == []
     # A truncated file (not empty) is caught by the read-back.
-    monkeypatch.setattr(io, "_write_exr", lambda tmp, depth: tmp.write_bytes(b"v/1\x01\x02\x00" * 3))
+    monkeypatch.setattr(
+        io, "_write_exr", lambda tmp, depth: tmp.write_bytes(b"v/1\x01\x02\x00" * 3)
+    )
     with pytest.raises(RsdOutputError, match=r"incomplete file"):
         io.write_depth(target, DEPTH)
     assert _leftovers(tmp_path) == []
 
 
-def test_enospc_from_the_writer_becomes_disk_full(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_enospc_from_the_writer_becomes_disk_full(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     def full(tmp: Path, depth: np.ndarray) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
@@ -96,7 +102,12 @@ def test_json_is_strict(tmp_path: Path) -> None:
     def refuse(name: str) -> None:
         raise AssertionError(f"non-strict JSON token {name}")
 
-    assert json.loads(text, parse_constant=refuse) == {"nan": None, "inf": None, "arr": [1.0, None], "ok": 2.5}
+    assert json.loads(text, parse_constant=refuse) == {
+        "nan": None,
+        "inf": None,
+        "arr": [1.0, None],
+        "ok": 2.5,
+    }
     with pytest.raises(RsdInputError, match="cannot write as JSON"):
         io.write_json_atomic(tmp_path / "bad.json", {"x": object()})
     assert not (tmp_path / "bad.json").exists()
@@ -116,8 +127,14 @@ def test_empty_maps_are_refused_on_read_and_write(tmp_path: Path) -> None:
 def test_store_on_a_full_disk_says_disk_full(small_fs: Path) -> None:
     with ResultsStore(small_fs / "r") as store:
         fill(small_fs)
-        task = {"key": "k", "stage": "evaluation", "label": "x" * 20000, "status": "done", "run_id": "r",
-                "finished_at": "2026-01-01T00:00:00+00:00"}
+        task = {
+            "key": "k",
+            "stage": "evaluation",
+            "label": "x" * 20000,
+            "status": "done",
+            "run_id": "r",
+            "finished_at": "2026-01-01T00:00:00+00:00",
+        }
         with pytest.raises(RsdOutputError, match=r"results\.sqlite: cannot write: disk full"):
             for i in range(50):
                 store.write_task({**task, "key": f"k{i}"})

@@ -14,13 +14,23 @@ from tests.factories import make_box_scene
 
 @pytest.fixture(scope="module")
 def renderer() -> Renderer:
-    return Renderer(build_scene(load_recipe("residential"), 2, frames=3), camera=Camera.kitti(124, 38), max_depth=3)
+    return Renderer(
+        build_scene(load_recipe("residential"), 2, frames=3),
+        camera=Camera.kitti(124, 38),
+        max_depth=3,
+    )
 
 
 def test_same_seed_is_reproducible_within_monte_carlo_noise(renderer: Renderer) -> None:
-    a = renderer.mitsuba.render_rgb(renderer.camera, renderer.scene.world_from_cam(1), spp=8, seed=5)
-    b = renderer.mitsuba.render_rgb(renderer.camera, renderer.scene.world_from_cam(1), spp=8, seed=5)
-    c = renderer.mitsuba.render_rgb(renderer.camera, renderer.scene.world_from_cam(1), spp=8, seed=6)
+    a = renderer.mitsuba.render_rgb(
+        renderer.camera, renderer.scene.world_from_cam(1), spp=8, seed=5
+    )
+    b = renderer.mitsuba.render_rgb(
+        renderer.camera, renderer.scene.world_from_cam(1), spp=8, seed=5
+    )
+    c = renderer.mitsuba.render_rgb(
+        renderer.camera, renderer.scene.world_from_cam(1), spp=8, seed=6
+    )
     assert a.shape == (38, 124, 3) and a.dtype == np.float32 and np.isfinite(a).all()
     np.testing.assert_allclose(a, b, atol=1e-5)
     # Two independent seeds: the mean difference is zero within 5 standard errors (clip fireflies).
@@ -59,7 +69,9 @@ def test_rgb_edges_fall_on_the_depth_pixels() -> None:
     # a sample only reaches the wall through float32 rounding within ~1e-4 px of the edge.
     wall_level = rgb[70:120, 150:190].mean()
     assert wall_level > 0
-    assert rgb[70:120, 199].mean() > 0.5 * wall_level and rgb[70:120, 200].mean() < 0.02 * wall_level
+    assert (
+        rgb[70:120, 199].mean() > 0.5 * wall_level and rgb[70:120, 200].mean() < 0.02 * wall_level
+    )
     assert rgb[60, 50:150].mean() > 0.5 * wall_level and rgb[59, 50:150].mean() < 0.02 * wall_level
 
 
@@ -68,7 +80,9 @@ def test_srgb_curve() -> None:
     np.testing.assert_array_equal(out, [0, 10, 188, 255, 255])
 
 
-def test_frozen_render_equals_plain_render_with_moving_vehicles(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_frozen_render_equals_plain_render_with_moving_vehicles(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     scene = build_scene(load_recipe("highway"), 1, frames=6)
     r = Renderer(scene, camera=Camera.kitti(96, 32))
     if r.mitsuba.scalar:
@@ -92,4 +106,6 @@ def test_one_scene_renders_several_cameras_and_spp() -> None:
     b = Renderer(scene, camera=Camera.kitti(64, 20), mitsuba_scene=a.mitsuba)
     for r in (a, b, a, b):
         for spp in (1, 2):
-            assert r.mitsuba.render_rgb(r.camera, scene.world_from_cam(1), spp=spp, seed=0).shape == (*r.camera.shape, 3)
+            assert r.mitsuba.render_rgb(
+                r.camera, scene.world_from_cam(1), spp=spp, seed=0
+            ).shape == (*r.camera.shape, 3)

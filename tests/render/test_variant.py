@@ -40,7 +40,9 @@ def test_describe_variant_reports_choice_and_reason() -> None:
 
 def test_unknown_override_is_rejected(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("RSD_MITSUBA_VARIANT", "bogus_rgb")
-    with pytest.raises(RsdInputError, match=r"RSD_MITSUBA_VARIANT.*known: cuda_ad_rgb, llvm_ad_rgb, scalar_rgb"):
+    with pytest.raises(
+        RsdInputError, match=r"RSD_MITSUBA_VARIANT.*known: cuda_ad_rgb, llvm_ad_rgb, scalar_rgb"
+    ):
         variant_module._probe()
 
 
@@ -60,13 +62,22 @@ def test_find_libllvm_prefers_the_newest(tmp_path: Path, monkeypatch: pytest.Mon
 def test_scalar_fallback_gives_the_same_depth(tmp_path: Path) -> None:
     env = dict(os.environ, RSD_MITSUBA_VARIANT="scalar_rgb")
     env.pop("_RSD_MITSUBA_CHOICE", None)
-    proc = subprocess.run([sys.executable, "-c", _SCALAR_SCRIPT, str(tmp_path)], env=env, capture_output=True, text=True, timeout=300, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", _SCALAR_SCRIPT, str(tmp_path)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     info = json.loads(proc.stdout.strip().splitlines()[-1])
     assert info == {"variant": "scalar_rgb", "choice": "scalar_rgb"}
     scalar_depth = np.load(tmp_path / "depth.npy")
     scalar_sem = np.load(tmp_path / "sem.npy")
-    renderer = Renderer(build_scene(load_recipe("urban"), 7, frames=3), camera=Camera.kitti(124, 38))
+    renderer = Renderer(
+        build_scene(load_recipe("urban"), 7, frames=3), camera=Camera.kitti(124, 38)
+    )
     depth, sem = renderer.depth_and_semantics(2)
     same = scalar_sem == sem
     assert same.mean() > 0.995

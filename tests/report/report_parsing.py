@@ -48,7 +48,9 @@ class _TableParser(HTMLParser):
             self._buf = []
             self._in_th = tag == "th"
             value = a.get("data-value")
-            self._cell = ParsedCell("", None if value is None else float(value), "best" in (a.get("class") or ""))
+            self._cell = ParsedCell(
+                "", None if value is None else float(value), "best" in (a.get("class") or "")
+            )
 
     def handle_data(self, data: str) -> None:
         if self._cell is not None:
@@ -119,9 +121,18 @@ class StoreTruth:
     def __init__(self, results_dir: Path) -> None:
         self.conn = sqlite3.connect(results_dir / "results.sqlite")
 
-    def values(self, *, subject: str, method: str, space: str, gt: str, metric: str,
-               setting: tuple[str, float] = ("none", 0.0), region: str = "all",
-               dataset: str = "synthetic") -> list[float]:
+    def values(
+        self,
+        *,
+        subject: str,
+        method: str,
+        space: str,
+        gt: str,
+        metric: str,
+        setting: tuple[str, float] = ("none", 0.0),
+        region: str = "all",
+        dataset: str = "synthetic",
+    ) -> list[float]:
         rows = self.conn.execute(
             "SELECT m.value FROM metrics m JOIN frames f ON f.frame_id = m.frame_id WHERE f.dataset = ? "
             "AND subject = ? AND method = ? AND space = ? AND gt = ? AND metric = ? AND outlier_model = ? "
@@ -136,8 +147,13 @@ class StoreTruth:
         return sum(v) / len(v)
 
     def settings(self, subject: str = "pseudo_label") -> list[tuple[str, float]]:
-        return [tuple(r) for r in self.conn.execute(  # type: ignore[misc]
-            "SELECT DISTINCT outlier_model, outlier_rate FROM metrics WHERE subject = ? ORDER BY 1, 2", (subject,))]
+        return [
+            tuple(r)
+            for r in self.conn.execute(  # type: ignore[misc]
+                "SELECT DISTINCT outlier_model, outlier_rate FROM metrics WHERE subject = ? ORDER BY 1, 2",
+                (subject,),
+            )
+        ]
 
     def query(self, sql: str, params: tuple[object, ...] = ()) -> list[tuple[object, ...]]:
         return list(self.conn.execute(sql, params))

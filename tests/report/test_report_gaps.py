@@ -20,8 +20,13 @@ def _md(out: Path) -> str:
 
 def test_failures_and_missing_methods_are_reported(tmp_path: Path) -> None:
     store = make_results_store(
-        tmp_path / "r", methods=("baseline", "masked_ransac"), failed_frames=(1, 3), failed_student=True,
-        configured_methods=("baseline", "mse", "masked_ransac"), outlier_models=(), artifact_frames=0,
+        tmp_path / "r",
+        methods=("baseline", "masked_ransac"),
+        failed_frames=(1, 3),
+        failed_student=True,
+        configured_methods=("baseline", "mse", "masked_ransac"),
+        outlier_models=(),
+        artifact_frames=0,
     )
     out = build_report(store, tmp_path / "out")
     text = _md(out)
@@ -29,7 +34,9 @@ def test_failures_and_missing_methods_are_reported(tmp_path: Path) -> None:
     assert "failed student(s)" in text and "RuntimeError: loss is NaN" in text
     assert "Methods without pseudo-label metrics in the store" in text and "`mse`" in text
     assert "4 calibration(s) failed, on 2 frame(s)" in text  # 2 frames × 2 fit spaces
-    assert "masked_ransac (depth) 4 of 6" in text  # fewer frames behind the rows of the failed frames
+    assert (
+        "masked_ransac (depth) 4 of 6" in text
+    )  # fewer frames behind the rows of the failed frames
     assert "No outlier sweep in this store" in text
     assert "The store records no artifacts" in text
     html = html_tables(out / "report.html")
@@ -49,8 +56,14 @@ def test_empty_store_builds_a_report_that_says_it_is_empty(tmp_path: Path) -> No
 
     root = tmp_path / "empty"
     with ResultsStore(root) as store:  # a run that recorded nothing yet
-        store.start_run(run_id="r1", suite="quick", suite_hash="h", command="rsd bench run quick",
-                        config={}, env={})
+        store.start_run(
+            run_id="r1",
+            suite="quick",
+            suite_hash="h",
+            command="rsd bench run quick",
+            config={},
+            env={},
+        )
     text = _md(build_report(root, tmp_path / "out"))
     assert "No pseudo-label metrics for synthetic frames in the store." in text
     assert "No student metrics" in text
@@ -77,7 +90,9 @@ def test_kitti_absent_says_how_to_provide_it(full_report: Path) -> None:
 
 
 def test_kitti_frames_get_their_own_section_beside_the_paper(tmp_path: Path) -> None:
-    store = make_results_store(tmp_path / "r", kitti_frames=3, outlier_models=(), artifact_frames=0, students=())
+    store = make_results_store(
+        tmp_path / "r", kitti_frames=3, outlier_models=(), artifact_frames=0, students=()
+    )
     out = build_report(store, tmp_path / "out")
     text = _md(out)
     assert "KITTI was not provided" not in text
@@ -110,13 +125,22 @@ def test_missing_store_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(RsdInputError, match=r"results\.sqlite"):
         build_report(tmp_path / "nowhere", tmp_path / "out")
     with pytest.raises(RsdInputError, match="unknown value 'bogus'"):
-        build_report(make_results_store(tmp_path / "r", outlier_models=(), artifact_frames=0), tmp_path / "o",
-                     metrics=["bogus"])
+        build_report(
+            make_results_store(tmp_path / "r", outlier_models=(), artifact_frames=0),
+            tmp_path / "o",
+            metrics=["bogus"],
+        )
 
 
 def test_missing_and_unreadable_artifacts_are_named_in_the_panel(tmp_path: Path) -> None:
-    store = make_results_store(tmp_path / "r", outlier_models=(), artifact_frames=1, students=(),
-                               methods=("baseline", "masked_ransac"), spaces=("depth",))
+    store = make_results_store(
+        tmp_path / "r",
+        outlier_models=(),
+        artifact_frames=1,
+        students=(),
+        methods=("baseline", "masked_ransac"),
+        spaces=("depth",),
+    )
     (store / "artifacts" / "f000000" / "lidar_raw.npy").unlink()
     (store / "artifacts" / "f000000" / "teacher_metric.npy").write_bytes(b"not an array")
     out = build_report(store, tmp_path / "out")
@@ -133,22 +157,70 @@ def test_report_built_inside_a_run_from_the_bench_store(tmp_path: Path) -> None:
 
     root = tmp_path / "results"
     with ResultsStore(root) as store:
-        store.start_run(run_id="r1", suite="quick", suite_hash="h", command="rsd bench run quick",
-                        config={"calibration": {"methods": ["baseline", "ransac"]}}, env={"commit": "c0ffee"})
-        store.sync_frames([{"frame_id": f"urban/s0/f{i:06d}", "dataset": "synthetic", "recipe": "urban",
-                            "seed": 0, "frame_index": i, "split": "test", "width": 32, "height": 16,
-                            "path": "d"} for i in range(3)])
+        store.start_run(
+            run_id="r1",
+            suite="quick",
+            suite_hash="h",
+            command="rsd bench run quick",
+            config={"calibration": {"methods": ["baseline", "ransac"]}},
+            env={"commit": "c0ffee"},
+        )
+        store.sync_frames(
+            [
+                {
+                    "frame_id": f"urban/s0/f{i:06d}",
+                    "dataset": "synthetic",
+                    "recipe": "urban",
+                    "seed": 0,
+                    "frame_index": i,
+                    "split": "test",
+                    "width": 32,
+                    "height": 16,
+                    "path": "d",
+                }
+                for i in range(3)
+            ]
+        )
         for i in range(3):
             fid = f"urban/s0/f{i:06d}"
-            rows = [{"frame_id": fid, "subject": "pseudo_label", "method": m, "space": "depth", "fit_region": "-" if m == "baseline" else "uncapped",
-                     "outlier_model": "none", "outlier_rate": 0.0, "gt": "exact", "region": "all",
-                     "metric": k, "value": v * (1 + i / 10)}
-                    for m, v0 in (("baseline", 0.2), ("ransac", 0.1))
-                    for k, v in (("abs_rel", v0), ("d1", 1 - v0), ("d2", 1 - v0 / 2), ("d3", 1 - v0 / 4),
-                                 ("rmse", 20 * v0), ("rmse_log", v0))]
-            store.write_task({"key": f"eval-{i}", "stage": "evaluation", "label": fid, "status": "done",
-                              "error": None, "wall_s": 0.5, "worker": "w", "run_id": "r1",
-                              "finished_at": "2026-12-13T00:00:00Z"}, {"metrics": rows})
+            rows = [
+                {
+                    "frame_id": fid,
+                    "subject": "pseudo_label",
+                    "method": m,
+                    "space": "depth",
+                    "fit_region": "-" if m == "baseline" else "uncapped",
+                    "outlier_model": "none",
+                    "outlier_rate": 0.0,
+                    "gt": "exact",
+                    "region": "all",
+                    "metric": k,
+                    "value": v * (1 + i / 10),
+                }
+                for m, v0 in (("baseline", 0.2), ("ransac", 0.1))
+                for k, v in (
+                    ("abs_rel", v0),
+                    ("d1", 1 - v0),
+                    ("d2", 1 - v0 / 2),
+                    ("d3", 1 - v0 / 4),
+                    ("rmse", 20 * v0),
+                    ("rmse_log", v0),
+                )
+            ]
+            store.write_task(
+                {
+                    "key": f"eval-{i}",
+                    "stage": "evaluation",
+                    "label": fid,
+                    "status": "done",
+                    "error": None,
+                    "wall_s": 0.5,
+                    "worker": "w",
+                    "run_id": "r1",
+                    "finished_at": "2026-12-13T00:00:00Z",
+                },
+                {"metrics": rows},
+            )
     out = build_report(root, tmp_path / "out")
     text = _md(out)
     assert "is still open (status 'running')" in text

@@ -14,7 +14,9 @@ from PIL import Image
 
 from rsd.report import build_report
 
-CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
+CHROMIUM = shutil.which("chromium") or (
+    "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None
+)
 
 
 def test_html_has_no_external_references(full_report: Path) -> None:
@@ -49,16 +51,22 @@ def test_markdown_references_figures_relatively(full_report: Path) -> None:
 
 
 def _digest(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
-def test_rebuilding_gives_identical_bytes_and_drops_stale_figures(full_store: Path, full_report: Path,
-                                                                   tmp_path: Path) -> None:
+def test_rebuilding_gives_identical_bytes_and_drops_stale_figures(
+    full_store: Path, full_report: Path, tmp_path: Path
+) -> None:
     stale = tmp_path / "again" / "figures" / "old-figure.png"
     stale.parent.mkdir(parents=True)
     stale.write_bytes(b"a figure an earlier report had")
-    (stale.parent / ".rsd-figures.json").write_text('["old-figure.png"]')  # ... and listed as its own
+    (stale.parent / ".rsd-figures.json").write_text(
+        '["old-figure.png"]'
+    )  # ... and listed as its own
     again = build_report(full_store, tmp_path / "again")
     assert not stale.exists()
     assert _digest(again) == _digest(full_report)
@@ -69,22 +77,43 @@ def test_rebuilding_gives_identical_bytes_and_drops_stale_figures(full_store: Pa
 def _chromium(url: str, tmp_path: Path, shot: Path) -> subprocess.CompletedProcess[str]:
     assert CHROMIUM is not None
     cmd = [
-        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        f"--user-data-dir={tmp_path / 'chromium-profile'}", f"--screenshot={shot}",
-        "--window-size=1280,2000", "--enable-logging=stderr", "--v=0", url,
+        CHROMIUM,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        f"--user-data-dir={tmp_path / 'chromium-profile'}",
+        f"--screenshot={shot}",
+        "--window-size=1280,2000",
+        "--enable-logging=stderr",
+        "--v=0",
+        url,
     ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
 
 
 def _page_errors(stderr: str) -> list[str]:
     """Console messages and failed loads of the page (Chromium's own D-Bus noise is ignored)."""
-    return [ln for ln in stderr.splitlines()
-            if ":CONSOLE" in ln or "Uncaught" in ln or "net::ERR" in ln or "Failed to load resource" in ln]
+    return [
+        ln
+        for ln in stderr.splitlines()
+        if ":CONSOLE" in ln
+        or "Uncaught" in ln
+        or "net::ERR" in ln
+        or "Failed to load resource" in ln
+    ]
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/system-deps installs Debian's chromium)")
-def test_chromium_renders_the_report_without_console_errors(full_report: Path, tmp_path: Path) -> None:
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="chromium not installed (.ci/system-deps installs Debian's chromium)"
+)
+def test_chromium_renders_the_report_without_console_errors(
+    full_report: Path, tmp_path: Path
+) -> None:
     shot = tmp_path / "shot.png"
     proc = _chromium((full_report / "report.html").resolve().as_uri(), tmp_path, shot)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -97,7 +126,9 @@ def test_chromium_renders_the_report_without_console_errors(full_report: Path, t
     assert pixels.std() > 20
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium not installed (.ci/system-deps installs Debian's chromium)")
+@pytest.mark.skipif(
+    CHROMIUM is None, reason="chromium not installed (.ci/system-deps installs Debian's chromium)"
+)
 def test_console_check_catches_a_broken_page(tmp_path: Path) -> None:
     # The console scan must be able to fail: a page with a script error is caught.
     bad = tmp_path / "bad.html"

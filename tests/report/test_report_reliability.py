@@ -20,11 +20,20 @@ from tests.factories import make_results_store
 @pytest.fixture(scope="module")
 def figure_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A store whose report has figures (PNG and SVG) but no qualitative panels."""
-    return make_results_store(tmp_path_factory.mktemp("small") / "r", artifact_frames=0, students=(),
-                              n_frames=3, gts=("exact",), outlier_rates=(0.3,), methods=("baseline", "masked_ransac"))
+    return make_results_store(
+        tmp_path_factory.mktemp("small") / "r",
+        artifact_frames=0,
+        students=(),
+        n_frames=3,
+        gts=("exact",),
+        outlier_rates=(0.3,),
+        methods=("baseline", "masked_ransac"),
+    )
 
 
-def test_users_own_figures_are_kept_and_only_own_stale_ones_removed(figure_store: Path, tmp_path: Path) -> None:
+def test_users_own_figures_are_kept_and_only_own_stale_ones_removed(
+    figure_store: Path, tmp_path: Path
+) -> None:
     out = tmp_path / "out"
     mine = out / "figures" / "my-plot.png"
     mine.parent.mkdir(parents=True)
@@ -34,10 +43,16 @@ def test_users_own_figures_are_kept_and_only_own_stale_ones_removed(figure_store
     assert mine.read_bytes() == b"the user's own figure"
     assert (out / "figures" / "notes.svg").is_file()
     listed = json.loads((out / "figures" / FIGURE_MANIFEST).read_text())
-    assert listed and "my-plot.png" not in listed and all((out / "figures" / n).is_file() for n in listed)
+    assert (
+        listed
+        and "my-plot.png" not in listed
+        and all((out / "figures" / n).is_file() for n in listed)
+    )
     # A figure an earlier report wrote (listed) and this one does not produce is removed.
     (out / "figures" / "gone.png").write_bytes(b"old")
-    (out / "figures" / FIGURE_MANIFEST).write_text(json.dumps([*listed, "gone.png", "../escape.png"]))
+    (out / "figures" / FIGURE_MANIFEST).write_text(
+        json.dumps([*listed, "gone.png", "../escape.png"])
+    )
     (tmp_path / "escape.png").write_bytes(b"outside")
     build_report(figure_store, out)
     assert not (out / "figures" / "gone.png").exists()
@@ -60,8 +75,12 @@ def _schema_only(path: Path) -> None:
     (_unrelated, "not an rsd results store"),
     (_schema_only, "holds no run yet"),
 ])  # fmt: skip
-def test_report_refuses_what_is_not_a_results_store(tmp_path: Path, make, message: str,  # type: ignore[no-untyped-def]
-                                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_report_refuses_what_is_not_a_results_store(
+    tmp_path: Path,
+    make,
+    message: str,  # type: ignore[no-untyped-def]
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     root = tmp_path / "r"
     root.mkdir()
     make(root / "results.sqlite")
@@ -73,9 +92,12 @@ def test_report_refuses_what_is_not_a_results_store(tmp_path: Path, make, messag
     assert not (tmp_path / "out2").exists()
 
 
-def test_report_on_a_full_disk_is_one_line(figure_store: Path, tmp_path: Path,
-                                                   monkeypatch: pytest.MonkeyPatch,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_report_on_a_full_disk_is_one_line(
+    figure_store: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     import errno
 
     import rsd.io as io

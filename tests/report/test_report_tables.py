@@ -12,8 +12,15 @@ from rsd.report.paper import PAPER_PSEUDO_LABELS, PAPER_STUDENTS
 from tests.factories import REPORT_METHODS, make_results_store
 from tests.report.report_parsing import StoreTruth, html_tables, markdown_tables, numbers
 
-METRIC_COLUMNS = {"δ1 ↑": "d1", "δ2 ↑": "d2", "δ3 ↑": "d3", "AbsRel ↓": "abs_rel", "RMSE ↓": "rmse",
-                  "RMSE log ↓": "rmse_log", "SqRel ↓": "sq_rel"}
+METRIC_COLUMNS = {
+    "δ1 ↑": "d1",
+    "δ2 ↑": "d2",
+    "δ3 ↑": "d3",
+    "AbsRel ↓": "abs_rel",
+    "RMSE ↓": "rmse",
+    "RMSE log ↓": "rmse_log",
+    "SqRel ↓": "sq_rel",
+}
 HIGHER = {"d1", "d2", "d3"}
 
 
@@ -29,7 +36,9 @@ def _interval(values: list[float]) -> tuple[float, float]:
 
 
 def _check_quality_table(html, md, truth, *, subject, gt, setting, row_fields=("method", "space")):  # type: ignore[no-untyped-def]
-    tid = _anchor(f"{'pseudo-labels' if subject == 'pseudo_label' else 'students'}-table", gt, *setting)
+    tid = _anchor(
+        f"{'pseudo-labels' if subject == 'pseudo_label' else 'students'}-table", gt, *setting
+    )
     assert tid in html, f"table {tid} missing; have {sorted(html)}"
     th, tm = html[tid], md[tid]
     assert th.header == tm.header
@@ -43,8 +52,9 @@ def _check_quality_table(html, md, truth, *, subject, gt, setting, row_fields=("
         assert (mrow[0].text, mrow[1].text) == (method, space)
         frames = int(hrow[th.column("frames")].text.split()[0])
         for i, metric in metric_cols:
-            values = truth.values(subject=subject, method=method, space=space, gt=gt, metric=metric,
-                                  setting=setting)
+            values = truth.values(
+                subject=subject, method=method, space=space, gt=gt, metric=metric, setting=setting
+            )
             assert frames >= len(values) > 0
             mean = sum(values) / len(values)
             assert hrow[i].value == pytest.approx(mean, abs=1e-12)
@@ -68,7 +78,9 @@ def _check_quality_table(html, md, truth, *, subject, gt, setting, row_fields=("
     return checked
 
 
-def test_pseudo_label_tables_equal_the_store_at_every_setting(full_store: Path, full_report: Path) -> None:
+def test_pseudo_label_tables_equal_the_store_at_every_setting(
+    full_store: Path, full_report: Path
+) -> None:
     html = html_tables(full_report / "report.html")
     md = markdown_tables(full_report / "report.md")
     truth = StoreTruth(full_store)
@@ -77,7 +89,9 @@ def test_pseudo_label_tables_equal_the_store_at_every_setting(full_store: Path, 
     total = 0
     for setting in settings:
         for gt in ("exact", "lidar_raw"):
-            total += _check_quality_table(html, md, truth, subject="pseudo_label", gt=gt, setting=setting)
+            total += _check_quality_table(
+                html, md, truth, subject="pseudo_label", gt=gt, setting=setting
+            )
     # 9 rows (baseline + 4 methods × 2 spaces) × 6 metrics × 2 ground truths × 4 settings
     assert total == 9 * 6 * 2 * 4
 
@@ -94,13 +108,24 @@ def test_student_tables_equal_the_store(full_store: Path, full_report: Path) -> 
 def test_ranking_disagreement_line_names_the_swapped_methods(full_report: Path) -> None:
     # The full disagreement is in details.md; report.md says in how many columns the orders agree.
     text = (full_report / "details.md").read_text()
-    summary = next(ln for ln in (full_report / "report.md").read_text().splitlines()
-                   if ln.startswith("**Ranking against LiDAR:**"))
+    summary = next(
+        ln
+        for ln in (full_report / "report.md").read_text().splitlines()
+        if ln.startswith("**Ranking against LiDAR:**")
+    )
     # The factory swaps mse and ransac against LiDAR: exact ranks mse ahead, LiDAR ransac.
-    line = next(ln for ln in text.splitlines() if ln.startswith("**Ranking: exact depth vs LiDAR (raw) disagree.**"))
+    line = next(
+        ln
+        for ln in text.splitlines()
+        if ln.startswith("**Ranking: exact depth vs LiDAR (raw) disagree.**")
+    )
     named = line.split(", exact depth puts")[0]
     swapped = sum(label in named for label in METRIC_COLUMNS if label != "SqRel ↓")
-    assert swapped >= 1 and f"LiDAR (raw) orders the rows as exact depth does in {6 - swapped} of 6 columns" in summary
+    assert (
+        swapped >= 1
+        and f"LiDAR (raw) orders the rows as exact depth does in {6 - swapped} of 6 columns"
+        in summary
+    )
     assert "mse (depth) ahead of ransac (depth)" in line
     assert "LiDAR (raw) orders" in line
 
@@ -110,8 +135,13 @@ def test_breakdown_tables_equal_the_store(full_store: Path, full_report: Path, f
     html = html_tables(full_report / "report.html")
     md = markdown_tables(full_report / "report.md")
     truth = StoreTruth(full_store)
-    regions = [r[0] for r in truth.query(
-        "SELECT DISTINCT region FROM metrics WHERE substr(region, 1, ?) = ?", (len(family) + 1, family + ":"))]
+    regions = [
+        r[0]
+        for r in truth.query(
+            "SELECT DISTINCT region FROM metrics WHERE substr(region, 1, ?) = ?",
+            (len(family) + 1, family + ":"),
+        )
+    ]
     checked = 0
     for gt in ("exact", "lidar_raw"):
         for metric in METRIC_COLUMNS.values():
@@ -124,8 +154,14 @@ def test_breakdown_tables_equal_the_store(full_store: Path, full_report: Path, f
                     name = region.split(":", 1)[1]
                     label = name if family == "class" else f"{name.replace('-', '–')} m"
                     i = th.column(label)
-                    mean = truth.mean(subject="pseudo_label", method=hrow[0].text, space=hrow[1].text, gt=gt,
-                                      metric=metric, region=region)
+                    mean = truth.mean(
+                        subject="pseudo_label",
+                        method=hrow[0].text,
+                        space=hrow[1].text,
+                        gt=gt,
+                        metric=metric,
+                        region=region,
+                    )
                     assert hrow[i].value == pytest.approx(mean, abs=1e-12)
                     assert float(mrow[i].text) == pytest.approx(round(mean, 3), abs=1e-9)
                     checked += 1
@@ -134,21 +170,35 @@ def test_breakdown_tables_equal_the_store(full_store: Path, full_report: Path, f
 
 def test_undefined_values_are_left_out_of_the_mean(full_store: Path, full_report: Path) -> None:
     truth = StoreTruth(full_store)
-    n_null = truth.query("SELECT COUNT(*) FROM metrics WHERE region = 'class:glass' AND value IS NULL")[0][0]
+    n_null = truth.query(
+        "SELECT COUNT(*) FROM metrics WHERE region = 'class:glass' AND value IS NULL"
+    )[0][0]
     assert n_null > 0  # frame 0 has no glass
     html = html_tables(full_report / "report.html")
     row = html["breakdown-class--exact-abs-rel"].rows[0]
-    glass = truth.values(subject="pseudo_label", method="baseline", space="-", gt="exact", metric="abs_rel",
-                         region="class:glass")
+    glass = truth.values(
+        subject="pseudo_label",
+        method="baseline",
+        space="-",
+        gt="exact",
+        metric="abs_rel",
+        region="class:glass",
+    )
     assert len(glass) == 5
-    assert row[html["breakdown-class--exact-abs-rel"].column("glass")].value == pytest.approx(sum(glass) / 5)
+    assert row[html["breakdown-class--exact-abs-rel"].column("glass")].value == pytest.approx(
+        sum(glass) / 5
+    )
 
 
-def test_paper_rows_are_the_papers_and_ours_are_the_store(full_store: Path, full_report: Path) -> None:
+def test_paper_rows_are_the_papers_and_ours_are_the_store(
+    full_store: Path, full_report: Path
+) -> None:
     html = html_tables(full_report / "report.html")
     truth = StoreTruth(full_store)
-    for tid, paper, subject in (("paper-pseudo-label", PAPER_PSEUDO_LABELS, "pseudo_label"),
-                                ("paper-student", PAPER_STUDENTS, "student")):
+    for tid, paper, subject in (
+        ("paper-pseudo-label", PAPER_PSEUDO_LABELS, "pseudo_label"),
+        ("paper-student", PAPER_STUDENTS, "student"),
+    ):
         t = html[tid]
         assert t.header[:2] == ["source", "method"]
         sources = {r[0].text for r in t.rows}
@@ -163,7 +213,9 @@ def test_paper_rows_are_the_papers_and_ours_are_the_store(full_store: Path, full
                     assert row[i].value is None
                 else:
                     space = "-" if (subject == "pseudo_label" and method == "baseline") else "depth"
-                    mean = truth.mean(subject=subject, method=method, space=space, gt="lidar_raw", metric=metric)
+                    mean = truth.mean(
+                        subject=subject, method=method, space=space, gt="lidar_raw", metric=metric
+                    )
                     assert row[i].value == pytest.approx(mean, abs=1e-12)
 
 
@@ -171,16 +223,32 @@ def test_breakdown_points_follow_their_definition(full_store: Path, full_report:
     html = html_tables(full_report / "report.html")
     truth = StoreTruth(full_store)
     table = html["breakdown-points"]
-    base = truth.mean(subject="pseudo_label", method="baseline", space="-", gt="exact", metric="abs_rel")
+    base = truth.mean(
+        subject="pseudo_label", method="baseline", space="-", gt="exact", metric="abs_rel"
+    )
     rates = [0.0, 0.1, 0.3, 0.6]
     seen = 0
     for row in table.rows:
         method, space, model = row[0].text, row[1].text, row[2].text
-        means = [truth.mean(subject="pseudo_label", method=method, space=space, gt="exact", metric="abs_rel",
-                            setting=("none", 0.0) if r == 0 else (model, r)) for r in rates]
-        expected = next((r for r, m in zip(rates[1:], means[1:]) if m > base or m > 2 * means[0]), None)
+        means = [
+            truth.mean(
+                subject="pseudo_label",
+                method=method,
+                space=space,
+                gt="exact",
+                metric="abs_rel",
+                setting=("none", 0.0) if r == 0 else (model, r),
+            )
+            for r in rates
+        ]
+        expected = next(
+            (r for r, m in zip(rates[1:], means[1:]) if m > base or m > 2 * means[0]), None
+        )
         text = row[3].text
-        assert text == ("none up to 60 %" if expected is None else f"{100 * expected:g} %"), (method, space)
+        assert text == ("none up to 60 %" if expected is None else f"{100 * expected:g} %"), (
+            method,
+            space,
+        )
         assert row[5].value == pytest.approx(means[0]) and row[6].value == pytest.approx(means[-1])
         seen += 1
     assert seen == 8
@@ -194,10 +262,17 @@ def test_fit_error_table_is_the_median_of_stored_fits(full_store: Path, full_rep
     truth = StoreTruth(full_store)
     t = html["fit-error-table"]
     for row in t.rows:
-        method, space, model, rate = row[0].text, row[1].text, row[2].text, float(row[3].text.split()[0]) / 100
+        method, space, model, rate = (
+            row[0].text,
+            row[1].text,
+            row[2].text,
+            float(row[3].text.split()[0]) / 100,
+        )
         fits = truth.query(
             "SELECT scale, true_scale, shift, true_shift FROM calibrations WHERE method=? AND space=? AND "
-            "outlier_model=? AND abs(outlier_rate - ?) < 1e-9 AND status != 'failed'", (method, space, model, rate))
+            "outlier_model=? AND abs(outlier_rate - ?) < 1e-9 AND status != 'failed'",
+            (method, space, model, rate),
+        )
         scale = sorted(abs(s / ts - 1) for s, ts, _, _ in fits)  # type: ignore[operator]
         mid = len(scale) // 2
         median = scale[mid] if len(scale) % 2 else (scale[mid - 1] + scale[mid]) / 2
@@ -212,8 +287,10 @@ def test_run_facts_equal_the_store(full_store: Path, full_report: Path) -> None:
     for stage, wall in truth.query("SELECT stage, wall_s FROM stage_timings"):
         assert timings[stage] == wall
     frames = {(r[0].text, r[1].text): int(r[2].text) for r in html["frames"].rows}
-    assert frames == {(d, s): n for d, s, n in truth.query(
-        "SELECT dataset, split, COUNT(*) FROM frames GROUP BY 1, 2")}
+    assert frames == {
+        (d, s): n
+        for d, s, n in truth.query("SELECT dataset, split, COUNT(*) FROM frames GROUP BY 1, 2")
+    }
     facts = {r[0].text: r[1].text for r in html[_anchor("run", "20261213T000000Z-test00")].rows}
     assert facts["env: commit"] == "abc1234"
     assert facts["env: mitsuba variant"] == "scalar_rgb"
@@ -230,7 +307,13 @@ def test_extra_metrics_on_request(tmp_path: Path) -> None:
     assert table.header == ["method", "space", "frames", "SqRel ↓", "AbsRel ↓"]
     truth = StoreTruth(store)
     for row in table.rows:
-        mean = truth.mean(subject="pseudo_label", method=row[0].text, space=row[1].text, gt="exact", metric="sq_rel")
+        mean = truth.mean(
+            subject="pseudo_label",
+            method=row[0].text,
+            space=row[1].text,
+            gt="exact",
+            metric="sq_rel",
+        )
         assert row[3].value == pytest.approx(mean)
 
 
@@ -238,8 +321,9 @@ def test_comparison_of_two_runs_shows_the_differences(tmp_path: Path) -> None:
     from rsd.report import build_report
 
     a = make_results_store(tmp_path / "a", outlier_models=(), artifact_frames=0, seed=0)
-    b = make_results_store(tmp_path / "b", outlier_models=(), artifact_frames=0, seed=1,
-                           methods=REPORT_METHODS[:3])
+    b = make_results_store(
+        tmp_path / "b", outlier_models=(), artifact_frames=0, seed=1, methods=REPORT_METHODS[:3]
+    )
     out = build_report(a, tmp_path / "out", against=b)
     html = html_tables(out / "report.html")
     t = html["comparison-pseudo-label"]
@@ -251,7 +335,9 @@ def test_comparison_of_two_runs_shows_the_differences(tmp_path: Path) -> None:
         ma = ta.mean(subject="pseudo_label", method=method, space=space, gt="exact", metric=metric)
         assert row[3].value == pytest.approx(ma, abs=1e-12)
         if method in REPORT_METHODS[:3]:
-            mb = tb.mean(subject="pseudo_label", method=method, space=space, gt="exact", metric=metric)
+            mb = tb.mean(
+                subject="pseudo_label", method=method, space=space, gt="exact", metric=metric
+            )
             assert row[4].value == pytest.approx(mb, abs=1e-12)
             assert row[5].value == pytest.approx(ma - mb, abs=1e-12)
             compared += 1

@@ -15,7 +15,9 @@ from rsd.results.reader import open_results
 from tests.factories import make_results_store
 
 
-def _per_frame(store: Path, method: str, space: str, subject: str = "pseudo_label") -> dict[str, float]:
+def _per_frame(
+    store: Path, method: str, space: str, subject: str = "pseudo_label"
+) -> dict[str, float]:
     con = sqlite3.connect(store / "results.sqlite")
     rows = con.execute(
         "SELECT frame_id, value FROM metrics WHERE subject = ? AND method = ? AND (space = ? OR space = '-') "
@@ -28,7 +30,9 @@ def _per_frame(store: Path, method: str, space: str, subject: str = "pseudo_labe
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return make_results_store(tmp_path_factory.mktemp("verdict"), n_frames=12, outlier_rates=(0.0, 0.3))
+    return make_results_store(
+        tmp_path_factory.mktemp("verdict"), n_frames=12, outlier_rates=(0.0, 0.3)
+    )
 
 
 def test_every_claim_is_judged_with_direct_numbers(store: Path) -> None:

@@ -9,7 +9,9 @@ from types import ModuleType
 
 from tests.factories import make_results_store
 
-KEY = "frame_id, subject, method, space, fit_region, outlier_model, outlier_rate, gt, region, metric"
+KEY = (
+    "frame_id, subject, method, space, fit_region, outlier_model, outlier_rate, gt, region, metric"
+)
 SCRIPT = Path(__file__).resolve().parents[2] / "bench" / "compare_stores.py"
 
 
@@ -26,12 +28,16 @@ def test_two_stores_of_the_same_rows_compare_same_despite_run_ids_and_times(tmp_
     a = make_results_store(tmp_path / "a", n_frames=2)
     b = make_results_store(tmp_path / "b", n_frames=2)
     con = sqlite3.connect(b / "results.sqlite")
-    con.execute("UPDATE calibrations SET calib_ms = calib_ms + 7, task_key = 'other'")  # volatile columns
+    con.execute(
+        "UPDATE calibrations SET calib_ms = calib_ms + 7, task_key = 'other'"
+    )  # volatile columns
     con.execute("ALTER TABLE students ADD COLUMN extra TEXT")
     con.commit()
     con.close()
     assert compare.main([str(a), str(b)]) == 0
-    report = compare.compare(a / "results.sqlite", b / "results.sqlite", tables=["calibrations", "students"])
+    report = compare.compare(
+        a / "results.sqlite", b / "results.sqlite", tables=["calibrations", "students"]
+    )
     assert report["calibrations"]["compared"] > 0 and not report["calibrations"]["differ"]
     assert report["students"]["columns_only_new"] == ["extra"]
 
@@ -41,7 +47,13 @@ def test_a_changed_metric_value_is_a_difference(tmp_path: Path) -> None:
     a = make_results_store(tmp_path / "a", n_frames=2)
     b = make_results_store(tmp_path / "b", n_frames=2)
     con = sqlite3.connect(b / "results.sqlite")
-    con.execute("UPDATE metrics SET value = value * 1.000001 WHERE (" + KEY + ") IN (SELECT " + KEY + " FROM metrics WHERE value IS NOT NULL LIMIT 1)")
+    con.execute(
+        "UPDATE metrics SET value = value * 1.000001 WHERE ("
+        + KEY
+        + ") IN (SELECT "
+        + KEY
+        + " FROM metrics WHERE value IS NOT NULL LIMIT 1)"
+    )
     con.commit()
     con.close()
     assert compare.main([str(a), str(b)]) == 1

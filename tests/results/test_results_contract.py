@@ -20,7 +20,10 @@ def test_ids_have_one_format() -> None:
     assert names.frame_id("urban", 3, 12) == "urban/s3/f000012"
     assert names.student_id("masked_ransac", "depth", "tiny") == "masked_ransac/depth/tiny"
     assert names.student_id("baseline", "-", "quick", dataset="kitti") == "kitti:baseline/-/quick"
-    with pytest.raises(RsdInputError, match=r"dataset: unknown value 'vkitti' \(did you mean 'kitti'\?\); known: synthetic, kitti"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"dataset: unknown value 'vkitti' \(did you mean 'kitti'\?\); known: synthetic, kitti",
+    ):
         names.student_id("baseline", "-", "quick", dataset="vkitti")
 
 
@@ -46,7 +49,9 @@ def _with_version(results: Path, version: str) -> Path:
     return results
 
 
-def test_a_store_of_the_previous_schema_version_is_refused_by_writer_and_reader(tmp_path: Path) -> None:
+def test_a_store_of_the_previous_schema_version_is_refused_by_writer_and_reader(
+    tmp_path: Path,
+) -> None:
     old = _with_version(make_results_store(tmp_path / "old"), str(int(names.SCHEMA_VERSION) - 1))
     with pytest.raises(RsdInputError, match="use a new --out directory"):
         ResultsStore(old)
@@ -59,7 +64,9 @@ def test_students_are_told_apart_by_their_dataset_column_not_their_id(tmp_path: 
     con = sqlite3.connect(results / names.STORE_NAME)
     # A KITTI student whose id carries no prefix, and a synthetic one whose id looks like KITTI's.
     con.execute("UPDATE students SET dataset = 'kitti' WHERE label_source = 'baseline'")
-    con.execute("UPDATE students SET student_id = 'kitti:lookalike' WHERE label_source = 'masked_ransac'")
+    con.execute(
+        "UPDATE students SET student_id = 'kitti:lookalike' WHERE label_source = 'masked_ransac'"
+    )
     con.commit()
     con.close()
     with open_results(results) as res:
@@ -75,7 +82,10 @@ def test_to_arrow_holds_the_tables_rows(tmp_path: Path) -> None:
         table = res.to_arrow("calibrations")
         assert table.column_names == cols and table.num_rows == len(rows) > 0
         assert table.to_pylist()[0] == dict(zip(cols, rows[0]))
-        with pytest.raises(RsdInputError, match=r"table: unknown value 'calibration' \(did you mean 'calibrations'\?\); known: artifacts"):
+        with pytest.raises(
+            RsdInputError,
+            match=r"table: unknown value 'calibration' \(did you mean 'calibrations'\?\); known: artifacts",
+        ):
             res.to_arrow("calibration")
 
 
@@ -100,5 +110,8 @@ def test_without_the_optional_library_the_error_says_what_to_install(
 
     monkeypatch.setattr(importlib, "import_module", missing)
     with open_results(make_results_store(tmp_path / "r", n_frames=2)) as res:
-        with pytest.raises(RsdInputError, match=f"needs {module}, which is not installed here; 'pip install {module}'"):
+        with pytest.raises(
+            RsdInputError,
+            match=f"needs {module}, which is not installed here; 'pip install {module}'",
+        ):
             getattr(res, method)("metrics")

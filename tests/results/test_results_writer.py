@@ -20,26 +20,64 @@ from rsd.results.writer import SCHEMA_VERSION, ResultsStore
 
 
 def _task(key: str, status: str = "done", stage: str = "pseudo_labels") -> dict[str, object]:
-    return {"key": key, "stage": stage, "label": f"task {key}", "status": status, "error": None,
-            "wall_s": 0.1, "worker": "w", "run_id": "r1", "finished_at": "2026-01-01T00:00:00+00:00"}
+    return {
+        "key": key,
+        "stage": stage,
+        "label": f"task {key}",
+        "status": status,
+        "error": None,
+        "wall_s": 0.1,
+        "worker": "w",
+        "run_id": "r1",
+        "finished_at": "2026-01-01T00:00:00+00:00",
+    }
 
 
 def _calib(frame: str, rate: float, scale: float) -> dict[str, object]:
-    return {"frame_id": frame, "method": "mse", "space": "depth", "fit_region": "all", "outlier_model": "uniform",
-            "outlier_rate": rate, "status": "ok", "scale": scale, "shift": 0.0}
+    return {
+        "frame_id": frame,
+        "method": "mse",
+        "space": "depth",
+        "fit_region": "all",
+        "outlier_model": "uniform",
+        "outlier_rate": rate,
+        "status": "ok",
+        "scale": scale,
+        "shift": 0.0,
+    }
 
 
 def test_schema_matches_contract_and_is_versioned(tmp_path: Path) -> None:
     with ResultsStore(tmp_path) as store:
         tables = set(store.tables())
-        assert {"meta", "runs", "tasks", "frames", "calibrations", "metrics", "students",
-                "stage_timings", "artifacts"} <= tables
+        assert {
+            "meta",
+            "runs",
+            "tasks",
+            "frames",
+            "calibrations",
+            "metrics",
+            "students",
+            "stage_timings",
+            "artifacts",
+        } <= tables
         assert store.meta()["schema_version"] == SCHEMA_VERSION
         mode = store.query("PRAGMA journal_mode")[0][0]
         assert mode == "wal"
         # The columns the report builder reads (rsd/results/schema.sql) are all there.
-        assert store.columns("metrics")[:11] == ["frame_id", "subject", "method", "space", "fit_region",
-                                                 "outlier_model", "outlier_rate", "gt", "region", "metric", "value"]
+        assert store.columns("metrics")[:11] == [
+            "frame_id",
+            "subject",
+            "method",
+            "space",
+            "fit_region",
+            "outlier_model",
+            "outlier_rate",
+            "gt",
+            "region",
+            "metric",
+            "value",
+        ]
     # Reopening is harmless (CREATE IF NOT EXISTS) and keeps the version.
     with ResultsStore(tmp_path) as store:
         assert store.meta()["schema_version"] == SCHEMA_VERSION

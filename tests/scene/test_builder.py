@@ -33,7 +33,14 @@ def test_same_recipe_and_seed_give_identical_geometry(name: str) -> None:
 def test_objects_do_not_depend_on_frame_count() -> None:
     recipe = load_recipe("urban")
     short, long = build_scene(recipe, 1, frames=2), build_scene(recipe, 1, frames=60)
-    near = {o.name: o for o in short.objects if o.mesh.bounds[1][0] < 60.0 and not o.name.startswith(("terrain", "asphalt", "curb", "sidewalk", "edge", "centre", "median"))}
+    near = {
+        o.name: o
+        for o in short.objects
+        if o.mesh.bounds[1][0] < 60.0
+        and not o.name.startswith(
+            ("terrain", "asphalt", "curb", "sidewalk", "edge", "centre", "median")
+        )
+    }
     far = {o.name: o for o in long.objects}
     assert near
     for name, obj in near.items():
@@ -45,9 +52,23 @@ def test_objects_do_not_depend_on_frame_count() -> None:
 def test_urban_scene_has_the_expected_classes_and_structure() -> None:
     scene = build_scene(load_recipe("urban"), 0, frames=10)
     classes = {o.class_id for o in scene.objects}
-    for c in (C.ROAD, C.SIDEWALK, C.BUILDING, C.VEGETATION, C.POLE, C.VEHICLE, C.TERRAIN, C.GLASS, C.LANE_MARKING):
+    for c in (
+        C.ROAD,
+        C.SIDEWALK,
+        C.BUILDING,
+        C.VEGETATION,
+        C.POLE,
+        C.VEHICLE,
+        C.TERRAIN,
+        C.GLASS,
+        C.LANE_MARKING,
+    ):
         assert int(c) in classes, c.name
-    vehicle_parts = {o.name.split("_")[-1].rstrip("0123456789") for o in scene.objects if o.name.startswith("parked")}
+    vehicle_parts = {
+        o.name.split("_")[-1].rstrip("0123456789")
+        for o in scene.objects
+        if o.name.startswith("parked")
+    }
     assert {"body", "glass", "wheel"} <= vehicle_parts
     windows = [o for o in scene.objects if o.name.startswith("lot") and o.class_id == C.GLASS]
     assert windows and all(o.material.kind == "glass" for o in windows)
@@ -58,7 +79,9 @@ def test_urban_scene_has_the_expected_classes_and_structure() -> None:
 
 def test_residential_and_highway_specifics() -> None:
     res = build_scene(load_recipe("residential"), 0, frames=10)
-    assert any(o.class_id == C.FENCE for o in res.objects) or any("hedge" in o.name for o in res.objects)
+    assert any(o.class_id == C.FENCE for o in res.objects) or any(
+        "hedge" in o.name for o in res.objects
+    )
     hw = build_scene(load_recipe("highway"), 0, frames=10)
     assert hw.info["guard_rail"] and hw.info["lanes"] >= 4
     assert any(o.name.startswith("rail") and o.class_id == C.FENCE for o in hw.objects)

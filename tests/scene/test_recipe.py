@@ -56,7 +56,10 @@ def test_float_for_integer_key(tmp_path: Path) -> None:
 
 
 def test_out_of_range_gives_allowed_range(tmp_path: Path) -> None:
-    with pytest.raises(RsdInputError, match=r"bad\.toml: road\.lane_width: 9\.0 is outside the allowed range \[2\.5, 4\.5\]"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"bad\.toml: road\.lane_width: 9\.0 is outside the allowed range \[2\.5, 4\.5\]",
+    ):
         load_recipe(_write(tmp_path, "[road]\nlane_width = [3.0, 9.0]\n"))
 
 

@@ -40,10 +40,25 @@ def box_scene() -> tuple[Camera, object, np.ndarray]:
 
 def test_annotated_accumulates_neighbours_and_the_stereo_check_cleans_the_edge(box_scene) -> None:  # type: ignore[no-untyped-def]
     cam, caster, exact = box_scene
-    scan = scan_annotated(lambda j: caster, cam, POSES, cam_from_lidar_kitti(), 5, seed=1, params=COARSE,
-                          exact_depth=exact)
-    raw = scan_frame(caster, cam, POSES[5], cam_from_lidar_kitti(), rng=frame_rng(1, 5), params=COARSE,
-                     exact_depth=exact)
+    scan = scan_annotated(
+        lambda j: caster,
+        cam,
+        POSES,
+        cam_from_lidar_kitti(),
+        5,
+        seed=1,
+        params=COARSE,
+        exact_depth=exact,
+    )
+    raw = scan_frame(
+        caster,
+        cam,
+        POSES[5],
+        cam_from_lidar_kitti(),
+        rng=frame_rng(1, 5),
+        params=COARSE,
+        exact_depth=exact,
+    )
     assert scan.mode == "annotated" and scan.extra["frames"] == list(range(-5, 6))
     assert scan.extra["cleaning"] == "stereo" and scan.extra["complete_window"]
     assert sorted(set(scan.frame_offset.tolist())) == list(range(-5, 6))
@@ -54,9 +69,22 @@ def test_annotated_accumulates_neighbours_and_the_stereo_check_cleans_the_edge(b
     assert np.allclose(scan.points_lidar[own], raw.points_lidar, atol=1e-5)
     # Without cleaning, 11 nearest-wins sweeps are dirtier at the box edge than one sweep; the
     # stereo check and the sweeps' agreement make the annotated map cleaner there than the raw one.
-    uncleaned = scan_annotated(lambda j: caster, cam, POSES, cam_from_lidar_kitti(), 5, seed=1, params=COARSE,
-                               exact_depth=exact, cleaning="local", filter_rel_tol=np.inf, filter_min_support=0,
-                               agreement_rel_tol=np.inf, local_rel_tol=np.inf, pixel_winner="nearest")
+    uncleaned = scan_annotated(
+        lambda j: caster,
+        cam,
+        POSES,
+        cam_from_lidar_kitti(),
+        5,
+        seed=1,
+        params=COARSE,
+        exact_depth=exact,
+        cleaning="local",
+        filter_rel_tol=np.inf,
+        filter_min_support=0,
+        agreement_rel_tol=np.inf,
+        local_rel_tol=np.inf,
+        pixel_winner="nearest",
+    )
     raw_share, raw_n = edge_errors(raw.depth, exact)
     ann_share, ann_n = edge_errors(scan.depth, exact)
     unc_share, _ = edge_errors(uncleaned.depth, exact)
@@ -71,21 +99,61 @@ def test_annotated_window_clipped_or_dropped_at_the_drive_start_with_rendered_sw
     params = LidarParams(azimuth_step_deg=0.5)
     exact1, _ = render_depth_semantics(step_caster(), cam, POSES[1])
     exact3, _ = render_depth_semantics(step_caster(), cam, POSES[3])
-    kept = scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 1, seed=0, window=3,
-                          params=params, exact_depth=exact1, sweeps="drive")
+    kept = scan_annotated(
+        lambda j: step_caster(),
+        cam,
+        POSES,
+        cam_from_lidar_kitti(),
+        1,
+        seed=0,
+        window=3,
+        params=params,
+        exact_depth=exact1,
+        sweeps="drive",
+    )
     assert kept.extra["frames"] == [-1, 0, 1, 2, 3] and not kept.extra["complete_window"]
     assert kept.density > 0
     # KITTI gives frames without `window` neighbours on each side no annotated map.
-    dropped = scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 1, seed=0, window=3,
-                             params=params, exact_depth=exact1, incomplete="drop", sweeps="drive")
+    dropped = scan_annotated(
+        lambda j: step_caster(),
+        cam,
+        POSES,
+        cam_from_lidar_kitti(),
+        1,
+        seed=0,
+        window=3,
+        params=params,
+        exact_depth=exact1,
+        incomplete="drop",
+        sweeps="drive",
+    )
     assert dropped.extra["dropped_incomplete"] and dropped.extra["frames"] == []
     assert dropped.n_points == 0 and not np.any(dropped.depth) and dropped.density == 0.0
-    full = scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 3, seed=0, window=3,
-                          params=params, exact_depth=exact3, incomplete="drop", sweeps="drive")
+    full = scan_annotated(
+        lambda j: step_caster(),
+        cam,
+        POSES,
+        cam_from_lidar_kitti(),
+        3,
+        seed=0,
+        window=3,
+        params=params,
+        exact_depth=exact3,
+        incomplete="drop",
+        sweeps="drive",
+    )
     assert full.extra["complete_window"] and full.density > 0
     with pytest.raises(RsdInputError, match="cleaning"):
-        scan_annotated(lambda j: step_caster(), cam, POSES, cam_from_lidar_kitti(), 3, seed=0,
-                       params=params, cleaning="median")  # type: ignore[arg-type]
+        scan_annotated(
+            lambda j: step_caster(),
+            cam,
+            POSES,
+            cam_from_lidar_kitti(),
+            3,
+            seed=0,
+            params=params,
+            cleaning="median",
+        )  # type: ignore[arg-type]
 
 
 def _within(value: float, target: float, rel: float = 0.3) -> bool:
@@ -101,8 +169,12 @@ def test_annotated_density_is_kittis_and_cleaner_than_raw_at_jumps(size: tuple[i
     caster = street_caster(seed=0)
     poses = [world_from_cam_pose((float(i), 0.0, CAMERA_HEIGHT)) for i in range(11)]
     exact, _ = render_depth_semantics(caster, camera, poses[5])
-    scan = scan_annotated(lambda j: caster, camera, poses, cam_from_lidar_kitti(), 5, seed=0, exact_depth=exact)
-    raw = scan_frame(caster, camera, poses[5], cam_from_lidar_kitti(), rng=frame_rng(0, 5), exact_depth=exact)
+    scan = scan_annotated(
+        lambda j: caster, camera, poses, cam_from_lidar_kitti(), 5, seed=0, exact_depth=exact
+    )
+    raw = scan_frame(
+        caster, camera, poses[5], cam_from_lidar_kitti(), rng=frame_rng(0, 5), exact_depth=exact
+    )
     meta = scan.metadata()
     assert _within(meta["density_full"], KITTI_DENSITY["annotated"]["full"])
     assert _within(meta["density_garg"], KITTI_DENSITY["annotated"]["garg"])

@@ -53,7 +53,9 @@ def test_pattern_covers_the_camera_field_of_view_plus_margin() -> None:
 def test_default_azimuth_step_is_the_hdl64e_at_kittis_10_hz() -> None:
     # 20 833 firings per laser and second (1.33 M points/s over 64 lasers): 360° · f / 20 833.
     assert azimuth_step_at(10.0) == KITTI_AZIMUTH_STEP_DEG == pytest.approx(0.1728)
-    assert azimuth_step_at(5.0) == pytest.approx(0.0864) and azimuth_step_at(20.0) == pytest.approx(0.3456)
+    assert azimuth_step_at(5.0) == pytest.approx(0.0864) and azimuth_step_at(20.0) == pytest.approx(
+        0.3456
+    )
     assert LidarParams().azimuth_step_deg == KITTI_AZIMUTH_STEP_DEG
     p = hdl64e_pattern(Camera.kitti())
     assert np.allclose(np.diff(p.azimuth_deg), -KITTI_AZIMUTH_STEP_DEG)
@@ -67,8 +69,19 @@ def test_presets_name_other_sensor_settings() -> None:
     assert LidarParams.preset("hdl64e-20hz").azimuth_step_deg == pytest.approx(0.3456)
     assert LidarParams.preset("uniform-beams").layout == "uniform"
     legacy = LidarParams.preset("dense-legacy", range_noise=0.0)
-    assert (legacy.azimuth_step_deg, legacy.native_width, legacy.native_height, legacy.range_noise) == (0.08, 0, 0, 0.0)
-    assert set(LIDAR_PRESETS) >= {"kitti", "hdl64e-5hz", "hdl64e-20hz", "uniform-beams", "dense-legacy"}
+    assert (
+        legacy.azimuth_step_deg,
+        legacy.native_width,
+        legacy.native_height,
+        legacy.range_noise,
+    ) == (0.08, 0, 0, 0.0)
+    assert set(LIDAR_PRESETS) >= {
+        "kitti",
+        "hdl64e-5hz",
+        "hdl64e-20hz",
+        "uniform-beams",
+        "dense-legacy",
+    }
     with pytest.raises(RsdInputError, match="kitti"):
         LidarParams.preset("hdl32")
     with pytest.raises(RsdInputError, match="both 0"):

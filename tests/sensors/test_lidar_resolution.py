@@ -30,7 +30,9 @@ def test_min_keeps_the_nearest_point_of_each_block() -> None:
 @pytest.mark.parametrize("shape", [(188, 621), (128, 416)])
 def test_nearest_keeps_the_fraction_of_the_image_with_a_depth(shape: tuple[int, int]) -> None:
     rng = np.random.default_rng(0)
-    native = np.where(rng.random((375, 1242)) < 0.05, rng.uniform(2, 80, (375, 1242)), 0).astype(np.float32)
+    native = np.where(rng.random((375, 1242)) < 0.05, rng.uniform(2, 80, (375, 1242)), 0).astype(
+        np.float32
+    )
     nearest, _ = resample_sparse(native, shape, rule="nearest")
     pooled, _ = resample_sparse(native, shape, rule="min")
     assert np.mean(nearest > 0) == pytest.approx(0.05, rel=0.1)

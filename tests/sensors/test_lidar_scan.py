@@ -28,7 +28,14 @@ def _elevation_clusters(points: np.ndarray, gap_deg: float = 0.1) -> np.ndarray:
 def test_beams_recovered_from_a_flat_road_and_wall(layout: str) -> None:
     # The road catches the downward beams, a wall 40 m ahead the upward ones.
     params = LidarParams(layout=layout).noiseless()  # type: ignore[arg-type]
-    scan = scan_frame(road_caster(wall_x=40.0), Camera.kitti(), POSE, cam_from_lidar_kitti(), seed=0, params=params)
+    scan = scan_frame(
+        road_caster(wall_x=40.0),
+        Camera.kitti(),
+        POSE,
+        cam_from_lidar_kitti(),
+        seed=0,
+        params=params,
+    )
     recovered = _elevation_clusters(scan.points_lidar.astype(np.float64))
     assert len(recovered) == 64
     assert np.allclose(recovered, hdl64e_elevations(layout), atol=1e-4)  # type: ignore[arg-type]
@@ -36,12 +43,20 @@ def test_beams_recovered_from_a_flat_road_and_wall(layout: str) -> None:
     pts = scan.points_lidar.astype(np.float64)
     on_road = (np.abs(pts[:, 2] + LIDAR_HEIGHT) < 1e-3) & (pts[:, 0] < 40.0)  # not the wall's foot
     el = np.radians(hdl64e_elevations(layout)[scan.beam[on_road]])  # type: ignore[arg-type]
-    assert np.allclose(np.hypot(pts[on_road, 0], pts[on_road, 1]), LIDAR_HEIGHT / np.tan(-el), rtol=1e-4)
+    assert np.allclose(
+        np.hypot(pts[on_road, 0], pts[on_road, 1]), LIDAR_HEIGHT / np.tan(-el), rtol=1e-4
+    )
 
 
 def test_noisy_scan_still_recovers_beam_angles() -> None:
-    scan = scan_frame(road_caster(wall_x=40.0), Camera.kitti(), POSE, cam_from_lidar_kitti(), seed=3,
-                      params=LidarParams(base_drop=0.0, dark_drop=0.0, grazing_drop=0.0))
+    scan = scan_frame(
+        road_caster(wall_x=40.0),
+        Camera.kitti(),
+        POSE,
+        cam_from_lidar_kitti(),
+        seed=3,
+        params=LidarParams(base_drop=0.0, dark_drop=0.0, grazing_drop=0.0),
+    )
     pts = scan.points_lidar.astype(np.float64)
     el = np.degrees(np.arctan2(pts[:, 2], np.hypot(pts[:, 0], pts[:, 1])))
     per_beam = np.array([np.median(el[scan.beam == b]) for b in range(64)])
@@ -68,8 +83,14 @@ def test_seed_or_rng_is_required() -> None:
 
 
 def test_sky_gives_misses_and_range_limit_holds() -> None:
-    scan = scan_frame(road_caster(), Camera.kitti(), POSE, cam_from_lidar_kitti(), seed=0,
-                      params=LidarParams(max_range=50.0).noiseless())
+    scan = scan_frame(
+        road_caster(),
+        Camera.kitti(),
+        POSE,
+        cam_from_lidar_kitti(),
+        seed=0,
+        params=LidarParams(max_range=50.0).noiseless(),
+    )
     status = scan.status[0]
     assert np.all(status[hdl64e_elevations() >= 0] == STATUS_CODES["miss"])  # upward beams: sky
     assert np.count_nonzero(status == STATUS_CODES["out_of_range"]) > 0  # flat beams reach > 50 m
@@ -90,7 +111,10 @@ def test_dark_and_grazing_surfaces_drop_more() -> None:
 
 def test_glass_passes_through_to_the_wall_behind() -> None:
     glass = AnalyticCaster(
-        planes=[((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 1, 0.3), ((30.0, 0.0, 0.0), (-1.0, 0.0, 0.0), 3, 0.5)],
+        planes=[
+            ((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 1, 0.3),
+            ((30.0, 0.0, 0.0), (-1.0, 0.0, 0.0), 3, 0.5),
+        ],
         boxes=[((10.0, -50.0, 0.0), (10.05, 50.0, 20.0), int(SemanticClass.GLASS), 0.1)],
     )
     params = LidarParams(glass_pass=1.0, glass_drop=0.0).noiseless()
@@ -107,7 +131,9 @@ def test_glass_passes_through_to_the_wall_behind() -> None:
     assert np.all(scan.points_lidar[:, 0] < 10.27 + 0.06)  # only road points in front of the pane
 
 
-def _parallax_band(cam: Camera, *, corner_x: float, edge_y: float, wall_x: float) -> tuple[float, float]:
+def _parallax_band(
+    cam: Camera, *, corner_x: float, edge_y: float, wall_x: float
+) -> tuple[float, float]:
     """Image columns of wall points seen by the LiDAR past the box corner but hidden from the camera."""
     offset = cam_from_lidar_kitti()[:3, 3]  # LiDAR position in camera axes (x right, z forward)
     lidar_x, lidar_y = offset[2], -offset[0]  # world forward, world left relative to the camera
@@ -119,8 +145,15 @@ def _parallax_band(cam: Camera, *, corner_x: float, edge_y: float, wall_x: float
 def test_parallax_errors_at_a_known_occluding_edge() -> None:
     cam = Camera.kitti()
     caster = step_caster(box_x=5.0, edge_y=0.2, wall_x=30.0)
-    scan = scan_frame(caster, cam, POSE, cam_from_lidar_kitti(), seed=0,
-                      params=LidarParams().noiseless(), rounding="exact")
+    scan = scan_frame(
+        caster,
+        cam,
+        POSE,
+        cam_from_lidar_kitti(),
+        seed=0,
+        params=LidarParams().noiseless(),
+        rounding="exact",
+    )
     rows, cols = np.nonzero(scan.parallax)
     assert len(rows) > 50
     lo, hi = _parallax_band(cam, corner_x=7.0, edge_y=0.2, wall_x=30.0)  # the box is 2 m deep
@@ -136,8 +169,15 @@ def test_parallax_vanishes_with_the_lidar_at_the_camera_centre(rounding: str) ->
     cam = Camera.kitti()
     at_camera = np.eye(4)
     at_camera[:3, :3] = cam_from_lidar_kitti()[:3, :3]
-    scan = scan_frame(step_caster(), cam, POSE, at_camera, seed=0, params=LidarParams().noiseless(),
-                      rounding=rounding)  # type: ignore[arg-type]
+    scan = scan_frame(
+        step_caster(),
+        cam,
+        POSE,
+        at_camera,
+        seed=0,
+        params=LidarParams().noiseless(),
+        rounding=rounding,
+    )  # type: ignore[arg-type]
     assert scan.n_points > 10000
     assert np.count_nonzero(scan.parallax) == 0
 
@@ -154,7 +194,9 @@ def _within(value: float, target: float, rel: float = 0.3) -> bool:
 # Measured on the analytic street (seed 0) at the default (KITTI) settings: full 0.040-0.044,
 # Garg 0.066-0.073 at every size (docs/noise.md); KITTI's: 0.045 and 0.074 (KITTI_DENSITY).
 @pytest.mark.parametrize("size", [(1242, 375), (621, 188), (416, 128)])
-def test_raw_density_is_kittis_at_every_resolution(street: AnalyticCaster, size: tuple[int, int]) -> None:
+def test_raw_density_is_kittis_at_every_resolution(
+    street: AnalyticCaster, size: tuple[int, int]
+) -> None:
     # Exact depth is ray cast at the pixels that got a point (no full render needed).
     scan = scan_frame(street, Camera.kitti(*size), POSE, cam_from_lidar_kitti(), seed=0)
     meta = scan.metadata()
@@ -176,7 +218,14 @@ def test_the_legacy_preset_projects_at_the_image_resolution_and_is_dense() -> No
     # rsd's former default (0.08°, projected at the output size): nearly dense at 416x128.
     small = Camera.kitti(416, 128)
     scene = road_caster(wall_x=40.0)
-    legacy = scan_frame(scene, small, POSE, cam_from_lidar_kitti(), seed=0, params=LidarParams.preset("dense-legacy"))
+    legacy = scan_frame(
+        scene,
+        small,
+        POSE,
+        cam_from_lidar_kitti(),
+        seed=0,
+        params=LidarParams.preset("dense-legacy"),
+    )
     kitti = scan_frame(scene, small, POSE, cam_from_lidar_kitti(), seed=0)
     assert legacy.density > 0.4 > 0.1 > kitti.density
     assert "native_shape" in legacy.extra and legacy.extra["native_shape"] == [128, 416]

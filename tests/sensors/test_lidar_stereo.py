@@ -45,11 +45,17 @@ def test_smoothing_blends_the_two_sides_of_a_jump_and_noise_is_seeded() -> None:
     # Foreground on the left: the background right of its edge is seen by both cameras.
     depth = np.full(CAM.shape, 6.0, dtype=np.float32)
     depth[:, :600] = 5.0
-    disp = stereo_disparity(depth, CAM, StereoCheck(blur_radius_px=2, noise_px=0.0), np.random.default_rng(0))
+    disp = stereo_disparity(
+        depth, CAM, StereoCheck(blur_radius_px=2, noise_px=0.0), np.random.default_rng(0)
+    )
     near, far = CAM.fx * 0.54 / 5.0, CAM.fx * 0.54 / 6.0
     assert far < disp[200, 599] < near and far < disp[200, 600] < near
-    assert disp[200, 596] == pytest.approx(near, rel=1e-5) and disp[200, 603] == pytest.approx(far, rel=1e-5)
-    noisy = [stereo_disparity(_step(), CAM, StereoCheck(), np.random.default_rng(s)) for s in (1, 1, 2)]
+    assert disp[200, 596] == pytest.approx(near, rel=1e-5) and disp[200, 603] == pytest.approx(
+        far, rel=1e-5
+    )
+    noisy = [
+        stereo_disparity(_step(), CAM, StereoCheck(), np.random.default_rng(s)) for s in (1, 1, 2)
+    ]
     assert np.array_equal(noisy[0], noisy[1]) and not np.array_equal(noisy[0], noisy[2])
     with pytest.raises(RsdInputError, match="tolerance_px"):
         StereoCheck(tolerance_px=-1.0)

@@ -72,17 +72,40 @@ def street() -> tuple[Camera, object, list[np.ndarray], np.ndarray]:
 
 def test_a_short_drive_takes_the_sweeps_it_did_not_render(street) -> None:  # type: ignore[no-untyped-def]
     cam, caster, poses, exact = street
-    along = scan_annotated(lambda j: caster, cam, poses, cam_from_lidar_kitti(), 1, seed=0, params=COARSE,
-                           exact_depth=exact)
-    only = scan_annotated(lambda j: caster, cam, poses, cam_from_lidar_kitti(), 1, seed=0, params=COARSE,
-                          exact_depth=exact, sweeps="drive")
+    along = scan_annotated(
+        lambda j: caster,
+        cam,
+        poses,
+        cam_from_lidar_kitti(),
+        1,
+        seed=0,
+        params=COARSE,
+        exact_depth=exact,
+    )
+    only = scan_annotated(
+        lambda j: caster,
+        cam,
+        poses,
+        cam_from_lidar_kitti(),
+        1,
+        seed=0,
+        params=COARSE,
+        exact_depth=exact,
+        sweeps="drive",
+    )
     assert along.extra["frames"] == list(range(-5, 6)) and along.extra["complete_window"]
     assert only.extra["frames"] == [-1, 0, 1] and not only.extra["complete_window"]
     assert along.density > 2.0 * only.density
     # The sweep of frame 5 (frame index 6: four frames past the drive's end) is the raw scan of
     # the extrapolated pose with that frame's generator.
-    at6 = scan_frame(caster, cam, world_from_cam_pose((6.0, 0.0, CAMERA_HEIGHT)), cam_from_lidar_kitti(),
-                     rng=frame_rng(0, 6), params=COARSE)
+    at6 = scan_frame(
+        caster,
+        cam,
+        world_from_cam_pose((6.0, 0.0, CAMERA_HEIGHT)),
+        cam_from_lidar_kitti(),
+        rng=frame_rng(0, 6),
+        params=COARSE,
+    )
     own = along.frame_offset == 5
     cam1_from_cam6 = np.linalg.inv(poses[1]) @ world_from_cam_pose((6.0, 0.0, CAMERA_HEIGHT))
     lidar = cam_from_lidar_kitti()
@@ -94,12 +117,31 @@ def test_a_short_drive_takes_the_sweeps_it_did_not_render(street) -> None:  # ty
 def test_a_sweep_off_the_built_road_makes_the_window_incomplete(street) -> None:  # type: ignore[no-untyped-def]
     cam, caster, poses, exact = street
     built = lambda j: j >= -2  # noqa: E731  (the road starts 2 m behind the first frame)
-    kept = scan_annotated(lambda j: caster, cam, poses, cam_from_lidar_kitti(), 1, seed=0, params=COARSE,
-                          exact_depth=exact, built=built)
+    kept = scan_annotated(
+        lambda j: caster,
+        cam,
+        poses,
+        cam_from_lidar_kitti(),
+        1,
+        seed=0,
+        params=COARSE,
+        exact_depth=exact,
+        built=built,
+    )
     assert kept.extra["frames"] == list(range(-3, 6)) and not kept.extra["complete_window"]
     assert kept.density > 0
-    dropped = scan_annotated(lambda j: caster, cam, poses, cam_from_lidar_kitti(), 1, seed=0, params=COARSE,
-                             exact_depth=exact, built=built, incomplete="drop")
+    dropped = scan_annotated(
+        lambda j: caster,
+        cam,
+        poses,
+        cam_from_lidar_kitti(),
+        1,
+        seed=0,
+        params=COARSE,
+        exact_depth=exact,
+        built=built,
+        incomplete="drop",
+    )
     assert dropped.extra["dropped_incomplete"] and dropped.density == 0.0
 
 
@@ -128,7 +170,9 @@ class _SceneDrive:
     def exact(self, index: int, camera: Camera) -> np.ndarray:
         h, w = camera.shape
         rows, cols = np.divmod(np.arange(h * w), w)
-        depth = camera_depth_at(self.ray_caster(index), camera, self.world_from_cam(index), rows, cols)
+        depth = camera_depth_at(
+            self.ray_caster(index), camera, self.world_from_cam(index), rows, cols
+        )
         return depth.reshape(h, w).astype(np.float32)
 
 
@@ -147,8 +191,16 @@ def test_a_three_frame_drive_gets_kittis_annotated_density(recipe: str) -> None:
     # Sweeps past the drive's ends see its vehicles where they are at that time.
     assert caster_at(-4).frame == -4 and caster_at(1).frame == 1
     assert built(-5) and built(7) and not built(-10_000)
-    scan = scan_annotated(caster_at, drive.camera, poses, drive.cam_from_lidar, 1, seed=0, built=built,
-                          exact_depth=drive.exact(1, drive.camera))
+    scan = scan_annotated(
+        caster_at,
+        drive.camera,
+        poses,
+        drive.cam_from_lidar,
+        1,
+        seed=0,
+        built=built,
+        exact_depth=drive.exact(1, drive.camera),
+    )
     meta = scan.metadata()
     assert meta["frames"] == list(range(-5, 6)) and meta["complete_window"]
     assert _within(meta["density_full"], KITTI_DENSITY["annotated"]["full"])
@@ -159,8 +211,13 @@ def test_a_three_frame_drive_gets_kittis_annotated_density(recipe: str) -> None:
 @pytest.mark.slow
 def test_highway_raw_density_is_kittis() -> None:
     drive = _SceneDrive("highway", seed=0, frames=11, camera=Camera.kitti())
-    scan = scan_frame(drive.ray_caster(5), drive.camera, drive.world_from_cam(5), drive.cam_from_lidar,
-                      rng=frame_rng(0, 5))
+    scan = scan_frame(
+        drive.ray_caster(5),
+        drive.camera,
+        drive.world_from_cam(5),
+        drive.cam_from_lidar,
+        rng=frame_rng(0, 5),
+    )
     meta = scan.metadata()
     assert _within(meta["density_full"], KITTI_DENSITY["raw"]["full"])
     assert _within(meta["density_garg"], KITTI_DENSITY["raw"]["garg"])
@@ -178,8 +235,17 @@ def test_highway_annotated_is_cleaner_than_raw_near_jumps(size: tuple[int, int])
     caster_at, built = drive_sweeps(drive)  # type: ignore[arg-type]
     poses = [drive.world_from_cam(j) for j in range(11)]
     exact = drive.exact(5, camera)
-    raw = scan_frame(drive.ray_caster(5), camera, poses[5], drive.cam_from_lidar, rng=frame_rng(0, 5), exact_depth=exact)
-    ann = scan_annotated(caster_at, camera, poses, drive.cam_from_lidar, 5, seed=0, built=built, exact_depth=exact)
+    raw = scan_frame(
+        drive.ray_caster(5),
+        camera,
+        poses[5],
+        drive.cam_from_lidar,
+        rng=frame_rng(0, 5),
+        exact_depth=exact,
+    )
+    ann = scan_annotated(
+        caster_at, camera, poses, drive.cam_from_lidar, 5, seed=0, built=built, exact_depth=exact
+    )
     raw_share, raw_n = edge_errors(raw.depth, exact)
     ann_share, ann_n = edge_errors(ann.depth, exact)
     assert raw_n > 100 and ann_n > raw_n

@@ -23,12 +23,36 @@ def drive(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 @pytest.mark.parametrize("mode", ["raw", "annotated"])
 def test_lidar_command_writes_kitti_pngs_masks_and_json(drive: Path, mode: str) -> None:
-    assert main(["sensors", "lidar", str(drive), "--mode", mode, "--seed", "2", "--azimuth-step", "0.3",
-                 "--window", "1"]) == 0
+    assert (
+        main(
+            [
+                "sensors",
+                "lidar",
+                str(drive),
+                "--mode",
+                mode,
+                "--seed",
+                "2",
+                "--azimuth-step",
+                "0.3",
+                "--window",
+                "1",
+            ]
+        )
+        == 0
+    )
     out = drive / "lidar" / mode
     record = json.loads((out / "lidar.json").read_text())
-    assert record["mode"] == mode and record["seed"] == 2 and record["params"]["azimuth_step_deg"] == 0.3
-    assert record["pattern"]["beams"] == 64 and sorted(record["frames"]) == ["000000", "000001", "000002"]
+    assert (
+        record["mode"] == mode
+        and record["seed"] == 2
+        and record["params"]["azimuth_step_deg"] == 0.3
+    )
+    assert record["pattern"]["beams"] == 64 and sorted(record["frames"]) == [
+        "000000",
+        "000001",
+        "000002",
+    ]
     for name, frame in record["frames"].items():
         sparse = read_depth(out / f"{name}.png")
         mask = read_labels(out / "parallax" / f"{name}.png") > 0
@@ -40,7 +64,9 @@ def test_lidar_command_writes_kitti_pngs_masks_and_json(drive: Path, mode: str) 
     assert 0 < record["density_garg_mean"] < 1
 
 
-def test_lidar_command_rejects_a_bad_frame_range(drive: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_lidar_command_rejects_a_bad_frame_range(
+    drive: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     with pytest.raises(SystemExit):
         main(["sensors", "lidar", str(drive), "--frame-range", "x:y"])
     err = capsys.readouterr().err

@@ -18,7 +18,10 @@ def tiny_config(**overrides: object) -> TrainConfig:
 
 
 def as_samples(frames: list, *, prefix: str = "frame") -> list[StudentSample]:
-    return [StudentSample(rgb=rgb, label=depth, name=f"{prefix}{i:03d}") for i, (rgb, depth) in enumerate(frames)]
+    return [
+        StudentSample(rgb=rgb, label=depth, name=f"{prefix}{i:03d}")
+        for i, (rgb, depth) in enumerate(frames)
+    ]
 
 
 @pytest.fixture(scope="session")
@@ -45,6 +48,8 @@ def write_drive(root, frames: list, *, lidar_density: float | None = 0.3, seed: 
         write_rgb(root / "rgb" / f"{name}.png", rgb)
         write_depth(root / "depth" / f"{name}.exr", depth)
         if lidar_density is not None:
-            write_depth(root / "lidar" / "raw" / f"{name}.png",
-                        sparse_lidar(depth, density=lidar_density, seed=seed + i))
+            write_depth(
+                root / "lidar" / "raw" / f"{name}.png",
+                sparse_lidar(depth, density=lidar_density, seed=seed + i),
+            )
     return root

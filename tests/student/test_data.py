@@ -53,8 +53,13 @@ def test_dataset_resizes_and_keeps_invalid_pixels_invalid() -> None:
 
 
 def test_preload_and_lazy_give_the_same_items(train_frames: list) -> None:
-    samples = [StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:4])]
-    eager, lazy = StudentDataset(samples, size=(16, 48)), StudentDataset(samples, size=(16, 48), preload=False)
+    samples = [
+        StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:4])
+    ]
+    eager, lazy = (
+        StudentDataset(samples, size=(16, 48)),
+        StudentDataset(samples, size=(16, 48), preload=False),
+    )
     for i in range(4):
         for a, b in zip(eager[i], lazy[i]):
             torch.testing.assert_close(a, b, atol=1 / 255 / 2 + 1e-6, rtol=0)
@@ -77,8 +82,12 @@ class _Counting:
         return self.samples[i]
 
 
-def test_spilled_samples_equal_the_in_memory_ones_and_are_reused(tmp_path, train_frames: list) -> None:
-    samples = [StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:6])]
+def test_spilled_samples_equal_the_in_memory_ones_and_are_reused(
+    tmp_path, train_frames: list
+) -> None:
+    samples = [
+        StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:6])
+    ]
     eager = StudentDataset(samples, size=(16, 48))
     source = _Counting(samples)
     spilled = StudentDataset(source, size=(16, 48), spill=tmp_path / "spill", names=source.names)
@@ -97,10 +106,14 @@ def test_spilled_samples_equal_the_in_memory_ones_and_are_reused(tmp_path, train
     assert other.reads == 6 and torch.equal(rebuilt[0][0], eager[5][0])
 
 
-def test_interrupted_spill_continues_where_it_stopped(tmp_path, monkeypatch, train_frames: list) -> None:
+def test_interrupted_spill_continues_where_it_stopped(
+    tmp_path, monkeypatch, train_frames: list
+) -> None:
     import rsd.student.data as data
 
-    samples = [StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:7])]
+    samples = [
+        StudentSample(rgb, depth, f"f{i}") for i, (rgb, depth) in enumerate(train_frames[:7])
+    ]
     monkeypatch.setattr(data, "_SPILL_EVERY", 2)  # record progress every 2 frames
     first = _Counting(samples, fail_at=5)
     with pytest.raises(KeyboardInterrupt):
@@ -118,7 +131,9 @@ def test_label_lost_by_resizing_is_an_error() -> None:
     label = np.zeros((64, 64), np.float32)
     label[1, 1] = 5.0  # one point that nearest-neighbour downsampling to 4×4 misses
     with pytest.raises(RsdInputError, match="no valid pixel left after resizing"):
-        StudentDataset([StudentSample(np.zeros((64, 64, 3), np.uint8), label, "sparse")], size=(4, 4))
+        StudentDataset(
+            [StudentSample(np.zeros((64, 64, 3), np.uint8), label, "sparse")], size=(4, 4)
+        )
 
 
 def test_empty_source_is_an_error() -> None:

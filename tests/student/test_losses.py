@@ -37,7 +37,9 @@ def test_l1_log_l1_and_berhu_known_values() -> None:
     pred = torch.tensor([[[2.0, 2.0, 1.0, 50.0]]])
     valid = label > 0
     assert get_loss("l1")(pred, label, valid).item() == pytest.approx((1 + 0 + 3) / 3)
-    assert get_loss("log_l1")(pred, label, valid).item() == pytest.approx((math.log(2) + 0 + math.log(4)) / 3)
+    assert get_loss("log_l1")(pred, label, valid).item() == pytest.approx(
+        (math.log(2) + 0 + math.log(4)) / 3
+    )
     # berHu with c = 0.2·max r = 0.6: r=1 -> (1 + 0.36)/1.2, r=0 -> 0, r=3 -> (9 + 0.36)/1.2.
     expected = ((1 + 0.36) / 1.2 + 0 + (9 + 0.36) / 1.2) / 3
     assert get_loss("berhu")(pred, label, valid).item() == pytest.approx(expected, rel=1e-6)

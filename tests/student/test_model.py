@@ -58,14 +58,18 @@ def test_output_does_not_depend_on_batch_composition() -> None:
     x = torch.rand(4, 3, 24, 40, generator=torch.Generator().manual_seed(5))
     with torch.no_grad():
         together = model(x)
-        alone = torch.cat([model(x[i:i + 1]) for i in range(4)])
+        alone = torch.cat([model(x[i : i + 1]) for i in range(4)])
     torch.testing.assert_close(together, alone, rtol=1e-5, atol=1e-5)
 
 
 def test_same_seed_same_weights_and_global_rng_untouched() -> None:
     config = StudentConfig(base_width=8, max_width=16, levels=2)
     state = torch.get_rng_state()
-    a, b, c = build_student(config, seed=7), build_student(config, seed=7), build_student(config, seed=8)
+    a, b, c = (
+        build_student(config, seed=7),
+        build_student(config, seed=7),
+        build_student(config, seed=8),
+    )
     assert torch.equal(torch.get_rng_state(), state)
     for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values()):
         assert torch.equal(pa, pb), name

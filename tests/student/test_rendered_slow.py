@@ -30,12 +30,24 @@ def test_student_learns_on_rendered_drives(tmp_path) -> None:
     assert losses[-1] < 0.7 * losses[0]
 
     result = evaluate_run(tmp_path / "run", tmp_path / "test", gt="exact", crop="none", n_boot=20)
-    train_depths = np.concatenate([samples[i].label[samples[i].label > 0] for i in range(len(samples))])
+    train_depths = np.concatenate(
+        [samples[i].label[samples[i].label > 0] for i in range(len(samples))]
+    )
     test = RenderedDrive(tmp_path / "test")
     constant = metrics.aggregate(
-        [metrics.compute(np.full(test.camera.shape, float(train_depths.mean()), np.float32), test.read_depth(n),
-                         crop="none") for n in test.frame_names], n_boot=20)
+        [
+            metrics.compute(
+                np.full(test.camera.shape, float(train_depths.mean()), np.float32),
+                test.read_depth(n),
+                crop="none",
+            )
+            for n in test.frame_names
+        ],
+        n_boot=20,
+    )
     student = result.aggregates["exact"]["abs_rel"]
-    print(f"rendered: student AbsRel {student:.3f}, constant {constant['abs_rel']:.3f}, losses {losses[0]:.3f} -> {losses[-1]:.3f}")
+    print(
+        f"rendered: student AbsRel {student:.3f}, constant {constant['abs_rel']:.3f}, losses {losses[0]:.3f} -> {losses[-1]:.3f}"
+    )
     # Measured: student ≈ 0.19, constant ≈ 0.92.
     assert student < 0.5 * constant["abs_rel"], (student, constant["abs_rel"])

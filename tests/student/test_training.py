@@ -43,10 +43,14 @@ def exact_run(tmp_path_factory, train_frames: list):  # type: ignore[no-untyped-
     return train(as_samples(train_frames), run, config=tiny_config(epochs=15), threads=THREADS)
 
 
-def test_student_learns_and_beats_a_constant(exact_run, train_frames: list, heldout_frames: list) -> None:
+def test_student_learns_and_beats_a_constant(
+    exact_run, train_frames: list, heldout_frames: list
+) -> None:
     losses = [r["loss"] for r in exact_run.history]
     assert losses[-1] < 0.5 * losses[0]
-    assert all(b <= a * 1.05 for a, b in itertools.pairwise(losses))  # falls, allowing a little noise
+    assert all(
+        b <= a * 1.05 for a, b in itertools.pairwise(losses)
+    )  # falls, allowing a little noise
     preds = predict(exact_run.model, [rgb for rgb, _ in heldout_frames])
     mean_depth = float(np.mean(np.concatenate([d[d > 0] for _, d in train_frames])))
     constant = _abs_rel([np.full_like(d, mean_depth) for _, d in heldout_frames], heldout_frames)
@@ -57,7 +61,9 @@ def test_student_learns_and_beats_a_constant(exact_run, train_frames: list, held
 
 def test_labels_matter(tmp_path, exact_run, train_frames: list, heldout_frames: list) -> None:
     corrupted = [(rgb, corrupt_depth_labels(d, seed=i)) for i, (rgb, d) in enumerate(train_frames)]
-    bad = train(as_samples(corrupted), tmp_path / "bad", config=tiny_config(epochs=15), threads=THREADS)
+    bad = train(
+        as_samples(corrupted), tmp_path / "bad", config=tiny_config(epochs=15), threads=THREADS
+    )
     images = [rgb for rgb, _ in heldout_frames]
     good_err = _abs_rel(predict(exact_run.model, images), heldout_frames)
     bad_err = _abs_rel(predict(bad.model, images), heldout_frames)
@@ -73,7 +79,9 @@ def test_run_folder_layout(exact_run) -> None:
     assert config["parameters"] > 0 and config["fingerprint"]
     lines = (run / "log.jsonl").read_text().splitlines()
     assert [json.loads(line)["epoch"] for line in lines] == list(range(1, 16))
-    assert all({"loss", "lr", "images_per_s", "seconds"} <= json.loads(line).keys() for line in lines)
+    assert all(
+        {"loss", "lr", "images_per_s", "seconds"} <= json.loads(line).keys() for line in lines
+    )
     assert not (run / "checkpoints").exists()  # by default: last.pt and best.pt only
     assert sorted(p.name for p in run.glob("*.pt")) == ["best.pt", "last.pt", "model.pt"]
     assert not list(run.rglob("*.tmp"))
@@ -98,7 +106,13 @@ def test_same_seed_same_weights_other_seed_other_weights(tmp_path, train_frames:
 def test_spilled_training_gives_the_same_weights(tmp_path, train_frames: list) -> None:
     samples = as_samples(train_frames[:8])
     a = train(samples, tmp_path / "a", config=tiny_config(epochs=2), threads=THREADS)
-    b = train(samples, tmp_path / "b", config=tiny_config(epochs=2), threads=THREADS, spill=tmp_path / "spill")
+    b = train(
+        samples,
+        tmp_path / "b",
+        config=tiny_config(epochs=2),
+        threads=THREADS,
+        spill=tmp_path / "spill",
+    )
     wa, wb = _weights(a.model), _weights(b.model)
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
     assert (tmp_path / "spill" / "spill.json").is_file()
@@ -118,7 +132,9 @@ def test_resume_equals_uninterrupted(tmp_path, train_frames: list) -> None:
             raise _Interrupt
 
     with pytest.raises(_Interrupt):
-        train(samples, tmp_path / "cut", config=config, threads=THREADS, on_epoch_end=stop_after_two)
+        train(
+            samples, tmp_path / "cut", config=config, threads=THREADS, on_epoch_end=stop_after_two
+        )
     # A failed run keeps its checkpoints and writes no final model.
     assert load_checkpoint(tmp_path / "cut" / "last.pt")["epoch"] == 2
     assert not (tmp_path / "cut" / "model.pt").exists()
@@ -133,7 +149,9 @@ def test_resume_equals_uninterrupted(tmp_path, train_frames: list) -> None:
     assert all(torch.equal(wf[k], v) for k, v in _weights(again.model).items())
 
 
-def test_interruption_inside_an_epoch_resumes_from_the_last_checkpoint(tmp_path, train_frames: list) -> None:
+def test_interruption_inside_an_epoch_resumes_from_the_last_checkpoint(
+    tmp_path, train_frames: list
+) -> None:
     samples = as_samples(train_frames[:16])
     config = tiny_config(epochs=3)
     full = train(samples, tmp_path / "full", config=config, threads=THREADS)
@@ -157,7 +175,9 @@ def test_interruption_inside_an_epoch_resumes_from_the_last_checkpoint(tmp_path,
         train(Exploding(), tmp_path / "cut", config=config, threads=THREADS, preload=False)
     assert load_checkpoint(tmp_path / "cut" / "last.pt")["epoch"] == 2
     resumed = train(samples, tmp_path / "cut", resume=True, threads=THREADS)
-    assert all(torch.equal(v, resumed.model.state_dict()[k]) for k, v in full.model.state_dict().items())
+    assert all(
+        torch.equal(v, resumed.model.state_dict()[k]) for k, v in full.model.state_dict().items()
+    )
 
 
 def test_existing_run_needs_resume_and_same_settings(tmp_path, train_frames: list) -> None:
@@ -175,17 +195,26 @@ def test_checkpoint_of_another_architecture_or_version(tmp_path, train_frames: l
     samples = as_samples(train_frames[:8])
     train(samples, tmp_path / "run", config=tiny_config(epochs=1), threads=THREADS)
     last = tmp_path / "run" / "last.pt"
-    with pytest.raises(RsdInputError, match=r"last\.pt: checkpoint of another architecture: base_width is 8, expected 16"):
+    with pytest.raises(
+        RsdInputError,
+        match=r"last\.pt: checkpoint of another architecture: base_width is 8, expected 16",
+    ):
         load_checkpoint(last, expected_config=StudentConfig(max_width=32, levels=3))
     payload = torch.load(last, weights_only=True)
 
     payload["format"] = CHECKPOINT_FORMAT + 1
     torch.save(payload, tmp_path / "future.pt")
-    with pytest.raises(RsdInputError, match=rf"future\.pt: checkpoint format {CHECKPOINT_FORMAT + 1}.*reads format {CHECKPOINT_FORMAT}"):
+    with pytest.raises(
+        RsdInputError,
+        match=rf"future\.pt: checkpoint format {CHECKPOINT_FORMAT + 1}.*reads format {CHECKPOINT_FORMAT}",
+    ):
         load_student(tmp_path / "future.pt")
 
     payload["format"] = CHECKPOINT_FORMAT
-    payload["model_config"] = {**payload["model_config"], "base_width": 16}  # config says 16, weights are 8
+    payload["model_config"] = {
+        **payload["model_config"],
+        "base_width": 16,
+    }  # config says 16, weights are 8
     torch.save(payload, tmp_path / "mixed.pt")
     with pytest.raises(RsdInputError, match=r"mixed\.pt: architecture fingerprint"):
         load_student(tmp_path / "mixed.pt")
@@ -241,12 +270,20 @@ def test_default_keeps_last_and_best_only(tmp_path, train_frames: list) -> None:
 def test_keep_checkpoints_prunes_old_epochs(tmp_path, train_frames: list) -> None:
     config = tiny_config(epochs=3, keep_checkpoints=2)
     train(as_samples(train_frames[:8]), tmp_path / "run", config=config, threads=THREADS)
-    assert sorted(p.name for p in (tmp_path / "run" / "checkpoints").iterdir()) == ["epoch_002.pt", "epoch_003.pt"]
+    assert sorted(p.name for p in (tmp_path / "run" / "checkpoints").iterdir()) == [
+        "epoch_002.pt",
+        "epoch_003.pt",
+    ]
 
 
 @pytest.mark.parametrize("loss", ["l1", "log_l1", "berhu"])
 def test_other_losses_train(tmp_path, train_frames: list, loss: str) -> None:
-    result = train(as_samples(train_frames[:16]), tmp_path / loss, config=tiny_config(epochs=3, loss=loss), threads=THREADS)
+    result = train(
+        as_samples(train_frames[:16]),
+        tmp_path / loss,
+        config=tiny_config(epochs=3, loss=loss),
+        threads=THREADS,
+    )
     assert result.history[-1]["loss"] < result.history[0]["loss"]
 
 
@@ -271,7 +308,10 @@ def test_presets_and_frame_selection() -> None:
     assert paper.model.input_size == (196, 644)
     quick = get_preset("quick")
     assert quick.model.input_size == (128, 416) and quick.max_frames == 100
-    assert get_preset("quick").with_overrides(input_size=(64, 208), lr=None).model.input_size == (64, 208)
+    assert get_preset("quick").with_overrides(input_size=(64, 208), lr=None).model.input_size == (
+        64,
+        208,
+    )
     with pytest.raises(RsdInputError, match="quick"):
         get_preset("fast")
     assert select_frames(10, None) == list(range(10))

@@ -44,5 +44,7 @@ def test_mis_sized_prediction_errors_or_resizes_by_policy(tmp_path: Path) -> Non
 
 def test_relative_files_keep_negative_values(tmp_path: Path) -> None:
     np.save(tmp_path / "000000.npy", DEPTH - 5.0)  # write_depth refuses negative depths
-    out = create("files", folder=tmp_path, kind="relative").predict(TeacherFrame("000000", depth=DEPTH))
+    out = create("files", folder=tmp_path, kind="relative").predict(
+        TeacherFrame("000000", depth=DEPTH)
+    )
     assert out.kind == "relative" and out.space == "disparity" and out.prediction.min() < 0

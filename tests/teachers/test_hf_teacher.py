@@ -27,7 +27,10 @@ def test_tiny_model_predicts_batched_at_frame_size(tmp_path: Path, depth_type: s
     t = create("transformers", model=str(folder), device="cpu", batch_size=2)
     assert t.kind == depth_type and t.params()["input_size"] == 56
     rng = np.random.default_rng(0)
-    frames = [TeacherFrame(f"{i:06d}", i, rgb=rng.integers(0, 255, (30, 50, 3), dtype=np.uint8)) for i in range(3)]
+    frames = [
+        TeacherFrame(f"{i:06d}", i, rgb=rng.integers(0, 255, (30, 50, 3), dtype=np.uint8))
+        for i in range(3)
+    ]
     frames.append(TeacherFrame("000003", 3, rgb=rng.integers(0, 255, (20, 28, 3), dtype=np.uint8)))
     outs = t.predict_batch(frames)
     assert [o.prediction.shape for o in outs] == [(30, 50)] * 3 + [(20, 28)]

@@ -7,7 +7,9 @@ from rsd._validate import RsdInputError
 from rsd.metrics import compute
 from rsd.teachers import MetricTeacherParams, TeacherFrame, create, emulate_metric
 
-EXACT = MetricTeacherParams(blur="none", scale_sigma=0.0, far_compression=0.0, field_sigma=0.0, artefact_rate=0.0)
+EXACT = MetricTeacherParams(
+    blur="none", scale_sigma=0.0, far_compression=0.0, field_sigma=0.0, artefact_rate=0.0
+)
 
 
 def test_error_free_configuration_returns_the_exact_depth(small_street: tuple) -> None:  # type: ignore[type-arg]
@@ -21,8 +23,15 @@ def test_error_free_configuration_returns_the_exact_depth(small_street: tuple) -
 
 def test_global_scale_error_is_one_factor(small_street: tuple) -> None:  # type: ignore[type-arg]
     _, _, _, depths, _ = small_street
-    params = MetricTeacherParams(blur="none", scale_bias=0.2, scale_sigma=0.0, far_compression=0.0,
-                                 field_sigma=0.0, artefact_rate=0.0, max_depth_m=1e4)
+    params = MetricTeacherParams(
+        blur="none",
+        scale_bias=0.2,
+        scale_sigma=0.0,
+        far_compression=0.0,
+        field_sigma=0.0,
+        artefact_rate=0.0,
+        max_depth_m=1e4,
+    )
     pred, draws = emulate_metric(depths[0], params, np.random.default_rng(0))
     valid = depths[0] > 0
     assert np.allclose(pred[valid] / depths[0][valid], np.exp(0.2), rtol=1e-5)
@@ -31,8 +40,14 @@ def test_global_scale_error_is_one_factor(small_street: tuple) -> None:  # type:
 
 def test_far_range_is_compressed(small_street: tuple) -> None:  # type: ignore[type-arg]
     _, _, _, depths, _ = small_street
-    params = MetricTeacherParams(blur="none", scale_sigma=0.0, far_compression=0.3, far_pivot_m=20.0,
-                                 field_sigma=0.0, artefact_rate=0.0)
+    params = MetricTeacherParams(
+        blur="none",
+        scale_sigma=0.0,
+        far_compression=0.3,
+        far_pivot_m=20.0,
+        field_sigma=0.0,
+        artefact_rate=0.0,
+    )
     pred, _ = emulate_metric(depths[0], params, np.random.default_rng(0))
     d = depths[0]
     near, far = (d > 1) & (d < 8), d > 60
@@ -42,9 +57,17 @@ def test_far_range_is_compressed(small_street: tuple) -> None:  # type: ignore[t
 
 def test_edge_preserving_blur_keeps_edges_sharper_than_gaussian(small_street: tuple) -> None:  # type: ignore[type-arg]
     _, _, _, depths, _ = small_street
-    base = dict(scale_sigma=0.0, far_compression=0.0, field_sigma=0.0, artefact_rate=0.0, blur_radius_px=8.0)
-    guided, _ = emulate_metric(depths[0], MetricTeacherParams(blur="edge-preserving", blur_eps=0.002, **base), np.random.default_rng(0))  # type: ignore[arg-type]
-    plain, _ = emulate_metric(depths[0], MetricTeacherParams(blur="gaussian", **base), np.random.default_rng(0))  # type: ignore[arg-type]
+    base = dict(
+        scale_sigma=0.0, far_compression=0.0, field_sigma=0.0, artefact_rate=0.0, blur_radius_px=8.0
+    )
+    guided, _ = emulate_metric(
+        depths[0],
+        MetricTeacherParams(blur="edge-preserving", blur_eps=0.002, **base),
+        np.random.default_rng(0),
+    )  # type: ignore[arg-type]
+    plain, _ = emulate_metric(
+        depths[0], MetricTeacherParams(blur="gaussian", **base), np.random.default_rng(0)
+    )  # type: ignore[arg-type]
     g, p = compute(guided, depths[0], crop="none"), compute(plain, depths[0], crop="none")
     assert g["abs_rel"] < p["abs_rel"]
     assert p["abs_rel"] > 0.01  # the plain blur does lose detail

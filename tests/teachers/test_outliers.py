@@ -14,15 +14,31 @@ RATES = [0.0, 0.0137, 0.1, 0.5, 0.9]
 
 @pytest.mark.parametrize("model", sorted(OUTLIER_MODELS))
 @pytest.mark.parametrize("rate", RATES)
-def test_outlier_count_is_exact_and_inside_the_population(small_street: tuple, model: str, rate: float) -> None:  # type: ignore[type-arg]
+def test_outlier_count_is_exact_and_inside_the_population(
+    small_street: tuple, model: str, rate: float
+) -> None:  # type: ignore[type-arg]
     _, _, _, depths, labels = small_street
     pop = depths[0] > 0
-    mask, _info = select_outliers(model, rate, pop, np.random.default_rng(7), depth=depths[0],
-                                 semantics=labels[0], patch_radius=6)
+    mask, _info = select_outliers(
+        model,
+        rate,
+        pop,
+        np.random.default_rng(7),
+        depth=depths[0],
+        semantics=labels[0],
+        patch_radius=6,
+    )
     assert mask.sum() == round(rate * pop.sum()) == outlier_count(rate, int(pop.sum()))
     assert not np.any(mask & ~pop)
-    again, _ = select_outliers(model, rate, pop, np.random.default_rng(7), depth=depths[0],
-                               semantics=labels[0], patch_radius=6)
+    again, _ = select_outliers(
+        model,
+        rate,
+        pop,
+        np.random.default_rng(7),
+        depth=depths[0],
+        semantics=labels[0],
+        patch_radius=6,
+    )
     assert np.array_equal(mask, again)
 
 
@@ -37,7 +53,9 @@ def test_models_differ_in_where_they_put_outliers(small_street: tuple) -> None: 
     assert n_patches < 0.1 * n_uniform  # blobs, not isolated pixels
     assert info["patches"] >= n_patches
     half_the_cars = 0.5 * np.count_nonzero(pop & (labels[0] == SemanticClass.VEHICLE)) / pop.sum()
-    semantic, sinfo = select_outliers("semantic", half_the_cars, pop, rng(0), semantics=labels[0], classes=("vehicle",))
+    semantic, sinfo = select_outliers(
+        "semantic", half_the_cars, pop, rng(0), semantics=labels[0], classes=("vehicle",)
+    )
     assert np.all(labels[0][semantic] == SemanticClass.VEHICLE) and sinfo["shortfall"] == 0
     edges, _ = select_outliers("edges", 0.05, pop, rng(0), depth=depths[0])
     near_edge = ndimage.binary_dilation(depth_edges(depths[0]), iterations=2)
@@ -48,8 +66,9 @@ def test_models_differ_in_where_they_put_outliers(small_street: tuple) -> None: 
 def test_semantic_shortfall_is_filled_uniformly(small_street: tuple) -> None:  # type: ignore[type-arg]
     _, _, _, depths, labels = small_street
     pop = depths[0] > 0
-    mask, info = select_outliers("semantic", 0.8, pop, np.random.default_rng(1), semantics=labels[0],
-                                 classes=("pole",))
+    mask, info = select_outliers(
+        "semantic", 0.8, pop, np.random.default_rng(1), semantics=labels[0], classes=("pole",)
+    )
     assert mask.sum() == round(0.8 * pop.sum())
     assert info["shortfall"] == mask.sum() - info["candidates"] > 0
 

@@ -16,8 +16,11 @@ from rsd.teachers.base import TeacherFrame
 
 def _metric_figures(depths: list[np.ndarray], draws: int = 2) -> dict[str, float]:
     t = create("metric-emulator", preset="kitti-vkitti2")
-    rows = [compute(t.predict(TeacherFrame(f"{i:06d}", i, depth=d), seed=k).prediction, d)
-            for i, d in enumerate(depths) for k in range(draws)]
+    rows = [
+        compute(t.predict(TeacherFrame(f"{i:06d}", i, depth=d), seed=k).prediction, d)
+        for i, d in enumerate(depths)
+        for k in range(draws)
+    ]
     agg = aggregate(rows, n_boot=1)
     return {k: float(agg[k]) for k in ("d1", "abs_rel", "rmse", "rmse_log")}
 
@@ -28,7 +31,9 @@ def _relative_figures(depths: list[np.ndarray], draws: int = 2) -> dict[str, flo
     rows = []
     for i, d in enumerate(depths):
         for k in range(draws):
-            rel = t.predict(TeacherFrame(f"{i:06d}", i, depth=d), seed=k).prediction.astype(np.float64)
+            rel = t.predict(TeacherFrame(f"{i:06d}", i, depth=d), seed=k).prediction.astype(
+                np.float64
+            )
             valid = (d > 1e-3) & (d < 80)
             fit = fit_scale_shift(rel[valid], 1.0 / d[valid], estimator="lsq")
             disp = fit.scale * rel + fit.shift
@@ -57,7 +62,14 @@ def test_presets_reproduce_their_figures_on_default_recipe_renders(tmp_path: Pat
     for recipe in ("urban", "residential", "highway"):
         for seed in (0, 1):
             folder = tmp_path / f"{recipe}{seed}"
-            render_drive(folder, load_recipe(recipe), seed=seed, frames=2, camera=Camera.kitti(621, 188), spp=1)
+            render_drive(
+                folder,
+                load_recipe(recipe),
+                seed=seed,
+                frames=2,
+                camera=Camera.kitti(621, 188),
+                spp=1,
+            )
             drive = RenderedDrive(folder)
             depths += [drive.read_depth(n) for n in drive.frame_names]
     metric = _metric_figures(depths)

@@ -15,8 +15,11 @@ def _target(depth: np.ndarray, space: str) -> np.ndarray:
 @pytest.mark.parametrize("space", ["disparity", "depth"])
 def test_lsq_recovers_the_affine_map_exactly_without_noise(small_street: tuple, space: str) -> None:  # type: ignore[type-arg]
     _, _, _, depths, _ = small_street
-    out = emulate_relative(depths[0], RelativeTeacherParams(space=space, noise_sigma=0.0),  # type: ignore[arg-type]
-                           np.random.default_rng(4))
+    out = emulate_relative(
+        depths[0],
+        RelativeTeacherParams(space=space, noise_sigma=0.0),  # type: ignore[arg-type]
+        np.random.default_rng(4),
+    )
     valid = depths[0] > 0
     x = out.prediction[valid].astype(np.float64)
     y = _target(depths[0][valid].astype(np.float64), space)
@@ -29,7 +32,9 @@ def test_lsq_recovers_the_affine_map_exactly_without_noise(small_street: tuple, 
 
 def test_outliers_are_gross_and_the_rest_is_exact(small_street: tuple) -> None:  # type: ignore[type-arg]
     _, _, _, depths, labels = small_street
-    params = RelativeTeacherParams(noise_sigma=0.0, outlier_rate=0.3, outlier_model="patches", patch_radius_px=5)
+    params = RelativeTeacherParams(
+        noise_sigma=0.0, outlier_rate=0.3, outlier_model="patches", patch_radius_px=5
+    )
     out = emulate_relative(depths[0], params, np.random.default_rng(0), semantics=labels[0])
     assert out.outliers is not None and out.population is not None and out.affine is not None
     n_valid = int((depths[0] > 0).sum())
@@ -43,8 +48,9 @@ def test_outliers_are_gross_and_the_rest_is_exact(small_street: tuple) -> None: 
 
 def test_semantic_sky_outliers_predict_sky_as_near(small_street: tuple) -> None:  # type: ignore[type-arg]
     _, _, _, depths, labels = small_street
-    params = RelativeTeacherParams(noise_sigma=0.0, outlier_rate=0.02, outlier_model="semantic",
-                                   outlier_classes=("sky",))
+    params = RelativeTeacherParams(
+        noise_sigma=0.0, outlier_rate=0.02, outlier_model="semantic", outlier_classes=("sky",)
+    )
     out = emulate_relative(depths[0], params, np.random.default_rng(0), semantics=labels[0])
     assert out.population is not None and out.outliers is not None and out.affine is not None
     sky = labels[0] == SemanticClass.SKY
@@ -63,7 +69,10 @@ def test_seeded_per_frame_and_reproducible(small_street: tuple) -> None:  # type
     assert a.prediction.tobytes() == b.prediction.tobytes()
     assert a.prediction.tobytes() != c.prediction.tobytes()  # another frame draws another map
     assert a.info["affine"] != c.info["affine"]
-    assert [o.prediction.tobytes() for o in t.predict_batch([f0, f1], seed=3)] == [a.prediction.tobytes(), c.prediction.tobytes()]
+    assert [o.prediction.tobytes() for o in t.predict_batch([f0, f1], seed=3)] == [
+        a.prediction.tobytes(),
+        c.prediction.tobytes(),
+    ]
 
 
 @pytest.mark.parametrize("model", ["uniform", "patches", "edges"])
@@ -72,7 +81,9 @@ def test_an_outlier_sweep_changes_only_the_outliers(small_street: tuple, model: 
     base = RelativeTeacherParams(noise_sigma=0.02, field_sigma=0.05, outlier_model=model)
     clean = emulate_relative(depths[0], base, np.random.default_rng(7), semantics=labels[0])
     for rate in (0.1, 0.4):
-        params = RelativeTeacherParams(noise_sigma=0.02, field_sigma=0.05, outlier_model=model, outlier_rate=rate)
+        params = RelativeTeacherParams(
+            noise_sigma=0.02, field_sigma=0.05, outlier_model=model, outlier_rate=rate
+        )
         out = emulate_relative(depths[0], params, np.random.default_rng(7), semantics=labels[0])
         assert out.affine == clean.affine
         keep = ~out.outliers

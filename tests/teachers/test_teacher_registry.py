@@ -14,7 +14,9 @@ def test_list_names_every_builtin_teacher() -> None:
 
 
 def test_unknown_name_lists_the_known_ones() -> None:
-    with pytest.raises(RsdInputError, match="known: files, metric-emulator, relative-emulator, transformers"):
+    with pytest.raises(
+        RsdInputError, match="known: files, metric-emulator, relative-emulator, transformers"
+    ):
         teachers.create("midas")
 
 

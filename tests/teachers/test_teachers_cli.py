@@ -16,9 +16,26 @@ def drive(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_street_drive(tmp_path_factory.mktemp("drive") / "street", n=2)
 
 
-def test_relative_run_writes_predictions_masks_and_record(drive: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["teachers", "run", "--teacher", "relative-emulator", "--preset", "depth-anything-v2-large",
-            "--outlier-rate", "0.25", "--outlier-model", "patches", "--seed", "4", "--run-id", "r1", str(drive)]
+def test_relative_run_writes_predictions_masks_and_record(
+    drive: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [
+        "teachers",
+        "run",
+        "--teacher",
+        "relative-emulator",
+        "--preset",
+        "depth-anything-v2-large",
+        "--outlier-rate",
+        "0.25",
+        "--outlier-model",
+        "patches",
+        "--seed",
+        "4",
+        "--run-id",
+        "r1",
+        str(drive),
+    ]
     assert main(argv) == 0
     out = drive / "teachers" / "relative-emulator" / "r1"
     record = json.loads((out / "run.json").read_text())
@@ -37,16 +54,38 @@ def test_relative_run_writes_predictions_masks_and_record(drive: Path, capsys: p
     assert "relative-emulator" in capsys.readouterr().out
 
 
-def test_metric_run_default_run_id_and_list(drive: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["teachers", "run", "--teacher", "metric-emulator", "--preset", "kitti-vkitti2", str(drive)]) == 0
+def test_metric_run_default_run_id_and_list(
+    drive: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        main(
+            [
+                "teachers",
+                "run",
+                "--teacher",
+                "metric-emulator",
+                "--preset",
+                "kitti-vkitti2",
+                str(drive),
+            ]
+        )
+        == 0
+    )
     runs = list((drive / "teachers" / "metric-emulator").iterdir())
     assert len(runs) == 1 and runs[0].name.startswith("kitti-vkitti2-")
     assert main(["teachers", "list"]) == 0
     assert "depth-anything-v2-large" in capsys.readouterr().out
 
 
-def test_bad_teacher_options_are_clear_errors(drive: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["teachers", "run", "--teacher", "metric-emulator", "--outlier-rate", "0.2", str(drive)]) == 2
+def test_bad_teacher_options_are_clear_errors(
+    drive: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert (
+        main(
+            ["teachers", "run", "--teacher", "metric-emulator", "--outlier-rate", "0.2", str(drive)]
+        )
+        == 2
+    )
     assert "unknown parameter" in capsys.readouterr().err
     assert main(["teachers", "run", "--teacher", "nope", str(drive)]) == 2
     assert "known: files" in capsys.readouterr().err

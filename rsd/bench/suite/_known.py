@@ -61,5 +61,3 @@ def student_presets() -> tuple[str, ...]:
     from rsd.student.config import PRESETS
 
     return tuple(PRESETS)
-
-

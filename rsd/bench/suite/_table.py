@@ -26,7 +26,9 @@ class Table:
     def key(self, name: str) -> str:
         return f"{self.path}.{name}" if self.path else name
 
-    def get(self, name: str, default: Any = ..., *, kind: type | tuple[type, ...] | None = None) -> Any:
+    def get(
+        self, name: str, default: Any = ..., *, kind: type | tuple[type, ...] | None = None
+    ) -> Any:
         self.used.add(name)
         if name not in self.data:
             if default is ...:
@@ -68,7 +70,9 @@ def check_type(value: Any, kind: type | tuple[type, ...], *, source: str, key: s
         )
 
 
-def read_int(t: Table, name: str, default: Any = ..., *, low: int | None = None, high: int | None = None) -> int:
+def read_int(
+    t: Table, name: str, default: Any = ..., *, low: int | None = None, high: int | None = None
+) -> int:
     value = t.get(name, default, kind=int)
     check_range(value, name=f"field {t.key(name)!r}", low=low, high=high, source=t.source)
     return int(value)
@@ -106,5 +110,3 @@ def read_params(t: Table, name: str) -> Mapping[str, Any]:
     """A parameter table, read-only (the suite is immutable)."""
     value = t.get(name, {}, kind=dict)
     return MappingProxyType(copy.deepcopy(value))
-
-

@@ -52,4 +52,3 @@ def load_suite(name_or_path: str | Path, *, folder: Path | None = None) -> Suite
     except tomllib.TOMLDecodeError as exc:
         raise RsdInputError(f"{path}: not valid TOML: {exc}") from exc
     return suite_from_dict(data, source=str(path))
-

@@ -41,14 +41,18 @@ __all__ = [
 SCAN_OPTIONS: dict[str, Any] = {"window": int, "rounding": str}
 
 
-def calibration_options(params: Mapping[str, Any], *, source: str | None, table: str = "calibration.params") -> Any:
+def calibration_options(
+    params: Mapping[str, Any], *, source: str | None, table: str = "calibration.params"
+) -> Any:
     """The :class:`~rsd.calib.CalibrationOptions` of a ``[calibration] params`` table (validated)."""
     from rsd.calib.options import PER_TASK, CalibrationOptions
 
     return CalibrationOptions.from_mapping(params, source=source, table=table, exclude=PER_TASK)
 
 
-def check_sensor_params(params: Mapping[str, Any], *, source: str | None, table: str = "sensors.params") -> None:
+def check_sensor_params(
+    params: Mapping[str, Any], *, source: str | None, table: str = "sensors.params"
+) -> None:
     """``[sensors] params``: :class:`~rsd.sensors.LidarParams` fields plus :data:`SCAN_OPTIONS`."""
     from rsd.sensors import LidarParams
 
@@ -60,7 +64,9 @@ def check_sensor_params(params: Mapping[str, Any], *, source: str | None, table:
     if "window" in params:
         check_range(params["window"], name=f"field '{table}.window'", low=0, source=source)
     if "rounding" in params:
-        check_choice(params["rounding"], ("kitti", "exact"), name=f"field '{table}.rounding'", source=source)
+        check_choice(
+            params["rounding"], ("kitti", "exact"), name=f"field '{table}.rounding'", source=source
+        )
 
 
 def _teacher_types(factory: Callable[..., Any]) -> dict[str, Any] | None:
@@ -68,7 +74,7 @@ def _teacher_types(factory: Callable[..., Any]) -> dict[str, Any] | None:
     settings = getattr(factory, "params_type", None)
     if settings is not None:
         return {"preset": str, **field_types(settings)}
-    init: Callable[..., Any] = getattr(factory, "__init__") if isinstance(factory, type) else factory  # noqa: B009
+    init: Callable[..., Any] = factory.__init__ if isinstance(factory, type) else factory
     signature = inspect.signature(init)
     try:
         hints = typing.get_type_hints(init)
@@ -85,7 +91,9 @@ def _teacher_types(factory: Callable[..., Any]) -> dict[str, Any] | None:
     return out
 
 
-def check_teacher_params(name: str, params: Mapping[str, Any], *, source: str | None, table: str) -> None:
+def check_teacher_params(
+    name: str, params: Mapping[str, Any], *, source: str | None, table: str
+) -> None:
     """A teacher's params table: known keys and types; emulators are built to check the ranges.
 
     Real teachers (files, transformers) are not built here: that would read a folder or load a
@@ -93,7 +101,9 @@ def check_teacher_params(name: str, params: Mapping[str, Any], *, source: str | 
     """
     for key in ("outlier_rate", "outlier_model"):
         if key in params:
-            raise RsdInputError(f"{located(source, table)}{key!r} is set by the [outliers] grid, not here")
+            raise RsdInputError(
+                f"{located(source, table)}{key!r} is set by the [outliers] grid, not here"
+            )
     from rsd.teachers import TEACHERS, create
 
     factory = TEACHERS[name]
@@ -109,7 +119,9 @@ def check_teacher_params(name: str, params: Mapping[str, Any], *, source: str | 
     )  # fmt: skip
 
 
-def check_student_params(preset: str, params: Mapping[str, Any], *, source: str | None, table: str = "student.params") -> None:
+def check_student_params(
+    preset: str, params: Mapping[str, Any], *, source: str | None, table: str = "student.params"
+) -> None:
     """``[student] params``: :class:`~rsd.student.TrainConfig` fields (not ``model``) and ``input_size``."""
     from rsd.student.config import TrainConfig, get_preset
 

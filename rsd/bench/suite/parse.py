@@ -38,9 +38,12 @@ from rsd.bench.suite.spec import (
 
 __all__ = ["suite_from_dict"]
 
+
 def _parse_drives(data: Any, source: str, recipes: tuple[str, ...]) -> tuple[DriveGroup, ...]:
     if not isinstance(data, list) or not data:
-        raise RsdInputError(f"{where(source, 'drives')}expected a non-empty array of tables [[drives]]")
+        raise RsdInputError(
+            f"{where(source, 'drives')}expected a non-empty array of tables [[drives]]"
+        )
     drives = []
     seen: dict[tuple[str, int], str] = {}
     for i, item in enumerate(data):
@@ -103,7 +106,9 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
     drives = _parse_drives(root.get("drives"), source, known.recipes())
 
     sensors_t = root.table("sensors")
-    sensors = read_names(sensors_t, "modes", ["raw", "annotated"], known=SENSOR_MODES, allow_empty=True)
+    sensors = read_names(
+        sensors_t, "modes", ["raw", "annotated"], known=SENSOR_MODES, allow_empty=True
+    )
     sensor_params = read_params(sensors_t, "params")
     sensors_t.finish()
     check_sensor_params(sensor_params, source=source)
@@ -121,10 +126,12 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
             f"{where(source, 'teachers.relative_output')}'match' was removed: it built a different "
             "relative teacher per fit space, so depth and disparity rows did not compare the same "
             "model. Now the teacher gives one map per frame and every fit space interprets it; set "
-            "relative_output = \"disparity\" (Depth Anything's output, the default) or \"depth\" "
+            'relative_output = "disparity" (Depth Anything\'s output, the default) or "depth" '
             "(a depth-affine teacher, an analysis hypothesis)"
         )
-    check_choice(relative_output, RELATIVE_OUTPUTS, name="field 'teachers.relative_output'", source=source)
+    check_choice(
+        relative_output, RELATIVE_OUTPUTS, name="field 'teachers.relative_output'", source=source
+    )
     if "space" in relative.params:
         raise RsdInputError(
             f"{where(source, 'teachers.relative_params.space')}set the relative teacher's output "
@@ -132,18 +139,26 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
         )
     teachers_t.finish()
     for kind, spec in (("metric", metric), ("relative", relative)):
-        check_teacher_params(spec.preset, spec.params, source=source, table=f"teachers.{kind}_params")
+        check_teacher_params(
+            spec.preset, spec.params, source=source, table=f"teachers.{kind}_params"
+        )
 
     calib_t = root.table("calibration", required=True)
     methods = read_names(calib_t, "methods", known=known.calib_methods(), allow_all=True)
-    spaces = read_names(calib_t, "spaces", ["depth", "disparity"], known=known.calib_spaces(), allow_all=True)
-    fit_regions = read_names(calib_t, "fit_regions", ["uncapped"], known=known.fit_regions(), allow_all=True)
+    spaces = read_names(
+        calib_t, "spaces", ["depth", "disparity"], known=known.calib_spaces(), allow_all=True
+    )
+    fit_regions = read_names(
+        calib_t, "fit_regions", ["uncapped"], known=known.fit_regions(), allow_all=True
+    )
     calibration = CalibrationSpec(methods, spaces, read_params(calib_t, "params"), fit_regions)
     calib_t.finish()
     calibration_options(calibration.params, source=source)
 
     out_t = root.table("outliers")
-    models = read_names(out_t, "models", [], known=known.outlier_models(), allow_all=True, allow_empty=True)
+    models = read_names(
+        out_t, "models", [], known=known.outlier_models(), allow_all=True, allow_empty=True
+    )
     rates_value = out_t.get("rates", [0.0], kind=list)
     rates: list[float] = []
     for i, r in enumerate(rates_value):
@@ -154,7 +169,9 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
             raise RsdInputError(f"{where(source, 'outliers.rates')}{r!r} is listed twice")
         rates.append(float(r))
     if not rates:
-        raise RsdInputError(f"{where(source, 'outliers.rates')}expected at least one rate (0 = clean)")
+        raise RsdInputError(
+            f"{where(source, 'outliers.rates')}expected at least one rate (0 = clean)"
+        )
     if any(r > 0 for r in rates) and not models:
         raise RsdInputError(
             f"{where(source, 'outliers.models')}rates above 0 need at least one outlier model; "
@@ -182,7 +199,12 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
     bands = _parse_bands(eval_t.get("bands", [], kind=list), source)
     breakdown_gt = read_names(eval_t, "breakdown_gt", list(gt), known=gt, allow_empty=True)
     breakdown_outliers = eval_t.get("breakdown_outliers", "none", kind=str)
-    check_choice(breakdown_outliers, ("none", "all"), name="field 'evaluation.breakdown_outliers'", source=source)
+    check_choice(
+        breakdown_outliers,
+        ("none", "all"),
+        name="field 'evaluation.breakdown_outliers'",
+        source=source,
+    )
     eval_t.finish()
     evaluation = EvaluationSpec(
         gt, metric_names, crop, classes, bands, breakdown_gt, breakdown_outliers == "all"
@@ -239,7 +261,9 @@ def _parse_kitti(root: Table, source: str) -> KittiSpec | None:
     for key in ("metric_predictions", "relative_predictions"):
         value = t.get(key, kind=str)
         if not value:
-            raise RsdInputError(f"{where(source, t.key(key))}expected a folder (relative to the KITTI root)")
+            raise RsdInputError(
+                f"{where(source, t.key(key))}expected a folder (relative to the KITTI root)"
+            )
         folders.append(value)
     space = t.get("relative_space", "disparity", kind=str)
     check_choice(space, ("disparity", "depth"), name="field 'kitti.relative_space'", source=source)
@@ -250,12 +274,23 @@ def _parse_kitti(root: Table, source: str) -> KittiSpec | None:
         )
     train_frames = read_int(t, "train_frames", 0, low=0)
     if train_frames and train_split is None:
-        raise RsdInputError(f"{where(source, t.key('train_frames'))}given without 'kitti.train_split'")
+        raise RsdInputError(
+            f"{where(source, t.key('train_frames'))}given without 'kitti.train_split'"
+        )
     sides = t.get("train_sides", "l", kind=str)
     check_choice(sides, ("l", "r", "lr"), name="field 'kitti.train_sides'", source=source)
     t.finish()
-    return KittiSpec(split, gt, frames or None, folders[0], folders[1], space, train_split, train_frames or None,
-                     sides)
+    return KittiSpec(
+        split,
+        gt,
+        frames or None,
+        folders[0],
+        folders[1],
+        space,
+        train_split,
+        train_frames or None,
+        sides,
+    )
 
 
 def _teacher_name(t: Table, kind: str) -> str:
@@ -303,7 +338,9 @@ def _parse_student(
     rate = float(t.get("outlier_rate", 0.0, kind=float))
     if model == "none":
         if rate != 0.0:
-            raise RsdInputError(f"{where(source, 'student.outlier_rate')}must be 0 with outlier_model 'none'")
+            raise RsdInputError(
+                f"{where(source, 'student.outlier_rate')}must be 0 with outlier_model 'none'"
+            )
     elif rate not in rates or rate == 0.0:
         raise RsdInputError(
             f"{where(source, 'student.outlier_rate')}{rate!r} is not a positive rate of outliers.rates "
@@ -322,5 +359,3 @@ def _parse_student(
         )
     check_student_params(preset, params, source=source)
     return StudentSpec(preset, sources, space, OutlierSetting(model, rate), params, threads)
-
-

@@ -288,5 +288,3 @@ class Suite:
         """SHA-256 (hex, 16 chars) of the resolved suite, independent of where it was loaded from."""
         blob = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-

@@ -44,8 +44,17 @@ def _as_batch(value: Any, *, name: str, dtype: torch.dtype, device: torch.device
             want = "bool" if dtype == torch.bool else "real"
             raise RsdInputError(f"{name}: expected a {want} tensor, got {t.dtype}")
     else:
-        if isinstance(value, Sequence) and not isinstance(value, (str, bytes)) and len(value) and not np.isscalar(value[0]):
-            arr = np.stack([np.asarray(v) for v in value]) if len({np.shape(v) for v in value}) == 1 else None
+        if (
+            isinstance(value, Sequence)
+            and not isinstance(value, (str, bytes))
+            and len(value)
+            and not np.isscalar(value[0])
+        ):
+            arr = (
+                np.stack([np.asarray(v) for v in value])
+                if len({np.shape(v) for v in value}) == 1
+                else None
+            )
             if arr is None:
                 shapes = sorted({np.shape(v) for v in value})
                 raise RsdInputError(f"{name}: expected frames of one size, got shapes {shapes}")
@@ -120,13 +129,17 @@ def calibrate_batch(
     cfg = opts.fit_config
     seed = opts.seed
     if isinstance(seed, np.random.Generator):
-        raise RsdInputError("seed: expected an int (it seeds a torch.Generator), got a numpy.random.Generator")
+        raise RsdInputError(
+            "seed: expected an int (it seeds a torch.Generator), got a numpy.random.Generator"
+        )
     seed = 0 if seed is None else int(seed)
     dev = torch.device(device) if device is not None else default_device()
     metric = _as_batch(metric_depth, name="metric_depth", dtype=torch.float32, device=dev)
     rel = _as_batch(relative, name="relative", dtype=torch.float32, device=dev)
     if rel.shape != metric.shape:
-        raise RsdInputError(f"relative: expected shape {tuple(metric.shape)} (as metric_depth), got {tuple(rel.shape)}")
+        raise RsdInputError(
+            f"relative: expected shape {tuple(metric.shape)} (as metric_depth), got {tuple(rel.shape)}"
+        )
     b, h, w = metric.shape
 
     finite_px = finite(metric) & finite(rel)
@@ -135,14 +148,18 @@ def calibrate_batch(
     if valid is not None:
         user = _as_batch(valid, name="valid", dtype=torch.bool, device=dev)
         if user.shape != metric.shape:
-            raise RsdInputError(f"valid: expected shape {tuple(metric.shape)}, got {tuple(user.shape)}")
+            raise RsdInputError(
+                f"valid: expected shape {tuple(metric.shape)}, got {tuple(user.shape)}"
+            )
         valid_mask &= user
     any_valid = valid_mask.reshape(b, -1).any(dim=1)
     region_mask = None
     if region is not None and fit_region == "eval":
         region_mask = _as_batch(region, name="region", dtype=torch.bool, device=dev)
         if region_mask.shape != metric.shape:
-            raise RsdInputError(f"region: expected shape {tuple(metric.shape)}, got {tuple(region_mask.shape)}")
+            raise RsdInputError(
+                f"region: expected shape {tuple(metric.shape)}, got {tuple(region_mask.shape)}"
+            )
     # The numpy engine's fit-region rules: elementwise, so they apply to (B, H, W) tensors as well.
     select_region: Any = FIT_REGIONS[fit_region].select
     valid_mask = select_region(metric, valid_mask, float(opts.metric_cap), region_mask)
@@ -187,7 +204,9 @@ def calibrate_batch(
             inliers[i].masked_scatter_(support[i], inl_packed[i, :n_i])
     n_inliers = torch.count_nonzero(inl_packed, dim=1)
 
-    depth, n_nonpositive, n_overflow = apply_batch(rel, s32.view(b, 1, 1), t32.view(b, 1, 1), fit_space.inverse)
+    depth, n_nonpositive, n_overflow = apply_batch(
+        rel, s32.view(b, 1, 1), t32.view(b, 1, 1), fit_space.inverse
+    )
     teacher = torch.where((metric > 0) & finite_px, metric, 0.0)
     okb = fit.ok.view(b, 1, 1)
     if opts.clip_to_cap:
@@ -240,5 +259,3 @@ def calibrate_batch(
         inliers=inliers,
         timings={"prepare": t1 - t_start, "fit": t2 - t1, "apply": t3 - t2, "total": t3 - t_start},
     )
-
-

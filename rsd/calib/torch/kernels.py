@@ -91,11 +91,15 @@ def percentile_bounds(values: torch.Tensor, low: float, high: float) -> tuple[fl
 TorchSupportFn = Callable[[torch.Tensor, torch.Tensor, float, float], torch.Tensor]
 
 
-def _support_all(metric: torch.Tensor, valid: torch.Tensor, low: float, high: float) -> torch.Tensor:
+def _support_all(
+    metric: torch.Tensor, valid: torch.Tensor, low: float, high: float
+) -> torch.Tensor:
     return valid
 
 
-def _support_percentile(metric: torch.Tensor, valid: torch.Tensor, low: float, high: float) -> torch.Tensor:
+def _support_percentile(
+    metric: torch.Tensor, valid: torch.Tensor, low: float, high: float
+) -> torch.Tensor:
     """Per frame of (B, H, W): valid pixels ``<= p_low`` or ``>= p_high`` of the frame's valid depths."""
     support = torch.zeros_like(valid)
     f32 = np.dtype(np.float32)
@@ -112,7 +116,9 @@ def _support_percentile(metric: torch.Tensor, valid: torch.Tensor, low: float, h
 #: ``fn(metric (B, H, W), valid (B, H, W) bool, low, high) -> (B, H, W) bool``.
 TORCH_SUPPORTS: Registry[TorchSupportFn] = Registry("batched support strategy")
 TORCH_SUPPORTS.register("all", _support_all, summary="every valid pixel")
-TORCH_SUPPORTS.register("percentile", _support_percentile, summary="valid pixels <= p_low or >= p_high")
+TORCH_SUPPORTS.register(
+    "percentile", _support_percentile, summary="valid pixels <= p_low or >= p_high"
+)
 
 
 # --------------------------------------------------------------------------- least squares
@@ -156,7 +162,9 @@ def _masked_lsq(
     return scale, my - scale * mx, ok, n
 
 
-def _sample_lsq(xs: torch.Tensor, ys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _sample_lsq(
+    xs: torch.Tensor, ys: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Least squares of every sample row of (B, K, S) points (``lsq_fit_samples`` batched)."""
     xd = xs.double()
     yd = ys.double()
@@ -181,7 +189,9 @@ def _uniform_index(n: torch.Tensor, shape: tuple[int, ...], gen: torch.Generator
     return torch.minimum((u * view).long(), view - 1)
 
 
-def _draw_samples(n: torch.Tensor, iterations: int, sample_size: int, gen: torch.Generator) -> torch.Tensor:
+def _draw_samples(
+    n: torch.Tensor, iterations: int, sample_size: int, gen: torch.Generator
+) -> torch.Tensor:
     """(B, K, S) index samples of ``S`` distinct points of ``[0, n_b)`` per frame (``n_b >= S``).
 
     As :func:`rsd.calib._hypotheses.draw_samples`: large point sets draw with replacement and
@@ -196,7 +206,9 @@ def _draw_samples(n: torch.Tensor, iterations: int, sample_size: int, gen: torch
         if not bool(bad.any()):
             break
         rows = bad.nonzero()
-        u = torch.rand((rows.shape[0], sample_size), generator=gen, device=n.device, dtype=torch.float64)
+        u = torch.rand(
+            (rows.shape[0], sample_size), generator=gen, device=n.device, dtype=torch.float64
+        )
         nb = n[rows[:, 0]][:, None]
         idx[rows[:, 0], rows[:, 1]] = torch.minimum((u * nb).long(), nb - 1)
     for i in small.nonzero().flatten().tolist():
@@ -300,7 +312,9 @@ class Fit:
     reasons: list[str | None]
 
 
-def _fit_lsq_batch(x: torch.Tensor, y: torch.Tensor, n: torch.Tensor, cfg: FitConfig, gen: torch.Generator) -> Fit:
+def _fit_lsq_batch(
+    x: torch.Tensor, y: torch.Tensor, n: torch.Tensor, cfg: FitConfig, gen: torch.Generator
+) -> Fit:
     mask = torch.arange(x.shape[1], device=x.device)[None, :] < n[:, None]
     scale, shift, ok, _ = _masked_lsq(x, y, mask)
     reasons: list[str | None] = []
@@ -321,7 +335,12 @@ def _fit_ransac_batch(
     cfg: FitConfig,
     gen: torch.Generator,
 ) -> Fit:
-    iterations, sample_size, threshold, schedule = cfg.iterations, cfg.sample_size, cfg.threshold, cfg.schedule
+    iterations, sample_size, threshold, schedule = (
+        cfg.iterations,
+        cfg.sample_size,
+        cfg.threshold,
+        cfg.schedule,
+    )
     b = x.shape[0]
     dev = x.device
     scale = torch.full((b,), float("nan"), dtype=torch.float64, device=dev)
@@ -373,7 +392,6 @@ def _fit_ransac_batch(
     return Fit(scale, shift, ok, consensus, reasons)
 
 
-
 def apply_batch(
     rel: torch.Tensor, scale: torch.Tensor, shift: torch.Tensor, inverse: bool
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -395,12 +413,14 @@ def apply_batch(
     return torch.where(good, out, 0.0), n_nonpositive, n_overflow
 
 
-
-
-TorchEstimatorFn = Callable[[torch.Tensor, torch.Tensor, torch.Tensor, FitConfig, torch.Generator], Fit]
+TorchEstimatorFn = Callable[
+    [torch.Tensor, torch.Tensor, torch.Tensor, FitConfig, torch.Generator], Fit
+]
 
 #: Torch estimator kernels by the :data:`rsd.calib.ESTIMATORS` name they implement:
 #: ``fn(x (B, N), y (B, N) NaN-padded, n (B,), config, generator) -> Fit``.
 TORCH_ESTIMATORS: Registry[TorchEstimatorFn] = Registry("batched estimator")
 TORCH_ESTIMATORS.register("lsq", _fit_lsq_batch, summary="closed-form least squares, float64 sums")
-TORCH_ESTIMATORS.register("ransac", _fit_ransac_batch, summary="RANSAC with preemptive scoring, lsq refit")
+TORCH_ESTIMATORS.register(
+    "ransac", _fit_ransac_batch, summary="RANSAC with preemptive scoring, lsq refit"
+)

@@ -102,7 +102,9 @@ class BatchedCalibration:
         estimator = METHODS[self.method].estimator or ""
         n = int(self.n_support[index])
         if not bool(self.ok[index]):
-            return ScaleShift.failure(self.reasons[index] or "failed", estimator=estimator, n_points=n)
+            return ScaleShift.failure(
+                self.reasons[index] or "failed", estimator=estimator, n_points=n
+            )
         inliers = None
         consensus = None
         if estimator and ESTIMATORS[estimator].consensus:

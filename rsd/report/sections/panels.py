@@ -69,7 +69,9 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
         for k, rows in series.items():
             if (k.method, k.space) == method:
                 values = {
-                    f: v for f, v in rows if v is not None and (test is None or f in test or f in with_art)
+                    f: v
+                    for f, v in rows
+                    if v is not None and (test is None or f in test or f in with_art)
                 }
     picks = choose_frames(values, metric=HEADLINE_METRIC, available=with_art)
     if picks:
@@ -133,7 +135,18 @@ def _test_frames(ctx: _Ctx) -> set[str] | None:
 
 
 # -- calibration scatter --------------------------------------------------------------------------
-_SCATTER_KEYS = ("metric", "relative", "support", "inlier", "scale", "shift", "true_scale", "true_shift", "space", "unit")
+_SCATTER_KEYS = (
+    "metric",
+    "relative",
+    "support",
+    "inlier",
+    "scale",
+    "shift",
+    "true_scale",
+    "true_shift",
+    "space",
+    "unit",
+)
 
 
 def _load_scatter(path: Path) -> dict[str, Any]:
@@ -151,14 +164,20 @@ def scatter_section(ctx: _Ctx, *, setting: Setting | None) -> Section:
     section = Section("Calibration scatter", "scatter")
     setting = setting or CLEAN
     test = _test_frames(ctx)
-    frames = sorted(ctx.res.frames_with_artifacts(), key=lambda f: (test is not None and f not in test, f))
+    frames = sorted(
+        ctx.res.frames_with_artifacts(), key=lambda f: (test is not None and f not in test, f)
+    )
     per_recipe: dict[str, tuple[str, str, list[tuple[str, Path]]]] = {}
     for frame_id in frames:
         recipe = frame_id.split("/", 1)[0]
         if recipe in per_recipe:
             continue
         arts = ctx.res.artifacts(frame_id)
-        parsed = {tuple(k[0].split(":")[1:]) for k in arts if k[0].startswith("scatter:") and k[0].count(":") == 2}
+        parsed = {
+            tuple(k[0].split(":")[1:])
+            for k in arts
+            if k[0].startswith("scatter:") and k[0].count(":") == 2
+        }
         if not parsed:
             continue
         method = method_order(m for m, _ in parsed)[0]
@@ -172,7 +191,9 @@ def scatter_section(ctx: _Ctx, *, setting: Setting | None) -> Section:
             per_recipe[recipe] = (frame_id, method, paths)
     if not per_recipe:
         section.blocks.append(
-            Note("The store records no calibration-scatter artifacts (`scatter:<method>:<space>`), so there is no scatter.")
+            Note(
+                "The store records no calibration-scatter artifacts (`scatter:<method>:<space>`), so there is no scatter."
+            )
         )
         return section
     rows: list[tuple[str, list[dict[str, Any]]]] = []
