@@ -108,9 +108,9 @@ class TrimeshRayCaster:
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Distances (inf = miss) and the triangle index (-1 = miss) of the first hits."""
         o, d = _check_rays(origins, directions)
-        tri, ray, loc = self.intersector.intersects_id(
+        tri, ray, loc = self.intersector.intersects_id(  # type: ignore[attr-defined]
             o, d, multiple_hits=False, return_locations=True
-        )  # type: ignore[attr-defined]
+        )
         distance = np.full(len(o), np.inf)
         triangle = np.full(len(o), -1, dtype=np.int64)
         if len(ray):

@@ -183,8 +183,8 @@ class MitsubaScene:
         self.ambient = tuple(_AMBIENT_FRACTION * c / math.pi for c in self._sky_irradiance())
         self.integrator_name = integrator if not self.scalar else "path"
         self.integrator = mi.load_dict(
-            integrator_dict(mi, integrator, max_depth=max_depth, ambient=self.ambient)
-        )  # type: ignore[arg-type]
+            integrator_dict(mi, integrator, max_depth=max_depth, ambient=self.ambient)  # type: ignore[arg-type]
+        )
         key_to_group = {g.key: i for i, g in enumerate(self.groups)}
         self._group_of_name = {s.id(): key_to_group[s.id()] for s in self.mi_scene.shapes()}
         if not self.scalar:

@@ -178,9 +178,9 @@ class TransformersTeacher:
                 batch = np.stack(
                     [
                         preprocess(
-                            frames[i].rgb,
+                            frames[i].rgb,  # type: ignore[arg-type]
                             size=self.input_size,
-                            multiple=self.multiple,  # type: ignore[arg-type]
+                            multiple=self.multiple,
                             mean=self.mean,
                             std=self.std,
                         )

@@ -74,7 +74,11 @@ def _teacher_types(factory: Callable[..., Any]) -> dict[str, Any] | None:
     settings = getattr(factory, "params_type", None)
     if settings is not None:
         return {"preset": str, **field_types(settings)}
-    init: Callable[..., Any] = factory.__init__ if isinstance(factory, type) else factory
+    init: Callable[..., Any] = (
+        getattr(factory, "__init__")  # noqa: B009 (mypy: __init__ of an instance is unsound)
+        if isinstance(factory, type)
+        else factory
+    )
     signature = inspect.signature(init)
     try:
         hints = typing.get_type_hints(init)
