@@ -163,14 +163,19 @@ def region_table(
     caption: str,
     anchor: str = "",
 ) -> Table:
-    """One metric's mean over frames per row and region; the best row per region is marked."""
+    """One metric's mean over frames per row and region, with its 95 % bootstrap interval in
+    brackets (``mean [low, high]``); the best row per region is marked."""
     best = {reg: _best_rows(summaries, rows, reg, metric) for reg in regions}
     out = []
     for row in rows:
         line = [Cell(part) for part in row]
         for reg in regions:
             s = summaries.get(row, {}).get(reg)
-            line.append(Cell("–") if s is None else Cell(fmt(s.mean), s.mean, row in best[reg]))
+            if s is None:
+                line.append(Cell("–"))
+                continue
+            detail = f"[{fmt(s.low)}, {fmt(s.high)}]"
+            line.append(Cell(fmt(s.mean), s.mean, row in best[reg], detail))
         out.append(line)
     return Table([*row_header, *region_labels], out, caption, anchor)
 

@@ -154,7 +154,7 @@ def test_breakdown_tables_equal_the_store(full_store: Path, full_report: Path, f
                     name = region.split(":", 1)[1]
                     label = name if family == "class" else f"{name.replace('-', '–')} m"
                     i = th.column(label)
-                    mean = truth.mean(
+                    values = truth.values(
                         subject="pseudo_label",
                         method=hrow[0].text,
                         space=hrow[1].text,
@@ -162,8 +162,12 @@ def test_breakdown_tables_equal_the_store(full_store: Path, full_report: Path, f
                         metric=metric,
                         region=region,
                     )
+                    mean = sum(values) / len(values)
                     assert hrow[i].value == pytest.approx(mean, abs=1e-12)
-                    assert float(mrow[i].text) == pytest.approx(round(mean, 3), abs=1e-9)
+                    shown = numbers(mrow[i].text)  # mean [low, high]
+                    assert shown[0] == pytest.approx(round(mean, 3), abs=1e-9)
+                    lo, hi = _interval(values)
+                    assert shown[1:] == pytest.approx([round(lo, 3), round(hi, 3)], abs=1e-9)
                     checked += 1
     assert checked == 2 * 6 * 9 * len(regions)
 

@@ -143,7 +143,9 @@ def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Se
                         region_labels=[_region_label(r) for r in regions],
                         metric=metric,
                         caption=f"{metric_label(metric)} by {what}, against {gt_label(gt)}, "
-                        f"{_setting_label(setting)}" + (", the other estimators" if suffix else ""),
+                        f"{_setting_label(setting)}"
+                        + (", the other estimators" if suffix else "")
+                        + " (mean over frames [95 % bootstrap interval])",
                         anchor=_anchor("breakdown", prefix, gt, metric) + suffix,
                     )
         first = tables.pop(main, None)
