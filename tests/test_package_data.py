@@ -24,32 +24,28 @@ def test_suites_and_recipes_live_in_the_package() -> None:
     assert {"urban", "residential", "highway"} <= set(list_recipes())
 
 
-@pytest.mark.slow
-def test_the_wheel_carries_them(tmp_path: Path) -> None:
+def _build_wheel(tmp_path: Path) -> Path:
+    """``pip wheel`` of a copy of the checkout (an in-place build would leave build/ and
+    *.egg-info in it); returns the wheel."""
     import shutil
 
-    # Build from a copy: an in-place build would leave build/ and *.egg-info in the checkout.
     src = tmp_path / "src"
     shutil.copytree(ROOT / "rsd", src / "rsd", ignore=shutil.ignore_patterns("__pycache__"))
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, src / name)
+    pip_wheel = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q"]
     subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(tmp_path / "dist"),
-            str(src),
-        ],
+        [*pip_wheel, "-w", str(tmp_path / "dist"), str(src)],
         check=True,
         timeout=600,
     )
     (wheel,) = (tmp_path / "dist").glob("rsd-*.whl")
+    return wheel
+
+
+@pytest.mark.slow
+def test_the_wheel_carries_them(tmp_path: Path) -> None:
+    wheel = _build_wheel(tmp_path)
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {
         "rsd/data/suites/quick.toml",
@@ -64,27 +60,7 @@ def test_the_installed_wheel_lists_and_runs_suites_from_an_empty_directory(tmp_p
     import os
     import shutil
 
-    src = tmp_path / "src"
-    shutil.copytree(ROOT / "rsd", src / "rsd", ignore=shutil.ignore_patterns("__pycache__"))
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy(ROOT / name, src / name)
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(tmp_path / "dist"),
-            str(src),
-        ],
-        check=True,
-        timeout=600,
-    )
-    (wheel,) = (tmp_path / "dist").glob("rsd-*.whl")
+    wheel = _build_wheel(tmp_path)
     site = tmp_path / "site"
     subprocess.run(
         [

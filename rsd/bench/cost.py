@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from rsd.bench.plan import STAGE_VERSIONS, Plan
+from rsd.results.names import STAGES
 
 __all__ = [
     "COST_CONSTANTS",
@@ -117,16 +118,7 @@ MIN_MODEL_WALL_S = 10.0  # bumped when PlanShape's fields or their meaning chang
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
 
-_STAGE_ORDER = (
-    "render",
-    "sensors",
-    "teachers",
-    "pseudo_labels",
-    "evaluation",
-    "student",
-    "report",
-    "store",
-)
+_STAGE_ORDER = (*STAGES, "store")  # the stages in run order, then the store's own writes
 
 
 @dataclass(frozen=True)
