@@ -55,6 +55,7 @@ __all__ = [
     "METRIC_KEYS",
     "EmptyFrameWarning",
     "PairedDifference",
+    "abs_rel_by_bin",
     "aggregate",
     "align",
     "compute",
@@ -272,6 +273,54 @@ def compute(
         "silog": 100.0 * math.sqrt(max(mean_sq_log - mean_log * mean_log, 0.0)),
         "n_valid": int(n),
     }
+
+
+def abs_rel_by_bin(
+    pred: ArrayLike,
+    gt: ArrayLike,
+    edges: ArrayLike,
+    *,
+    crop: str = "garg",
+    min_depth: float = 1e-3,
+    max_depth: float = 80.0,
+    mask: ArrayLike | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """AbsRel of one frame per bin of ground-truth depth, every bin in one pass.
+
+    Bin ``k`` holds the valid pixels (:func:`valid_mask`: crop, range, ``mask``) with
+    ``edges[k] <= g_i < edges[k + 1]``; its value is :func:`compute`'s ``abs_rel`` with that bin
+    as the extra mask (same clipping, float64), from one :func:`numpy.bincount` of the pixels'
+    bin indices instead of one :func:`compute` call per bin.
+
+    Parameters
+    ----------
+    pred, gt, crop, min_depth, max_depth, mask
+        As in :func:`compute`.
+    edges : ndarray of shape (B + 1,), float, metres
+        Strictly increasing bin edges; pixels outside ``[edges[0], edges[-1])`` are in no bin.
+
+    Returns
+    -------
+    abs_rel : ndarray of shape (B,), float64
+        NaN for a bin without a valid pixel (no warning: an empty bin is common).
+    n_valid : ndarray of shape (B,), int64
+        Valid pixels per bin.
+    """
+    e = check_array(edges, name="edges", ndim=1, dtype_kind="fiu").astype(np.float64)
+    if e.size < 2 or not np.all(np.diff(e) > 0) or not np.isfinite(e).all():
+        raise RsdInputError(
+            f"edges: expected at least 2 finite, strictly increasing values, got {e}"
+        )
+    p, g = _valid_pairs(pred, gt, crop, min_depth, max_depth, mask)
+    n_bins = e.size - 1
+    k = np.searchsorted(e, g, side="right") - 1  # e[k] <= g < e[k + 1]
+    inside = (k >= 0) & (k < n_bins)
+    k = k[inside]
+    n = np.bincount(k, minlength=n_bins)
+    total = np.bincount(k, weights=(np.abs(g - p) / g)[inside], minlength=n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(n > 0, total / n, np.nan)
+    return out, n.astype(np.int64)
 
 
 def silog_dav2(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -16,6 +17,7 @@ from rsd.metrics import (
     CROPS,
     METRIC_KEYS,
     EmptyFrameWarning,
+    abs_rel_by_bin,
     aggregate,
     compute,
     crop_bounds,
@@ -33,6 +35,44 @@ from tests.factories import road_depth, sparse_lidar
 GT = np.array([[2.0, 4.0], [5.0, 10.0]])
 PRED = np.array([[1.0, 4.0], [6.0, 8.0]])
 LN2, LN12, LN125 = math.log(2.0), math.log(1.2), math.log(1.25)
+
+
+# ---------------------------------------------------------------------------------------------
+# AbsRel per distance bin
+
+
+@pytest.mark.parametrize("crop", ["garg", "none"])
+def test_abs_rel_by_bin_equals_compute_with_each_bin_mask(crop):
+    gt = sparse_lidar(road_depth(), density=0.3, seed=1)
+    gt[0, :4] = [0.0, 2.0, 4.0, 79.9]  # on bin edges and near max_depth, outside the garg crop
+    pred = gt * np.random.default_rng(2).uniform(0.7, 1.4, gt.shape).astype(np.float32)
+    pred[5, 5] = 0.0  # clipped to min_depth like compute() does
+    edges = np.arange(0.0, 82.0, 2.0)
+    values, counts = abs_rel_by_bin(pred, gt, edges, crop=crop)
+    assert values.shape == counts.shape == (40,)
+    assert (counts > 0).sum() >= 10 and (counts == 0).any()  # some bins empty, many filled
+    for k, (lo, hi) in enumerate(itertools.pairwise(edges)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EmptyFrameWarning)
+            want = compute(pred, gt, crop=crop, mask=(gt >= lo) & (gt < hi))
+        assert counts[k] == want["n_valid"]
+        if want["n_valid"]:
+            assert values[k] == pytest.approx(want["abs_rel"], abs=1e-6, rel=1e-9)
+        else:
+            assert math.isnan(values[k])
+
+
+def test_abs_rel_by_bin_refuses_bad_edges():
+    with pytest.raises(RsdInputError, match="strictly increasing"):
+        abs_rel_by_bin(PRED, GT, [0.0, 4.0, 4.0])
+    with pytest.raises(RsdInputError, match="at least 2"):
+        abs_rel_by_bin(PRED, GT, [1.0])
+
+
+def test_abs_rel_by_bin_on_four_pixels():
+    values, counts = abs_rel_by_bin(PRED, GT, [0.0, 5.0, 20.0], crop="none")
+    assert counts.tolist() == [2, 2]  # (2, 4) below 5 m; (5, 10) from 5 m on
+    assert values.tolist() == pytest.approx([(0.5 + 0.0) / 2, (0.2 + 0.2) / 2])
 
 
 def test_hand_computed_values_on_four_pixels():
