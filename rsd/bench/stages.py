@@ -5,6 +5,9 @@ Every function reads its inputs' cache folders (``ctx.input(name)``), writes its
 reimplement them: rendering (:mod:`rsd.datasets.rendered`), LiDAR (:mod:`rsd.sensors`), teachers
 (:mod:`rsd.teachers`), calibration (:func:`rsd.calib.calibrate`), metrics
 (:func:`rsd.metrics.compute`) and the student (:mod:`rsd.student`).
+The evaluation stage and the scoring the fused task shares with it are
+:mod:`rsd.bench.scoring`, one fit and its rows :mod:`rsd.bench.fits`, the student stage
+:mod:`rsd.bench.student_stage`; the names they export are importable from here as well.
 
 Files of a cache entry (names fixed here, read by the next stage):
 
@@ -27,19 +30,24 @@ student         ``run/`` (the student's run folder: ``model.pt``, its config and
 
 from __future__ import annotations
 
-import contextlib
-import functools
 import json
-import math
-import time
-import warnings
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rsd.bench._stage_io import SOURCE_FILE, Rows, read_teacher_output
+from rsd.bench._stage_io import artifact_row as _artifact
+from rsd.bench._stage_io import rendered_drive as _drive
+from rsd.bench._stage_io import save_npy as _save
+from rsd.bench.fits import SCATTER_METHOD, SCATTER_PIXELS, scatter_sample
+from rsd.bench.fits import calibrate_fit as _calibrate
+from rsd.bench.fits import calibration_row as _calibration_row
+from rsd.bench.scoring import evaluate_prediction, region_masks, score_prediction, score_regions
+from rsd.bench.scoring import ground_truths as _ground_truths
+from rsd.bench.scoring import oracle_prediction as _oracle
+from rsd.bench.student_stage import student_config, student_row, torch_threads, train_student
 from rsd.bench.tasks import StageContext
 from rsd.results import names
 
@@ -66,74 +74,6 @@ __all__ = [
     "torch_threads",
     "train_student",
 ]
-
-Rows = dict[str, list[dict[str, Any]]]
-
-
-def _save(path: Path, array: NDArray[Any]) -> None:
-    np.save(path, np.ascontiguousarray(array), allow_pickle=False)
-
-
-def _load(path: Path) -> NDArray[Any]:
-    return np.load(path, allow_pickle=False)
-
-
-#: A teacher task that validated a user's file instead of copying it writes this (KITTI).
-SOURCE_FILE = "source.json"
-
-
-def read_teacher_output(folder: Path, kind: str) -> NDArray[np.float32]:
-    """The ``kind`` ('metric' or 'relative') map of a teacher task's cache entry: its ``.npy``, or
-    the user's prediction file that :data:`SOURCE_FILE` points at (float32)."""
-    path = folder / f"{kind}.npy"
-    if path.is_file():
-        return _load(path)
-    from rsd.io import read_depth
-
-    source = json.loads((folder / SOURCE_FILE).read_text(encoding="utf-8"))
-    pred = read_depth(Path(source["file"]), negative=source["negative"])
-    return np.ascontiguousarray(pred, dtype=np.float32)
-
-
-@contextlib.contextmanager
-def torch_threads(threads: int) -> Iterator[None]:
-    """torch's CPU thread count set to ``threads`` inside the block (a suite's student threads)."""
-    import torch
-
-    previous = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
-
-
-@functools.lru_cache(maxsize=2)
-def _drive_reader(folder: str, stamp: float) -> Any:
-    from rsd.datasets.rendered import RenderedDrive
-
-    return RenderedDrive(folder)
-
-
-def _drive(folder: Path) -> Any:
-    """The drive's reader, kept per process for the next task of the same drive: its scene and
-    Mitsuba scene (seconds to build) are then built once per worker, not once per frame."""
-    manifest = folder / "manifest.json"
-    stamp = manifest.stat().st_mtime if manifest.exists() else 0.0
-    return _drive_reader(str(folder), stamp)
-
-
-def _artifact(
-    ctx: StageContext,
-    frame_id: str,
-    kind: str,
-    relative: str,
-    setting: tuple[str, float] = ("none", 0.0),
-) -> dict[str, Any]:
-    return {
-        "frame_id": frame_id, "kind": kind, "outlier_model": setting[0],
-        "outlier_rate": float(setting[1]), "path": ctx.artifact_path(relative),
-    }  # fmt: skip
 
 
 # -- render ----------------------------------------------------------------------------------------
@@ -314,13 +254,6 @@ def run_relative_teacher(ctx: StageContext) -> Rows:
     return {"artifacts": rows}
 
 
-def _true_map(truth: Mapping[str, Any], space: str) -> tuple[float | None, float | None]:
-    """The relative teacher's true ``target ≈ scale·rel + shift`` in ``space`` (None if not affine there)."""
-    if truth.get("space") != space or truth.get("scale") is None:
-        return None, None
-    return float(truth["scale"]), float(truth["shift"])
-
-
 # -- pseudo-labels ---------------------------------------------------------------------------------
 def make_pseudo_label(ctx: StageContext) -> Rows:
     """Calibrate the relative teacher with one method, fit space and fit region (``label.npy``, a
@@ -363,52 +296,6 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
     return rows
 
 
-def _calibrate(
-    metric: NDArray[np.float32],
-    relative: NDArray[np.float32],
-    *,
-    method: str,
-    space: str,
-    region: str,
-    seed: int,
-    calib: Mapping[str, Any],
-    extra: Mapping[str, Any],
-) -> Any:
-    from rsd.calib import calibrate
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # fallbacks are recorded in the row instead
-        return calibrate(metric, relative, method=method, space=space, fit_region=region, seed=seed,
-                         **extra, **calib)  # fmt: skip
-
-
-def _calibration_row(
-    p: Mapping[str, Any],
-    result: Any,
-    truth: Mapping[str, Any],
-    *,
-    method: str,
-    space: str,
-    region: str,
-) -> dict[str, Any]:
-    """The ``calibrations`` row of one fit (with its error against the teacher's true map)."""
-    true_scale, true_shift = _true_map(truth, space)
-    scale_error = None
-    if true_scale and result.scale is not None:
-        scale_error = result.scale / true_scale - 1.0
-    return {
-        "frame_id": p["frame_id"], "method": method, "space": space,
-        "fit_region": "-" if method == "baseline" else region,
-        "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
-        "status": "fallback" if result.fallback else "ok",
-        "scale": result.scale, "shift": result.shift,
-        "true_scale": true_scale, "true_shift": true_shift, "scale_error": scale_error,
-        "inlier_fraction": result.inlier_fraction, "n_support": result.n_support,
-        "n_invalidated": result.n_invalidated,
-        "calib_ms": 1000.0 * result.timings.get("total", 0.0), "error": result.reason,
-    }  # fmt: skip
-
-
 def label_file(method: str, space: str, region: str) -> str:
     """The file name of one label in a fused pseudo-label task's cache entry."""
     return f"label_{method}_{space}_{region}.npy"
@@ -443,7 +330,7 @@ def calibrate_frame(ctx: StageContext) -> Rows:
         _save(ctx.out / "relative.npy", relative)
         artifacts.append(_artifact(ctx, p["frame_id"], "teacher_relative", "relative.npy", setting))
     sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
-    gts = _ground_truths(ctx, drive, p["index"], p["gt"], sensors)
+    gts = _ground_truths(drive, p["index"], p["gt"], sensors)
     clean = ~outliers if p["outlier_model"] != "none" else None
     regions = region_masks(gts, drive.read_semantics(p["index"]), params=p, clean=clean)
     who = {
@@ -503,302 +390,3 @@ def calibrate_frame(ctx: StageContext) -> Rows:
                     _artifact(ctx, p["frame_id"], f"scatter:{method}:{space}", scatter, setting)
                 )
     return {"calibrations": calibrations, "metrics": metrics, "artifacts": artifacts}
-
-
-#: The method whose preview fits get a calibration-scatter artifact (the paper's headline).
-SCATTER_METHOD = "masked_ransac"
-#: At most this many pixels in a scatter artifact.
-SCATTER_PIXELS = 5000
-
-
-def scatter_sample(
-    metric: NDArray[np.float32],
-    relative: NDArray[np.float32],
-    result: Any,
-    truth: Mapping[str, Any],
-    *,
-    seed: int,
-) -> dict[str, Any]:
-    """The arrays of a ``scatter:<method>:<space>`` artifact: one fit's points in its fit space.
-
-    A uniform subsample (at most :data:`SCATTER_PIXELS`, seeded) of the pixels with a finite
-    relative value and a finite metric depth > 0: ``metric`` (the metric teacher in the fit
-    space's unit, m or 1/m), ``relative`` (no unit), ``support`` (the fit used the pixel) and
-    ``inlier`` (a support pixel with ``|metric - (s·relative + t)| <= threshold``, the definition
-    of the row's ``inlier_fraction``); the fitted ``scale``, ``shift`` (the ``calibrations`` row;
-    NaN on fallback), the teacher's ``true_scale``, ``true_shift`` (NaN where it is not affine
-    in this space), ``threshold``, ``n_valid`` (pixels sampled from), ``space`` and ``unit``.
-    """
-    from rsd.calib.spaces import SPACES
-
-    fit_space = SPACES[result.space]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        valid = np.isfinite(relative) & np.isfinite(metric) & (metric > 0)
-    index = np.flatnonzero(valid)
-    if index.size > SCATTER_PIXELS:
-        index = np.sort(np.random.default_rng(seed).choice(index, SCATTER_PIXELS, replace=False))
-    rel = relative.ravel()[index].astype(np.float64)
-    target = fit_space.to_target(metric.ravel()[index].astype(np.float64))
-    support = (
-        result.support.ravel()[index] if result.support is not None else np.zeros(index.size, bool)
-    )
-    nan = float("nan")
-    scale = nan if result.scale is None else float(result.scale)
-    shift = nan if result.shift is None else float(result.shift)
-    threshold = nan if result.threshold is None else float(result.threshold)
-    inlier = support & (np.abs(target - (scale * rel + shift)) <= threshold)
-    true_scale, true_shift = _true_map(truth, result.space)
-    return {
-        "metric": target.astype(np.float32), "relative": rel.astype(np.float32),
-        "support": support.astype(bool), "inlier": inlier.astype(bool),
-        "scale": np.float64(scale), "shift": np.float64(shift),
-        "true_scale": np.float64(nan if true_scale is None else true_scale),
-        "true_shift": np.float64(nan if true_shift is None else true_shift),
-        "threshold": np.float64(threshold), "n_valid": np.int64(np.count_nonzero(valid)),
-        "space": np.str_(result.space), "unit": np.str_(fit_space.unit),
-    }  # fmt: skip
-
-
-# -- evaluation ------------------------------------------------------------------------------------
-def _regions(
-    gt: NDArray[np.float32],
-    semantics: NDArray[np.uint8],
-    classes: Iterable[str],
-    bands: Iterable[Sequence[float]],
-    clean: NDArray[np.bool_] | None = None,
-) -> list[tuple[str, NDArray[np.bool_] | None]]:
-    from rsd.classes import CLASS_NAMES
-
-    ids = {name: cid for cid, name in CLASS_NAMES.items()}
-    out: list[tuple[str, NDArray[np.bool_] | None]] = [("all", None)]
-    if (
-        clean is not None
-    ):  # pixels the relative teacher did not corrupt: robustness without the damage
-        out.append(("clean", clean))
-    out += [(f"class:{name}", semantics == ids[name]) for name in classes]
-    for lo, hi in bands:
-        out.append((f"band:{lo:g}-{hi:g}", (gt >= lo) & (gt < hi)))
-    return out
-
-
-Regions = dict[str, list[tuple[str, NDArray[np.bool_] | None]]]
-
-
-def region_masks(
-    gts: Mapping[str, NDArray[np.float32]],
-    semantics: NDArray[np.uint8],
-    *,
-    params: Mapping[str, Any],
-    clean: NDArray[np.bool_] | None = None,
-) -> Regions:
-    """The scored regions of each ground truth, ``{gt: [(region, mask or None), ...]}``: ``all``,
-    ``clean`` (with ``clean``), and for ``params["breakdown_gt"]`` the classes and distance bands."""
-    out = {}
-    for gt_name, gt in gts.items():
-        regions = _regions(gt, semantics, params["classes"], params["bands"], clean)
-        if gt_name not in params["breakdown_gt"]:
-            regions = regions[: 1 if clean is None else 2]
-        out[gt_name] = regions
-    return out
-
-
-def score_regions(
-    pred: NDArray[np.floating],
-    gts: Mapping[str, NDArray[np.float32]],
-    regions: Regions,
-    *,
-    identity: Mapping[str, Any],
-    params: Mapping[str, Any],
-) -> list[dict[str, Any]]:
-    """Metric rows of one prediction against the ground truths ``gts`` over their ``regions``
-    (:func:`region_masks`, built once per frame). Undefined metrics (no valid pixel) are NULL."""
-    from rsd.metrics import EmptyFrameWarning, compute
-
-    keep = set(params["metrics"])
-    rows = []
-    for gt_name, gt_regions in regions.items():
-        gt = gts[gt_name]
-        for region, mask in gt_regions:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", EmptyFrameWarning)
-                values = compute(pred, gt, crop=params["crop"], mask=mask)
-            for metric, value in values.items():
-                if metric not in keep:
-                    continue
-                v = float(value)
-                rows.append({**identity, "gt": gt_name, "region": region, "metric": metric,
-                             "value": None if math.isnan(v) else v})  # fmt: skip
-    return rows
-
-
-def score_prediction(
-    pred: NDArray[np.floating],
-    gts: Mapping[str, NDArray[np.float32]],
-    semantics: NDArray[np.uint8],
-    *,
-    identity: Mapping[str, Any],
-    params: Mapping[str, Any],
-    clean: NDArray[np.bool_] | None = None,
-) -> list[dict[str, Any]]:
-    """Metric rows of one prediction against every ground truth, overall and per region.
-
-    ``identity`` fills the rows' frame_id, subject, method, space, fit_region, outlier_model,
-    outlier_rate. With ``clean`` (pixels that are not relative-teacher outliers), a ``clean`` region
-    is scored for every ground truth. Undefined metrics (no valid pixel in a region) are NULL.
-    """
-    regions = region_masks(gts, semantics, params=params, clean=clean)
-    return score_regions(pred, gts, regions, identity=identity, params=params)
-
-
-def _ground_truths(
-    ctx: StageContext, drive: Any, index: int, names: Sequence[str], sensors: Sequence[Path]
-) -> dict[str, NDArray[np.float32]]:
-    out = {}
-    for name in names:
-        if name == "exact":
-            out[name] = np.asarray(drive.read_depth(index), dtype=np.float32)
-        else:
-            mode = name[len("lidar_") :]
-            (folder,) = sensors
-            out[name] = _load(folder / f"lidar_{mode}.npy")
-    return out
-
-
-def _oracle(relative: NDArray[np.float32], truth: Mapping[str, Any]) -> NDArray[np.float32]:
-    """The relative teacher mapped through the inverse of its true affine map (0 where not positive)."""
-    target = relative.astype(np.float64) * float(truth["scale"]) + float(truth["shift"])
-    if truth["space"] == "disparity":
-        with np.errstate(divide="ignore"):
-            target = np.where(target > 0, 1.0 / np.where(target > 0, target, 1.0), 0.0)
-    return np.where(np.isfinite(target) & (target > 0), target, 0.0).astype(np.float32)
-
-
-def evaluate_prediction(ctx: StageContext) -> Rows:
-    """Metric rows of one prediction (pseudo-label, metric teacher, or relative-teacher oracle)."""
-    p = ctx.params
-    pred_dir = ctx.input("prediction")
-    space = p["space"]
-    if p["subject"] == "pseudo_label":
-        pred = _load(pred_dir / "label.npy")
-    elif p["subject"] == "teacher_metric":
-        pred = _load(pred_dir / "metric.npy")
-    else:
-        truth = json.loads((pred_dir / "truth.json").read_text(encoding="utf-8"))
-        if truth.get("scale") is None:  # a teacher without a known true map has no oracle
-            return {"metrics": []}
-        pred = _oracle(_load(pred_dir / "relative.npy"), truth)
-        space = truth["space"]
-    drive = _drive(ctx.input("render"))
-    sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
-    gts = _ground_truths(ctx, drive, p["index"], p["gt"], sensors)
-    identity = {
-        "frame_id": p["frame_id"], "subject": p["subject"], "method": p["method"], "space": space,
-        "fit_region": p.get("fit_region", "-"),
-        "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
-    }  # fmt: skip
-    clean = None
-    if p["outlier_model"] != "none" and "relative" in ctx.spec.input_dirs:
-        clean = ~_load(ctx.input("relative") / "outliers.npy")
-    rows = score_prediction(
-        pred, gts, drive.read_semantics(p["index"]), identity=identity, params=p, clean=clean
-    )
-    return {"metrics": rows}
-
-
-# -- student ---------------------------------------------------------------------------------------
-def train_student(ctx: StageContext) -> Rows:
-    """Train a student on the train frames' labels (resuming from its checkpoint) and score it on
-    the test frames against every ground truth; its predictions on the preview test frames
-    (``params["previews"]``) are artifacts of kind ``student:<label source>:<space>``."""
-    p = ctx.params
-    with torch_threads(p["threads"]):  # training and prediction: the suite's thread count
-        return _train_and_score(ctx, p)
-
-
-def _train_and_score(ctx: StageContext, p: Mapping[str, Any]) -> Rows:
-    from rsd.student.data import StudentSample
-    from rsd.student.prediction import predict
-    from rsd.student.training import train
-
-    drives = {(r, s): _drive(path) for (r, s), path in zip(p["drives"], ctx.inputs("renders"))}
-    labels = ctx.inputs("labels") if "labels" in ctx.spec.input_dirs else None
-    samples = []
-    for j, (recipe, seed, index, frame_id) in enumerate(p["train"]):
-        drive = drives[(recipe, seed)]
-        label = (
-            drive.read_depth(index)
-            if labels is None
-            else _load(labels[j] / p.get("label_file", "label.npy"))
-        )
-        samples.append(
-            StudentSample(
-                rgb=drive.read_rgb(index), label=np.asarray(label, np.float32), name=frame_id
-            )
-        )
-    start = time.perf_counter()
-    result = train(
-        samples, ctx.out / "run", config=student_config(p), resume=True, show_progress=False,
-        threads=p["threads"], data_description={"label_source": p["label_source"], "frames": len(samples)},
-    )  # fmt: skip
-    train_s = time.perf_counter() - start
-    sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
-    metrics: list[dict[str, Any]] = []
-    artifacts: list[dict[str, Any]] = []
-    previews = set(p.get("previews", ()))
-    for j, (recipe, seed, index, frame_id) in enumerate(p["test"]):
-        drive = drives[(recipe, seed)]
-        pred = predict(result.model, drive.read_rgb(index))
-        if frame_id in previews:  # the report's Fig. 3-style panel: the student's prediction
-            relative = f"predictions/{j:06d}.npy"
-            (ctx.out / "predictions").mkdir(parents=True, exist_ok=True)
-            _save(ctx.out / relative, np.asarray(pred, dtype=np.float32))
-            kind = f"student:{p['label_source']}:{p['space']}"
-            artifacts.append(
-                _artifact(ctx, frame_id, kind, relative, (p["outlier_model"], p["outlier_rate"]))
-            )
-        gts = _ground_truths(ctx, drive, index, p["gt"], sensors[j : j + 1])
-        identity = {
-            "frame_id": frame_id, "subject": "student", "method": p["label_source"], "space": p["space"],
-            "fit_region": p.get("fit_region", "-"),
-            "outlier_model": p["outlier_model"], "outlier_rate": p["outlier_rate"],
-        }  # fmt: skip
-        metrics += score_prediction(
-            np.asarray(pred), gts, drive.read_semantics(index), identity=identity, params=p
-        )
-    _drop_train_states(ctx.out / "run")
-    return {
-        "students": [student_row(ctx, result.model, n_train=len(samples), train_s=train_s)],
-        "metrics": metrics, "artifacts": artifacts,
-    }  # fmt: skip
-
-
-def _drop_train_states(run: Path) -> None:
-    """Delete a finished run's training states (``last.pt``, ``best.pt``: weights + optimizer, 3×
-    ``model.pt``): a done cache entry is never resumed, and the report reads ``model.pt`` only."""
-    if (run / "model.pt").is_file():
-        for name in ("last.pt", "best.pt"):
-            (run / name).unlink(missing_ok=True)
-
-
-def student_config(p: Mapping[str, Any]) -> Any:
-    """The :class:`~rsd.student.config.TrainConfig` of a student task: its preset, overrides and seed."""
-    from rsd.student.config import get_preset
-
-    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in p["overrides"].items()}
-    return get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
-
-
-def student_row(
-    ctx: StageContext, model: Any, *, n_train: int, train_s: float, dataset: str = "synthetic"
-) -> dict[str, Any]:
-    """The ``students`` row of a trained student task (``dataset``: the frames it trained on)."""
-    from rsd.student.model import count_parameters
-
-    p = ctx.params
-    return {
-        "student_id": names.student_id(p["label_source"], p["space"], p["preset"], dataset=dataset), "dataset": dataset,
-        "label_source": p["label_source"],
-        "space": p["space"], "preset": p["preset"], "status": "done", "train_s": train_s,
-        "n_train": n_train, "n_params": count_parameters(model), "run_dir": ctx.artifact_path("run"),
-        "error": None,
-    }  # fmt: skip

@@ -2,7 +2,8 @@
 
 One place for what the bench runner writes and the report reads besides the table layout of
 ``schema.sql``: the store's file name and schema version, the stage order, the formats of the
-frame and student ids, and the datasets a row can belong to. Nothing here imports the rest of
+frame and student ids, the region names of ``metrics.region`` and the datasets a row can belong
+to. Nothing here imports the rest of
 rsd beyond :mod:`rsd._validate`.
 """
 
@@ -11,11 +12,15 @@ from __future__ import annotations
 from rsd._validate import check_choice
 
 __all__ = [
+    "BAND_PREFIX",
+    "BIN_PREFIX",
     "DATASETS",
     "LOCK_NAME",
     "SCHEMA_VERSION",
     "STAGES",
     "STORE_NAME",
+    "distance_edges",
+    "distance_region",
     "frame_id",
     "student_id",
     "table_order",
@@ -54,6 +59,39 @@ STAGES: tuple[str, ...] = (
 
 #: Datasets of ``frames.dataset`` and ``students.dataset``: rendered frames or real KITTI frames.
 DATASETS: tuple[str, ...] = ("synthetic", "kitti")
+
+
+#: ``metrics.region`` of a distance band of the suite's ``evaluation.bands`` (every metric):
+#: ``band:<lo>-<hi>``, metres of ground-truth depth.
+BAND_PREFIX = "band:"
+#: ``metrics.region`` of a bin of the error-vs-distance curve (``evaluation.curve_bin_m``;
+#: abs_rel only): ``bin:<lo>-<hi>``. The other regions are ``all``, ``clean`` and ``class:<name>``.
+BIN_PREFIX = "bin:"
+
+
+def distance_region(prefix: str, lo: float, hi: float) -> str:
+    """The region name of ground-truth depths in ``[lo, hi)`` m (:data:`BAND_PREFIX` or
+    :data:`BIN_PREFIX`).
+
+    >>> distance_region(BIN_PREFIX, 2.0, 4.0)
+    'bin:2-4'
+    """
+    return f"{prefix}{lo:g}-{hi:g}"
+
+
+def distance_edges(region: str) -> tuple[float, float] | None:
+    """``(lo, hi)`` in metres of a :func:`distance_region` name, None for any other region.
+
+    >>> distance_edges("band:10-20"), distance_edges("class:road")
+    ((10.0, 20.0), None)
+    """
+    if not region.startswith((BAND_PREFIX, BIN_PREFIX)):
+        return None
+    try:
+        lo, hi = region.split(":", 1)[1].split("-", 1)
+        return float(lo), float(hi)
+    except ValueError:
+        return None
 
 
 def frame_id(recipe: str, seed: int, index: int) -> str:

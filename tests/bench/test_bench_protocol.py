@@ -100,7 +100,7 @@ def test_the_oracle_has_zero_fit_error() -> None:
     """The relative teacher's true map scores 0 fit error, and a perfect fit recovers it."""
     import numpy as np
 
-    from rsd.bench.stages import _oracle
+    from rsd.bench.scoring import oracle_prediction as _oracle
     from rsd.calib import calibrate
     from rsd.metrics import compute
     from rsd.teachers.relative import RELATIVE_PRESETS, emulate_relative
