@@ -179,12 +179,14 @@ def plan_shape(plan: Plan) -> PlanShape:
 
 def _metric_rows(p: Mapping[str, Any]) -> int:
     """Metric rows a fused task records: per scored prediction, ground truth and region, each metric."""
-    regions = 0
+    regions = bins = 0
+    curve = p.get("curve") if "abs_rel" in p["metrics"] else None
     for gt in p["gt"]:
         regions += 1 + (p["outlier_model"] != "none")  # all (+ clean)
         if gt in p["breakdown_gt"]:
             regions += len(p["classes"]) + len(p["bands"])
-    return (len(p["fits"]) + 1) * regions * len(p["metrics"])
+            bins += round(curve[1] / curve[0]) if curve else 0  # one abs_rel row per bin
+    return (len(p["fits"]) + 1) * (regions * len(p["metrics"]) + bins)
 
 
 def _model_cpu(shape: PlanShape) -> dict[str, float]:

@@ -58,9 +58,9 @@ STAGE_VERSIONS: dict[str, str] = {
     "render": "1",
     "sensors": "2",
     "teachers": "3",
-    "pseudo_labels": "5",  # 5: calibration-scatter artifacts (scatter:<method>:<space>) of the preview frames
-    "evaluation": "2",
-    "student": "4",  # 2: students.dataset; 3: labels from the fused task, training states dropped when done; 4: predictions on the preview test frames (artifacts)
+    "pseudo_labels": "6",  # 5: calibration-scatter artifacts (scatter:<method>:<space>) of the preview frames; 6: bin:<lo>-<hi> AbsRel rows (evaluation.curve_bin_m)
+    "evaluation": "3",  # 3: bin:<lo>-<hi> AbsRel rows
+    "student": "5",  # 2: students.dataset; 3: labels from the fused task, training states dropped when done; 4: predictions on the preview test frames (artifacts); 5: bin:<lo>-<hi> AbsRel rows
     "report": "1",
 }
 
@@ -171,7 +171,7 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
     ev = suite.evaluation
     previews = preview_frames(suite)
     settings = suite.outlier_settings()
-    eval_params = {
+    eval_params: dict[str, Any] = {
         "gt": list(ev.gt),
         "metrics": list(ev.metrics),
         "crop": ev.crop,
@@ -179,6 +179,8 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
         "bands": [list(b) for b in ev.bands],
         "breakdown_gt": list(ev.breakdown_gt),
     }
+    if ev.curve_bin_m is not None:  # the distance curve's bins (rsd.bench.scoring)
+        eval_params["curve"] = [ev.curve_bin_m, ev.curve_max_m]
 
     def eval_at(s: OutlierSetting) -> dict[str, Any]:
         if s.model == "none" or ev.breakdown_all_outliers:

@@ -77,7 +77,7 @@ CREATE TABLE IF NOT EXISTS metrics (
     outlier_model TEXT NOT NULL,
     outlier_rate  REAL NOT NULL,
     gt            TEXT NOT NULL,         -- exact | lidar_raw | lidar_annotated
-    region        TEXT NOT NULL,         -- all | clean (not a relative-teacher outlier) | class:<name> | band:<lo>-<hi>
+    region        TEXT NOT NULL,         -- all | clean (not a relative-teacher outlier) | class:<name> | band:<lo>-<hi> | bin:<lo>-<hi> (abs_rel)
     metric        TEXT NOT NULL,         -- d1 d2 d3 abs_rel sq_rel rmse rmse_log log10 silog n_valid
     value         REAL,                  -- NULL when undefined (no valid pixels)
     task_key      TEXT,                  -- the tasks row that wrote it (added; for pruning)

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from rsd.bench.cost import _metric_rows
 from rsd.bench.plan import build_plan
 from rsd.bench.runner import run_suite
 from rsd.bench.stages import evaluate_prediction, make_pseudo_label, run_relative_teacher
@@ -22,6 +23,7 @@ def _fit_regions_suite(tiny_suite: Suite) -> Suite:
     data = tiny_suite.to_dict()
     del data["student"]
     data["calibration"]["fit_regions"] = ["uncapped", "eval"]  # the oracle region reads the render
+    data["evaluation"]["curve_bin_m"] = 10.0  # the distance curve's bin:<lo>-<hi> rows too
     return suite_from_dict(data, source="tiny, two fit regions")
 
 
@@ -55,7 +57,7 @@ def _unfused_rows(
     spec = TaskSpec(Task("k", "pseudo_labels", "", "", label_params), "", "", label_dirs)
     (cal,) = make_pseudo_label(StageContext(spec, out))["calibrations"]
     eval_params = {
-        **{k: p[k] for k in ("frame_id", "index", "gt", "metrics", "crop", "classes", "bands", "breakdown_gt",
+        **{k: p[k] for k in ("frame_id", "index", "gt", "metrics", "crop", "classes", "bands", "breakdown_gt", "curve",
                             "outlier_model", "outlier_rate")},
         "subject": "pseudo_label", "method": method, "space": space,
         "fit_region": region if method != "baseline" else "-",
@@ -98,7 +100,7 @@ def test_fused_rows_equal_the_unfused_path(
             dirs["relative"] = _unfused_relative(task, dirs, tmp_path / f"{task.key}-relative")
             p = task.params
             oracle = {**{k: p[k] for k in ("frame_id", "index", "gt", "metrics", "crop", "classes", "bands",
-                                          "breakdown_gt", "outlier_model", "outlier_rate")},
+                                          "breakdown_gt", "curve", "outlier_model", "outlier_rate")},
                       "subject": "teacher_relative", "method": "oracle", "space": "disparity", "fit_region": "-"}  # fmt: skip
             spec = TaskSpec(Task("k", "evaluation", "", "", oracle), "", "",
                             {"render": dirs["render"], "sensors": dirs["sensors"], "prediction": dirs["relative"],
@@ -152,3 +154,13 @@ def test_fused_rows_equal_the_unfused_path(
             "WHERE subject = 'teacher_relative'"
         )[0][0]
         assert n_oracle == len(fused)
+        n_bins = store.query("SELECT COUNT(*) FROM metrics WHERE region LIKE 'bin:%'")[0][0]
+        assert n_bins > 0  # the curve is scored, and fused and unfused agree on it above
+        for task in fused:  # the cost model's row count is what a fused task stores
+            p = task.params
+            stored = store.query(
+                "SELECT COUNT(*) FROM metrics WHERE frame_id = ? AND outlier_model = ? AND outlier_rate = ? "
+                "AND subject IN ('pseudo_label', 'teacher_relative')",
+                (p["frame_id"], p["outlier_model"], p["outlier_rate"]),
+            )[0][0]
+            assert stored == _metric_rows(p)

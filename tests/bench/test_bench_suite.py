@@ -100,6 +100,24 @@ def test_round_trip_through_the_stored_config() -> None:
     assert again.content_hash == suite.content_hash
 
 
+def test_distance_curve_option_reaches_the_scoring_tasks() -> None:
+    quick = load_suite("quick")  # the packaged suites draw the curve
+    assert (quick.evaluation.curve_bin_m, quick.evaluation.curve_max_m) == (2.0, 80.0)
+    data = tiny_data()
+    plain = suite_from_dict(copy.deepcopy(data), source="tiny")
+    assert plain.evaluation.curve_bin_m is None  # off unless asked for: old suites keep their hash
+    assert "curve_bin_m" not in plain.to_dict()["evaluation"]
+    data["evaluation"].update(curve_bin_m=2.5, curve_max_m=40)
+    suite = suite_from_dict(data, source="tiny")
+    again = suite_from_dict(suite.to_dict(), source="stored")
+    assert again.evaluation == suite.evaluation and again.content_hash == suite.content_hash
+    assert suite.content_hash != plain.content_hash
+    plan = build_plan(suite)
+    scoring = [t for t in plan.tasks if t.stage in ("pseudo_labels", "evaluation", "student")]
+    assert scoring and {tuple(t.params["curve"]) for t in scoring} == {(2.5, 40.0)}
+    assert all("curve" not in t.params for t in build_plan(plain).tasks)
+
+
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
@@ -155,6 +173,34 @@ def test_round_trip_through_the_stored_config() -> None:
         (
             lambda d: d["evaluation"].update(bands=[[20, 10]]),
             r"evaluation\.bands\[0\]': expected 0 <= low < high",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_bin_m=0),
+            r"tiny\.toml: field 'evaluation\.curve_bin_m': 0 is outside the allowed range \(0, inf\]",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_bin_m="2 m"),
+            r"field 'evaluation\.curve_bin_m': expected float, got str",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_bin_m=2.0, curve_max_m=81),
+            r"field 'evaluation\.curve_max_m': expected a whole number of 2 m bins, got 81 m",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_bin_m=2.0, curve_max_m=1.0),
+            r"field 'evaluation\.curve_max_m': 1\.0 is outside the allowed range \[2, inf\]",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_bin_m=0.1),
+            r"field 'evaluation\.curve_bin_m': 80 m / 0\.1 m is 800 bins; at most 200",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_bin_m=2.0, metrics=["rmse"]),
+            r"field 'evaluation\.curve_bin_m': the curve is AbsRel per bin: add 'abs_rel'",
+        ),
+        (
+            lambda d: d["evaluation"].update(curve_max_m=60.0),
+            r"field 'evaluation\.curve_max_m': given without 'evaluation\.curve_bin_m'",
         ),
         (lambda d: d["drives"][0].update(split="val"), r"drives\[0\]\.split.*known: train, test"),
         (lambda d: d["drives"][1].update(seeds=[0]), r"drive urban/s0 is already listed"),

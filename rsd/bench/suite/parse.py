@@ -205,10 +205,12 @@ def suite_from_dict(data: Mapping[str, Any], *, source: str = "<suite>") -> Suit
         name="field 'evaluation.breakdown_outliers'",
         source=source,
     )
+    curve_bin, curve_max = _parse_curve(eval_t, metric_names)
     eval_t.finish()
     evaluation = EvaluationSpec(
-        gt, metric_names, crop, classes, bands, breakdown_gt, breakdown_outliers == "all"
-    )
+        gt, metric_names, crop, classes, bands, breakdown_gt, breakdown_outliers == "all",
+        curve_bin_m=curve_bin, curve_max_m=curve_max,
+    )  # fmt: skip
 
     art_t = root.table("artifacts")
     art_frames = read_int(art_t, "frames", 2, low=0)
@@ -313,6 +315,45 @@ def _parse_bands(value: list[Any], source: str) -> tuple[tuple[float, float], ..
             raise RsdInputError(f"{where(source, key)}expected 0 <= low < high, got {b!r}")
         bands.append((lo, hi))
     return tuple(bands)
+
+
+#: At most this many bins in the error-vs-distance curve (rows per prediction and ground truth).
+MAX_CURVE_BINS = 200
+
+
+def _parse_curve(t: Table, metrics: tuple[str, ...]) -> tuple[float | None, float]:
+    """``evaluation.curve_bin_m`` (None: no curve) and ``curve_max_m``, metres, checked."""
+    raw_bin = t.get("curve_bin_m", None, kind=float)
+    raw_max = t.get("curve_max_m", 80.0, kind=float)
+    if raw_bin is None:
+        if "curve_max_m" in t.data:
+            raise RsdInputError(
+                f"{where(t.source, t.key('curve_max_m'))}given without 'evaluation.curve_bin_m'"
+            )
+        return None, float(raw_max)
+    check_range(
+        raw_bin, name=f"field {t.key('curve_bin_m')!r}", low=0.0, low_open=True, source=t.source
+    )
+    bin_m = float(raw_bin)
+    check_range(raw_max, name=f"field {t.key('curve_max_m')!r}", low=bin_m, source=t.source)
+    max_m = float(raw_max)
+    n = max_m / bin_m
+    if abs(n - round(n)) > 1e-9 * n:
+        raise RsdInputError(
+            f"{where(t.source, t.key('curve_max_m'))}expected a whole number of {bin_m:g} m bins, "
+            f"got {max_m:g} m ({n:.3g} bins)"
+        )
+    if round(n) > MAX_CURVE_BINS:
+        raise RsdInputError(
+            f"{where(t.source, t.key('curve_bin_m'))}{max_m:g} m / {bin_m:g} m is {round(n)} bins; "
+            f"at most {MAX_CURVE_BINS} (each is a metric row per prediction and frame)"
+        )
+    if "abs_rel" not in metrics:
+        raise RsdInputError(
+            f"{where(t.source, t.key('curve_bin_m'))}the curve is AbsRel per bin: "
+            "add 'abs_rel' to evaluation.metrics or remove curve_bin_m"
+        )
+    return bin_m, max_m
 
 
 def _parse_student(

@@ -122,6 +122,11 @@ class EvaluationSpec:
     #: Breakdowns at every outlier setting, or only at the clean one (they cost most of the
     #: evaluation time).
     breakdown_all_outliers: bool = False
+    #: Width (m) of the bins of the error-vs-distance curve: AbsRel per bin of ground-truth depth
+    #: (regions ``bin:<lo>-<hi>``) for the ``breakdown_gt`` ground truths; None = no curve.
+    curve_bin_m: float | None = None
+    #: The curve's bins cover ``[0, curve_max_m)`` m (a whole number of bins).
+    curve_max_m: float = 80.0
 
 
 @dataclass(frozen=True)
@@ -260,6 +265,9 @@ class Suite:
                 "outliers": "all" if self.artifacts.all_outliers else "none",
             },
         }
+        if self.evaluation.curve_bin_m is not None:  # absent: the hash of a suite without a curve
+            d["evaluation"]["curve_bin_m"] = self.evaluation.curve_bin_m
+            d["evaluation"]["curve_max_m"] = self.evaluation.curve_max_m
         if self.kitti is not None:
             k = self.kitti
             d["kitti"] = {

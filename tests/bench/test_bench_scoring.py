@@ -1,0 +1,75 @@
+"""The distance curve's ``bin:<lo>-<hi>`` rows of rsd.bench.scoring: AbsRel per bin of
+ground-truth depth, each bin the value rsd.metrics.compute gives with that bin as the mask."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+import pytest
+
+from rsd.bench.cost import _metric_rows
+from rsd.bench.scoring import curve_edges, score_prediction
+from rsd.metrics import EmptyFrameWarning, compute
+from rsd.results.names import distance_edges
+from tests.factories import road_depth, sparse_lidar
+
+PARAMS: dict[str, Any] = {
+    "metrics": ["abs_rel", "rmse"], "crop": "garg", "classes": ["road"], "bands": [[0, 20], [20, 80]],
+    "breakdown_gt": ["exact"], "curve": [2.0, 80.0],
+}  # fmt: skip
+IDENTITY = {"frame_id": "f", "subject": "pseudo_label", "method": "mse", "space": "depth"}
+
+
+def _frame() -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
+    exact = road_depth((96, 320), seed=3)
+    gts = {"exact": exact, "lidar_raw": sparse_lidar(exact, density=0.2, seed=4)}
+    pred = (exact * np.random.default_rng(5).uniform(0.8, 1.3, exact.shape)).astype(np.float32)
+    semantics = np.full(exact.shape, 1, np.uint8)
+    return pred, gts, semantics
+
+
+def test_bin_rows_equal_compute_with_the_bin_mask() -> None:
+    pred, gts, semantics = _frame()
+    rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=PARAMS)
+    bins = [r for r in rows if r["region"].startswith("bin:")]
+    assert len(bins) == 40  # 0-80 m in 2 m bins, for the breakdown ground truth only
+    assert {r["gt"] for r in bins} == {"exact"} and {r["metric"] for r in bins} == {"abs_rel"}
+    assert [r["region"] for r in bins[:3]] == ["bin:0-2", "bin:2-4", "bin:4-6"]
+    exact = gts["exact"]
+    n_empty = 0
+    for r in bins:
+        assert r.items() >= IDENTITY.items()
+        edges = distance_edges(r["region"])
+        assert edges is not None
+        lo, hi = edges
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EmptyFrameWarning)
+            want = compute(pred, exact, crop="garg", mask=(exact >= lo) & (exact < hi))
+        if want["n_valid"] == 0:
+            assert r["value"] is None  # an empty bin is NULL like an empty region
+            n_empty += 1
+        else:
+            assert r["value"] == pytest.approx(want["abs_rel"], abs=1e-6)
+    assert 0 < n_empty < 40  # the road reaches some bins and not others
+
+
+def test_no_curve_without_abs_rel_or_without_the_option() -> None:
+    pred, gts, semantics = _frame()
+    for params in ({**PARAMS, "metrics": ["rmse"]}, {k: v for k, v in PARAMS.items() if k != "curve"},
+                   {**PARAMS, "breakdown_gt": []}):  # fmt: skip
+        rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=params)
+        assert rows and not [r for r in rows if r["region"].startswith("bin:")]
+
+
+def test_the_cost_model_counts_the_bin_rows() -> None:
+    pred, gts, semantics = _frame()
+    rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=PARAMS)
+    task = {**PARAMS, "gt": list(gts), "fits": [], "outlier_model": "none"}  # the oracle only
+    assert _metric_rows(task) == len(rows)
+
+
+def test_curve_edges_are_whole_bins() -> None:
+    assert curve_edges(2.0, 80.0).tolist() == [2.0 * k for k in range(41)]
+    assert len(curve_edges(0.5, 3.0)) == 7
