@@ -116,6 +116,7 @@ def make_results_store(  # type: ignore[no-untyped-def]
     outlier_rates=(0.1, 0.3, 0.6),
     classes=("road", "vehicle", "glass"),
     bands=((0, 10), (10, 30), (30, 80)),
+    curve_bins: int = 0,
     students=("baseline", "masked_ransac"),
     artifact_frames: int = 3,
     failed_frames=(),
@@ -135,7 +136,10 @@ def make_results_store(  # type: ignore[no-untyped-def]
     depth and LiDAR disagree on their ranking). Class 'glass' is NULL (undefined) on frame 0.
     Frames in ``failed_frames`` (indices) get a failed pseudo_labels task, failed calibrations
     and no non-baseline metric rows. ``configured_methods`` (default: ``methods``) is what the
-    run's config names. Returns the results directory as a Path.
+    run's config names. With ``curve_bins`` n, the exact-depth pseudo-label rows include the
+    distance curve: abs_rel in regions ``bin:0-2`` ... ``bin:<2n-2>-<2n>`` equal to
+    AbsRel·(0.6 + 0.03·k) in bin k, NULL in bin 0 on every frame and in the last two bins on
+    frame 0. Returns the results directory as a Path.
     """
     import json
     import sqlite3
@@ -284,6 +288,15 @@ def make_results_store(  # type: ignore[no-untyped-def]
                         regions += [
                             (f"band:{lo}-{hi}", 0.8 + 0.2 * k) for k, (lo, hi) in enumerate(bands)
                         ]
+                        if gt == "exact":
+                            for k in range(curve_bins):
+                                undefined = k == 0 or (i == 0 and k >= curve_bins - 2)
+                                metrics_rows.append(
+                                    (fid, "pseudo_label", method, space,
+                                     "-" if method == "baseline" else "uncapped", model, rate, gt,
+                                     f"bin:{2 * k}-{2 * k + 2}", "abs_rel",
+                                     None if undefined else ar_gt * (0.6 + 0.03 * k))
+                                )  # fmt: skip
                         for region, mult in regions:
                             for metric, v in values(ar_gt * mult).items():
                                 undefined = region == "class:glass" and i == 0

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from rsd.bench._stage_io import Rows, load_npy, rendered_drive
 from rsd.bench.tasks import StageContext
-from rsd.results.names import BAND_PREFIX, BIN_PREFIX, distance_region
+from rsd.results.names import BAND_PREFIX, BIN_PREFIX, CURVE_METRIC, distance_region
 
 __all__ = [
     "CURVE_METRIC",
@@ -36,9 +36,6 @@ __all__ = [
     "score_prediction",
     "score_regions",
 ]
-
-#: The one metric of the distance curve's ``bin:`` rows (one metric bounds the row count).
-CURVE_METRIC = "abs_rel"
 
 #: The scored regions of each ground truth, ``{gt: [(region, mask or None), ...]}``.
 Regions = dict[str, list[tuple[str, NDArray[np.bool_] | None]]]

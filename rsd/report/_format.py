@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable
 
+from rsd.results.names import BAND_PREFIX, BIN_PREFIX, distance_edges
+
 __all__ = [
     "DEFAULT_METRICS",
     "GT_LABELS",
@@ -76,13 +78,11 @@ def gt_order(gts: Iterable[str]) -> list[str]:
 
 
 def region_sort_key(region: str) -> tuple[int, float, str]:
-    """Bands ``band:lo-hi`` sort by their lower edge; everything else by name."""
-    if region.startswith("band:"):
-        lo = region[5:].split("-", 1)[0]
-        try:
-            return (1, float(lo), region)
-        except ValueError:
-            return (1, math.inf, region)
+    """Bands ``band:lo-hi`` (and curve bins ``bin:lo-hi``) sort by their lower edge; everything
+    else by name."""
+    if region.startswith((BAND_PREFIX, BIN_PREFIX)):
+        edges = distance_edges(region)
+        return (1, math.inf if edges is None else edges[0], region)
     return (0, 0.0, region)
 
 

@@ -293,26 +293,45 @@ def calibration_error_figure(errors: Sequence[FitError]) -> MplFigure:
     return fig
 
 
+def _with_gaps(
+    pts: Sequence[tuple[float, float, Summary]],
+) -> list[tuple[float, float, float, float]]:
+    """``(x, mean, low, high)`` per distance region in order, x at the region's centre (an open
+    last band at 1.25 × its low edge), with a NaN point where a region is missing between two
+    others, so that a line and its band break there instead of bridging the gap."""
+    out: list[tuple[float, float, float, float]] = []
+    previous_hi = None
+    for lo, hi, s in sorted(pts, key=lambda p: p[0]):
+        if previous_hi is not None and lo > previous_hi:
+            out.append((previous_hi, math.nan, math.nan, math.nan))
+        x = (lo + hi) / 2 if math.isfinite(hi) else lo * 1.25
+        out.append((x, s.mean, s.low, s.high))
+        previous_hi = hi
+    return out
+
+
 def distance_figure(
     curves: Mapping[str, Sequence[tuple[float, float, Summary]]], *, metric: str, space: str
 ) -> MplFigure:
-    """``metric`` per distance bin of exact depth, one line per method (the paper's five bold
-    with their 95 % bootstrap band). ``curves`` maps a method to ``(low m, high m, summary)``
-    per bin; a point sits at the bin's centre and its bin is shaded on the x axis grid."""
+    """``metric`` per distance region of ground-truth depth, one line per method (the paper's
+    five bold with their 95 % bootstrap band, other estimators thin, the colour and marker of
+    :func:`method_styles`). ``curves`` maps a method to ``(low m, high m, summary)`` per region
+    (the curve's bins or the stored bands); a point sits at the region's centre, and for a few
+    wide bands grey lines mark their edges."""
     styles = method_styles(curves)
     fig = MplFigure(figsize=(6.4, 3.9))
     ax = fig.subplots()
     edges: set[float] = set()
     for method in _plot_order(curves):
-        pts = sorted(curves[method], key=lambda p: p[0])
+        pts = _with_gaps(curves[method])
         st = styles[method]
-        x = [(lo + hi) / 2 if math.isfinite(hi) else lo * 1.25 for lo, hi, _ in pts]
-        edges |= {e for lo, hi, _ in pts for e in (lo, hi) if math.isfinite(e)}
+        edges |= {e for lo, hi, _ in curves[method] for e in (lo, hi) if math.isfinite(e)}
+        x = [p[0] for p in pts]
         ax.plot(
             x,
-            [s.mean for *_, s in pts],
+            [p[1] for p in pts],
             marker=st.marker,
-            ms=5 if st.emphasised else 3.5,
+            ms=(5 if st.emphasised else 3.5) if len(pts) <= 12 else (3.5 if st.emphasised else 2.5),
             lw=st.width,
             ls=st.line,
             color=st.colour,
@@ -321,18 +340,15 @@ def distance_figure(
         )
         if st.emphasised:
             ax.fill_between(
-                x,
-                [s.low for *_, s in pts],
-                [s.high for *_, s in pts],
-                color=st.colour,
-                alpha=0.12,
-                lw=0,
+                x, [p[2] for p in pts], [p[3] for p in pts], color=st.colour, alpha=0.12, lw=0
             )
-    for e in sorted(edges):
-        ax.axvline(e, color="0.85", lw=0.8, zorder=1)
-    ax.set_xlabel("exact depth (m); points at bin centres, grey lines at bin edges")
-    ax.set_ylabel(f"{metric_label(metric)} (no unit)")
+    if len(edges) <= 12:  # bands: their edges; many narrow bins would only hatch the plot
+        for e in sorted(edges):
+            ax.axvline(e, color="0.85", lw=0.8, zorder=1)
+    ax.set_xlabel("distance from camera [m]")
+    ax.set_ylabel(metric_label(metric).rstrip(" ↑↓"))
     ax.set_title(f"{metric_label(metric)} by distance, {space}-space fits", fontsize=9)
+    ax.set_xlim(left=0)
     ax.grid(alpha=0.3, axis="y")
     handles, labels = _legend_entries(np.array([ax]))
     _legend_below(fig, handles, labels)

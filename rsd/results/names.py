@@ -14,6 +14,7 @@ from rsd._validate import check_choice
 __all__ = [
     "BAND_PREFIX",
     "BIN_PREFIX",
+    "CURVE_METRIC",
     "DATASETS",
     "LOCK_NAME",
     "SCHEMA_VERSION",
@@ -67,6 +68,8 @@ BAND_PREFIX = "band:"
 #: ``metrics.region`` of a bin of the error-vs-distance curve (``evaluation.curve_bin_m``;
 #: abs_rel only): ``bin:<lo>-<hi>``. The other regions are ``all``, ``clean`` and ``class:<name>``.
 BIN_PREFIX = "bin:"
+#: The one metric of the ``bin:`` rows (one metric bounds the row count).
+CURVE_METRIC = "abs_rel"
 
 
 def distance_region(prefix: str, lo: float, hi: float) -> str:

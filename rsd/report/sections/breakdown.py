@@ -34,38 +34,35 @@ from rsd.report.tables import (
     region_table,
     summarize_series,
 )
+from rsd.results.names import BAND_PREFIX, BIN_PREFIX, CURVE_METRIC, distance_edges
 from rsd.results.reader import SeriesKey, Setting
 
 
 # -- breakdown by class and distance band ---------------------------------------------------------
 def _region_label(region: str) -> str:
     name = region.split(":", 1)[1]
-    return f"{name.replace('-', '–')} m" if region.startswith("band:") else name
+    return f"{name.replace('-', '–')} m" if region.startswith(BAND_PREFIX) else name
 
 
-def _band_edges(region: str) -> tuple[float, float] | None:
-    """``band:10-20`` → (10.0, 20.0); None for a name that is not two numbers."""
-    try:
-        lo, hi = region.split(":", 1)[1].split("-", 1)
-        return float(lo), float(hi)
-    except ValueError:
-        return None
+#: Curves: method -> [(low m, high m, mean and interval over frames), ...] in distance order.
+Curves = dict[str, list[tuple[float, float, Summary]]]
 
 
-def _distance_figure(
-    ctx: _Ctx,
+def distance_curves(
     series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
     *,
     gt: str,
     metric: str,
     rows: Sequence[RowKey],
-) -> list[Block]:
-    """Error vs distance: the paper's five methods in the headline fit space, per stored band."""
-    spaces = {r[1] for r in rows if r[0] != "baseline"}
-    space = PAPER_SPACE if PAPER_SPACE in spaces else (sorted(spaces)[0] if spaces else "-")
-    curves: dict[str, list[tuple[float, float, Summary]]] = {}
-    for key in series:
-        edges = _band_edges(key.region)
+    space: str,
+) -> Curves:
+    """The error-vs-distance curves of ``series`` (``bin:`` or ``band:`` regions): per method of
+    ``rows`` in fit space ``space`` (the baseline, the same in every space, once), the mean of
+    ``metric`` against ``gt`` over frames per distance region with its 95 % bootstrap interval
+    (:func:`rsd.report.stats.summarize`; a region no frame defines is left out)."""
+    curves: Curves = {}
+    for key in sorted(series, key=lambda k: (k.method, k.space, region_sort_key(k.region))):
+        edges = distance_edges(key.region)
         if key.gt != gt or key.metric != metric or edges is None:
             continue
         if (key.method, key.space) not in rows or (key.method != "baseline" and key.space != space):
@@ -77,18 +74,50 @@ def _distance_figure(
         s = summarize([v for _, v in series[key]])
         if s is not None:
             curves.setdefault(key.method, []).append((*edges, s))
+    return curves
+
+
+def _distance_figure(
+    ctx: _Ctx,
+    series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]],
+    *,
+    gt: str,
+    metric: str,
+    rows: Sequence[RowKey],
+    dataset: str,
+    setting: Setting,
+) -> list[Block]:
+    """Error vs distance: AbsRel per curve bin (``bin:`` rows) of every method in the headline
+    fit space, the paper's five emphasised; a store without bin rows (written before the curve
+    existed) gets the stored bands (``series``) of the paper's five instead."""
+    bins = ctx.res.metric_series(
+        subject="pseudo_label", dataset=dataset, metrics=[CURVE_METRIC], region=None,
+        region_prefix=BIN_PREFIX, setting=setting,
+    )  # fmt: skip
+    if bins:
+        series, rows, metric = bins, _rows_of(bins), CURVE_METRIC
+        gt = gt if gt in {k.gt for k in bins} else gt_order({k.gt for k in bins})[0]
+    spaces = {r[1] for r in rows if r[0] != "baseline"}
+    space = PAPER_SPACE if PAPER_SPACE in spaces else (sorted(spaces)[0] if spaces else "-")
+    curves = distance_curves(series, gt=gt, metric=metric, rows=rows, space=space)
     if not curves:
         return []
+    width = {hi - lo for pts in curves.values() for lo, hi, _ in pts}
+    what = (
+        f"per {min(width):g} m bin of ground-truth depth ({gt_label(gt)}), every method"
+        if bins
+        else f"per distance band of {gt_label(gt)} (the store holds no curve bins: bands only), "
+        "the paper's five methods"
+    )
     caption = (
-        f"{metric_label(metric)} against {gt_label(gt)} per distance band of exact depth (the bands "
-        "the store holds), the paper's five methods in "
-        f"{space}-space fits; bands: 95 % bootstrap intervals over frames."
+        f"{metric_label(metric)} against {gt_label(gt)} {what} in {space}-space fits, "
+        f"{_setting_label(setting)}; shaded: 95 % bootstrap intervals over frames (the paper's five)."
     )
     figure, _ = ctx.figure(
         "error-vs-distance",
         lambda: (figs.distance_figure(curves, metric=metric, space=space), None),
         caption,
-        key=(curves, metric, space),
+        key=(curves, metric, space, gt),
     )
     return [figure]
 
@@ -98,7 +127,10 @@ def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Se
     if setting is None:
         section.blocks.append(Note("No pseudo-label metrics, so no breakdown."))
         return section
-    for prefix, what in (("class:", "semantic class"), ("band:", "distance band (exact depth)")):
+    for prefix, what in (
+        ("class:", "semantic class"),
+        (BAND_PREFIX, "distance band (exact depth)"),
+    ):
         series = ctx.res.metric_series(
             subject="pseudo_label",
             dataset=dataset,
@@ -149,10 +181,11 @@ def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Se
                         anchor=_anchor("breakdown", prefix, gt, metric) + suffix,
                     )
         first = tables.pop(main, None)
-        if prefix == "band:":
+        if prefix == BAND_PREFIX:
             section.blocks += _distance_figure(
-                ctx, series, gt=main[0], metric=main[1], rows=paper_rows
-            )
+                ctx, series, gt=main[0], metric=main[1], rows=paper_rows, dataset=dataset,
+                setting=setting,
+            )  # fmt: skip
         if first is not None:
             section.blocks.append(first)
         if tables:
