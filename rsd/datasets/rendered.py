@@ -141,9 +141,15 @@ def _worker_init(
         import drjit as dr
 
         dr.set_thread_count(threads)
+    _set_worker(build_scene(recipe_from_dict(recipe_dict), seed, frames=frames), camera, max_depth,
+                integrator, root)  # fmt: skip
+
+
+def _set_worker(
+    scene: Scene, camera: dict[str, Any], max_depth: int, integrator: str, root: str
+) -> None:
     from rsd.render.frame import Renderer
 
-    scene = build_scene(recipe_from_dict(recipe_dict), seed, frames=frames)
     _WORKER["renderer"] = Renderer(
         scene, camera=Camera.from_dict(camera), max_depth=max_depth, integrator=integrator
     )
@@ -271,8 +277,8 @@ def render_drive(
         0,
         str(root),
     )
-    if workers == 1:
-        _worker_init(*init_args)
+    if workers == 1:  # this process: the scene built above, not a second build
+        _set_worker(scene, camera.to_dict(), int(max_depth), integrator, str(root))
         results: Iterator[tuple[int, float, str]] = (_worker_render((i, spp)) for i in todo)
         _collect(results, result, on_frame)
         _WORKER.clear()

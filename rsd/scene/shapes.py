@@ -7,6 +7,8 @@ deterministic constructors are used, so the same arguments give the same vertice
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import trimesh
 from numpy.typing import NDArray
@@ -34,9 +36,15 @@ def box(
 ) -> trimesh.Trimesh:
     """Axis-aligned box from corner ``lo`` to corner ``hi`` (metres)."""
     lo_a, hi_a = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
-    mesh = trimesh.creation.box(extents=hi_a - lo_a)
-    mesh.apply_translation((lo_a + hi_a) / 2)
-    return mesh
+    # trimesh.creation.box's vertices and faces, with its arithmetic ((unit - 0.5)·extents, then
+    # the centre added), without its per-call normal check: a scene has thousands of boxes.
+    vertices = (_UNIT_BOX_VERTICES - 0.5) * (hi_a - lo_a) + (lo_a + hi_a) / 2
+    return trimesh.Trimesh(vertices, _UNIT_BOX_FACES.copy(), process=False)
+
+
+_UNIT_BOX = trimesh.creation.box()
+_UNIT_BOX_VERTICES = np.asarray(_UNIT_BOX.vertices, dtype=np.float64) + 0.5  # corners in {0, 1}^3
+_UNIT_BOX_FACES = np.asarray(_UNIT_BOX.faces, dtype=np.int64)
 
 
 def cylinder(
@@ -48,7 +56,12 @@ def cylinder(
     sections: int = 12,
 ) -> trimesh.Trimesh:
     """Cylinder of ``radius`` from ``base`` along +``axis`` for ``height`` metres."""
-    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=sections)
+    unit_vertices, faces = _unit_cylinder(sections)
+    # trimesh.creation.cylinder(radius, height, sections) is this unit cylinder scaled, to the bit
+    # (tests/scene/test_shapes.py), without re-revolving its profile for every post and trunk.
+    mesh = trimesh.Trimesh(
+        unit_vertices * np.array([radius, radius, height]), faces.copy(), process=False
+    )
     mesh.apply_translation((0.0, 0.0, height / 2))
     if axis == "y":
         mesh.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, (1, 0, 0)))
@@ -56,6 +69,12 @@ def cylinder(
         mesh.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (0, 1, 0)))
     mesh.apply_translation(base)
     return mesh
+
+
+@functools.lru_cache(maxsize=8)
+def _unit_cylinder(sections: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    unit = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=sections)
+    return np.asarray(unit.vertices, dtype=np.float64), np.asarray(unit.faces, dtype=np.int64)
 
 
 def canopy(
