@@ -118,9 +118,23 @@ def _drive_reader(folder: str, stamp: float) -> Any:
 def _drive(folder: Path) -> Any:
     """The drive's reader, kept per process for the next task of the same drive: its scene and
     Mitsuba scene (seconds to build) are then built once per worker, not once per frame."""
+    return _drive_reader(str(folder), _stamp(folder))
+
+
+def _stamp(folder: Path) -> float:
+    """When the drive in ``folder`` was last written (its manifest's mtime): the per-process
+    caches of a drive are keyed by folder and stamp, so a re-rendered drive is not served stale."""
     manifest = folder / "manifest.json"
-    stamp = manifest.stat().st_mtime if manifest.exists() else 0.0
-    return _drive_reader(str(folder), stamp)
+    return manifest.stat().st_mtime if manifest.exists() else 0.0
+
+
+@functools.lru_cache(maxsize=2)
+def _sweep_memo(folder: str, stamp: float) -> Any:
+    """Traced LiDAR sweeps of one drive, kept per process for the drive's next frames' windows
+    (frame ``i + 1``'s ±5 sweeps are frame ``i``'s but one; :class:`rsd.sensors.SweepMemo`)."""
+    from rsd.sensors import SweepMemo
+
+    return SweepMemo(maxsize=24)
 
 
 def _artifact(
@@ -202,9 +216,11 @@ def scan_lidar(ctx: StageContext) -> Rows:
             )  # fmt: skip
         else:  # +-window sweeps along the drive's trajectory, rendered frames or not
             caster_at, built = drive_sweeps(drive, len(poses))
+            memo = _sweep_memo(str(ctx.input("render")), _stamp(ctx.input("render")))
             scan = scan_annotated(
                 caster_at, drive.camera, poses, drive.cam_from_lidar, i, seed=p["seed"],
                 window=window, params=params, exact_depth=exact, rounding=rounding, built=built,
+                memo=memo,
             )  # fmt: skip
         _save(ctx.out / f"lidar_{mode}.npy", scan.depth.astype(np.float32))
         _save(ctx.out / f"parallax_{mode}.npy", scan.parallax)

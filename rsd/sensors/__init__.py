@@ -9,6 +9,7 @@ resampled to the output image. See ``docs/noise.md``.
 from rsd.sensors.annotated import (
     CLEANING_RULES,
     SWEEP_RULES,
+    SweepMemo,
     consistency_filter,
     extend_poses,
     local_agreement,
@@ -58,6 +59,7 @@ __all__ = [
     "LidarScan",
     "ScanPattern",
     "StereoCheck",
+    "SweepMemo",
     "artefact_rates",
     "azimuth_step_at",
     "camera_depth_at",

@@ -36,6 +36,8 @@ stream of ``(seed, index)``.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
@@ -71,6 +73,7 @@ SWEEP_RULES: tuple[str, ...] = ("trajectory", "drive")
 __all__ = [
     "CLEANING_RULES",
     "SWEEP_RULES",
+    "SweepMemo",
     "consistency_filter",
     "extend_poses",
     "local_agreement",
@@ -202,6 +205,58 @@ def local_agreement(
     return valid & (hi - lo <= rel_tol * lo)
 
 
+Sweep = tuple[
+    NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.uint8], NDArray[np.bool_]
+]
+
+
+class SweepMemo:
+    """Traced sweeps of *one* drive, kept for the next frames' windows.
+
+    Frame ``i``'s annotated map gathers the sweeps ``i − window … i + window``; frame ``i + 1``'s
+    window shares all but one of them. A caller that scans several frames of the same drive in one
+    process passes one memo to every :func:`scan_annotated` call, and each sweep is traced once
+    instead of up to ``2·window + 1`` times. The results are those of the unmemoised call to the
+    bit: a sweep depends only on what the key holds (sweep index, LiDAR pose, scan pattern, sensor
+    parameters, seed) and on the scene, which is why a memo must never serve two drives.
+
+    Parameters
+    ----------
+    maxsize : int
+        Sweeps kept (least recently used dropped first); ``2·window + 2`` covers consecutive
+        frames. One sweep at the native 1242×375 pattern is about 2 MB.
+    """
+
+    def __init__(self, maxsize: int = 24) -> None:
+        check_range(maxsize, name="maxsize", low=1)
+        self.maxsize = int(maxsize)
+        self._items: OrderedDict[tuple[Any, ...], Sweep] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, key: tuple[Any, ...], trace: Callable[[], Sweep]) -> Sweep:
+        """The sweep under ``key``, traced by ``trace()`` when it is not held."""
+        if key in self._items:
+            self._items.move_to_end(key)
+            self.hits += 1
+            return self._items[key]
+        self.misses += 1
+        sweep = trace()
+        for array in sweep:
+            array.setflags(write=False)  # shared between frames: nobody may edit it in place
+        self._items[key] = sweep
+        while len(self._items) > self.maxsize:
+            self._items.popitem(last=False)
+        return sweep
+
+
+def _pattern_key(pattern: Any, params: LidarParams, seed: int) -> str:
+    digest = hashlib.sha256(repr((params, int(seed), pattern.shape)).encode())
+    for array in (pattern.elevation_deg, pattern.azimuth_deg):
+        digest.update(np.ascontiguousarray(array).tobytes())
+    return digest.hexdigest()
+
+
 def _stereo_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 0x57E4E0]))
 
@@ -245,6 +300,7 @@ def scan_annotated(
     filter_quantile: float = 0.25,
     parallax_rel_tol: float = 0.05,
     parallax_abs_tol: float = 0.1,
+    memo: SweepMemo | None = None,
 ) -> LidarScan:
     """Accumulate the sweeps of frames ``index ± window`` into frame ``index`` and clean them.
 
@@ -299,6 +355,9 @@ def scan_annotated(
         :func:`consistency_filter` settings (``cleaning="local"``).
     parallax_rel_tol, parallax_abs_tol : float
         Parallax tolerances (fraction, metres).
+    memo : SweepMemo, optional
+        Sweeps already traced for this drive's other frames (:class:`SweepMemo`: one per drive);
+        the map is the same with or without it.
 
     Returns
     -------
@@ -337,14 +396,22 @@ def scan_annotated(
     if incomplete == "drop" and not complete:
         frames = []
     cam_i_from_world = np.linalg.inv(poses[index])
+    sweep_key = _pattern_key(pattern, params, seed) if memo is not None else ""
     pts_cam, pts_lidar, beams, azs, offsets, statuses, glass = [], [], [], [], [], [], []
     lidar_from_cam = np.linalg.inv(c_l)
     for j in frames:
         world_from_cam_j = pose_at(j)
         assert world_from_cam_j is not None  # frames holds only the frames with a pose
-        points, beam, az_i, status, through = trace_sweep(
-            caster_at(j), world_from_cam_j @ c_l, pattern, params, frame_rng(seed, j)
-        )
+        world_from_lidar = world_from_cam_j @ c_l
+
+        def trace(j: int = j, pose: NDArray[np.float64] = world_from_lidar) -> Sweep:
+            return trace_sweep(caster_at(j), pose, pattern, params, frame_rng(seed, j))
+
+        if memo is None:
+            points, beam, az_i, status, through = trace()
+        else:
+            key = (j, world_from_lidar.tobytes(), sweep_key)
+            points, beam, az_i, status, through = memo.get(key, trace)
         glass.append(through)
         cam_i_from_lidar_j = cam_i_from_world @ world_from_cam_j @ c_l
         p_cam = _to_cam(cam_i_from_lidar_j, points)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from rsd._validate import check_choice
 from rsd.camera import Camera
 from rsd.render.raycast import RayCaster
-from rsd.sensors.annotated import Incomplete, Sweeps, scan_annotated
+from rsd.sensors.annotated import Incomplete, SweepMemo, Sweeps, scan_annotated
 from rsd.sensors.lidar import LidarParams, LidarScan, frame_rng, scan_frame
 from rsd.sensors.projection import Rounding
 from rsd.sensors.stereo import StereoCheck
@@ -100,12 +100,14 @@ def scan_drive_frame(
     stereo: StereoCheck | None = None,
     incomplete: Incomplete = "keep",
     sweeps: Sweeps = "trajectory",
+    memo: SweepMemo | None = None,
 ) -> LidarScan:
     """Scan frame ``index`` of ``drive`` in ``mode`` (``raw``: :func:`scan_frame` with
     :func:`frame_rng` ``(seed, index)``; ``annotated``: :func:`scan_annotated` with ``stereo``,
     ``incomplete`` and ``sweeps``, the sweeps along the drive's trajectory from
     :func:`drive_sweeps`), using the drive's exact depth for the parallax test (and as the source of
-    the annotated mode's stereo estimate)."""
+    the annotated mode's stereo estimate). ``memo`` (one per drive) keeps traced sweeps for the
+    drive's next frames (:class:`rsd.sensors.SweepMemo`)."""
     check_choice(mode, ("raw", "annotated"), name="mode")
     exact = drive.read_depth(index)
     if mode == "raw":
@@ -136,6 +138,7 @@ def scan_drive_frame(
         incomplete=incomplete,
         sweeps=sweeps,
         built=built,
+        memo=memo,
     )
 
 
@@ -165,6 +168,7 @@ def scan_drive(
     indices = list(range(len(drive.frame_names))) if frames is None else list(frames)
     per_frame: dict[str, Any] = {}
     pattern: dict[str, Any] = {}
+    memo = SweepMemo(maxsize=2 * window + 2)  # consecutive frames share all sweeps but one
     for i in wrap(indices) if wrap else indices:
         scan = scan_drive_frame(
             drive,
@@ -176,6 +180,7 @@ def scan_drive(
             rounding=rounding,
             stereo=stereo,
             incomplete=incomplete,
+            memo=memo,
         )
         name = drive.frame_names[i]
         write_depth(out / f"{name}.png", scan.depth, png_overflow="clip")

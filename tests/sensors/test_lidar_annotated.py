@@ -183,3 +183,34 @@ def test_annotated_density_is_kittis_and_cleaner_than_raw_at_jumps(size: tuple[i
     raw_share, raw_n = edge_errors(raw.depth, exact)
     assert ann_n > 100 and raw_n > 100
     assert ann_share < 0.7 * raw_share
+
+
+def test_a_sweep_memo_gives_the_same_maps_and_traces_each_sweep_once(box_scene) -> None:  # type: ignore[no-untyped-def]
+    from rsd.sensors import SweepMemo
+
+    cam, caster, exact = box_scene
+    traced: list[int] = []
+
+    def caster_at(j: int) -> object:
+        traced.append(j)
+        return caster
+
+    memo = SweepMemo(maxsize=8)
+    for index in (4, 5, 6):
+        kwargs = dict(seed=1, window=2, params=COARSE, exact_depth=exact)
+        plain = scan_annotated(
+            lambda j: caster, cam, POSES, cam_from_lidar_kitti(), index, **kwargs
+        )  # type: ignore[arg-type]
+        memoised = scan_annotated(
+            caster_at, cam, POSES, cam_from_lidar_kitti(), index, memo=memo, **kwargs
+        )  # type: ignore[arg-type]
+        assert np.array_equal(plain.depth, memoised.depth)
+        assert np.array_equal(plain.points_lidar, memoised.points_lidar)
+        assert plain.metadata() == memoised.metadata()
+    # Windows 2-6, 3-7, 4-8 share all but one sweep: 7 traced (plus the parallax test's frame).
+    assert memo.misses == 7 and memo.hits == 8
+    assert sorted(set(traced) - {4, 5, 6}) == [2, 3, 7, 8]
+    # Another seed is another sweep, not a hit.
+    scan_annotated(caster_at, cam, POSES, cam_from_lidar_kitti(), 5, seed=2, window=2,
+                   params=COARSE, exact_depth=exact, memo=memo)  # fmt: skip
+    assert memo.misses == 12
