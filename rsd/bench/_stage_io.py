@@ -1,5 +1,6 @@
-"""File and drive helpers every stage function shares: ``.npy`` I/O, the per-process drive
-reader, the ``artifacts`` row of a cache file and the teacher outputs of a cache entry."""
+"""File and drive helpers every stage function shares: ``.npy`` I/O, the per-process caches of
+a drive (its reader, its traced LiDAR sweeps), the ``artifacts`` row of a cache file and the
+teacher outputs of a cache entry."""
 
 from __future__ import annotations
 
@@ -17,10 +18,12 @@ __all__ = [
     "SOURCE_FILE",
     "Rows",
     "artifact_row",
+    "drive_stamp",
     "load_npy",
     "read_teacher_output",
     "rendered_drive",
     "save_npy",
+    "sweep_memo",
 ]
 
 #: A stage's rows for the results store: ``{table: [row, ...]}``.
@@ -62,9 +65,28 @@ def _drive_reader(folder: str, stamp: float) -> Any:
 def rendered_drive(folder: Path) -> Any:
     """The drive's reader, kept per process for the next task of the same drive: its scene and
     Mitsuba scene (seconds to build) are then built once per worker, not once per frame."""
+    return _drive_reader(str(folder), drive_stamp(folder))
+
+
+def drive_stamp(folder: Path) -> float:
+    """When the drive in ``folder`` was last written (its manifest's mtime): the per-process
+    caches of a drive are keyed by folder and stamp, so a re-rendered drive is not served stale."""
     manifest = folder / "manifest.json"
-    stamp = manifest.stat().st_mtime if manifest.exists() else 0.0
-    return _drive_reader(str(folder), stamp)
+    return manifest.stat().st_mtime if manifest.exists() else 0.0
+
+
+@functools.lru_cache(maxsize=2)
+def _sweep_memo(folder: str, stamp: float) -> Any:
+    from rsd.sensors import SweepMemo
+
+    return SweepMemo(maxsize=24)
+
+
+def sweep_memo(folder: Path) -> Any:
+    """Traced LiDAR sweeps of the drive in ``folder``, kept per process for the drive's next
+    frames' windows (frame ``i + 1``'s ±5 sweeps are frame ``i``'s but one;
+    :class:`rsd.sensors.SweepMemo`)."""
+    return _sweep_memo(str(folder), drive_stamp(folder))
 
 
 def artifact_row(

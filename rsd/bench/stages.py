@@ -41,6 +41,7 @@ from rsd.bench._stage_io import SOURCE_FILE, Rows, read_teacher_output
 from rsd.bench._stage_io import artifact_row as _artifact
 from rsd.bench._stage_io import rendered_drive as _drive
 from rsd.bench._stage_io import save_npy as _save
+from rsd.bench._stage_io import sweep_memo as _sweep_memo
 from rsd.bench.fits import SCATTER_METHOD, SCATTER_PIXELS, scatter_sample
 from rsd.bench.fits import calibrate_fit as _calibrate
 from rsd.bench.fits import calibration_row as _calibration_row
@@ -142,9 +143,11 @@ def scan_lidar(ctx: StageContext) -> Rows:
             )  # fmt: skip
         else:  # +-window sweeps along the drive's trajectory, rendered frames or not
             caster_at, built = drive_sweeps(drive, len(poses))
+            memo = _sweep_memo(ctx.input("render"))
             scan = scan_annotated(
                 caster_at, drive.camera, poses, drive.cam_from_lidar, i, seed=p["seed"],
                 window=window, params=params, exact_depth=exact, rounding=rounding, built=built,
+                memo=memo,
             )  # fmt: skip
         _save(ctx.out / f"lidar_{mode}.npy", scan.depth.astype(np.float32))
         _save(ctx.out / f"parallax_{mode}.npy", scan.parallax)
