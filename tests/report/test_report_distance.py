@@ -71,7 +71,7 @@ def test_the_figure_draws_the_bin_rows_of_every_method(
     last = curves["masked_ransac"][-1][2]
     assert last.n == 5 and last.n_undefined == 1  # NULL on frame 0 is left out of the mean
     text = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
-    assert "per 2 m bin of ground-truth depth" in text
+    assert "against exact depth per 2 m bin of that depth, every method" in text
 
 
 def test_a_store_without_bin_rows_falls_back_to_the_bands(

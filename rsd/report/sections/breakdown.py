@@ -104,9 +104,9 @@ def _distance_figure(
         return []
     width = {hi - lo for pts in curves.values() for lo, hi, _ in pts}
     what = (
-        f"per {min(width):g} m bin of ground-truth depth ({gt_label(gt)}), every method"
+        f"per {min(width):g} m bin of that depth, every method"
         if bins
-        else f"per distance band of {gt_label(gt)} (the store holds no curve bins: bands only), "
+        else "per distance band of that depth (the store holds no curve bins: bands only), "
         "the paper's five methods"
     )
     caption = (
