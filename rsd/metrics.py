@@ -312,12 +312,11 @@ def abs_rel_by_bin(
             f"edges: expected at least 2 finite, strictly increasing values, got {e}"
         )
     p, g = _valid_pairs(pred, gt, crop, min_depth, max_depth, mask)
-    n_bins = e.size - 1
-    k = np.searchsorted(e, g, side="right") - 1  # e[k] <= g < e[k + 1]
-    inside = (k >= 0) & (k < n_bins)
-    k = k[inside]
-    n = np.bincount(k, minlength=n_bins)
-    total = np.bincount(k, weights=(np.abs(g - p) / g)[inside], minlength=n_bins)
+    # k = searchsorted: e[k - 1] <= g < e[k], so bin k - 1; k = 0 and k = len(e) fall outside.
+    k = np.searchsorted(e, g, side="right")
+    inner = slice(1, e.size)
+    n = np.bincount(k, minlength=e.size + 1)[inner]
+    total = np.bincount(k, weights=np.abs(g - p) / g, minlength=e.size + 1)[inner]
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(n > 0, total / n, np.nan)
     return out, n.astype(np.int64)

@@ -73,6 +73,9 @@ def test_abs_rel_by_bin_on_four_pixels():
     values, counts = abs_rel_by_bin(PRED, GT, [0.0, 5.0, 20.0], crop="none")
     assert counts.tolist() == [2, 2]  # (2, 4) below 5 m; (5, 10) from 5 m on
     assert values.tolist() == pytest.approx([(0.5 + 0.0) / 2, (0.2 + 0.2) / 2])
+    values, counts = abs_rel_by_bin(PRED, GT, [3.0, 5.0, 8.0], crop="none")
+    assert counts.tolist() == [1, 1]  # 2 m below the first edge, 10 m past the last: in no bin
+    assert values.tolist() == pytest.approx([0.0, 0.2])
 
 
 def test_hand_computed_values_on_four_pixels():
