@@ -140,6 +140,25 @@ def _bsdf(mi: Any, material: Material) -> dict[str, Any]:
     }
 
 
+_BSDFS: dict[tuple[str, Material], Any] = {}
+
+
+def _load_bsdf(mi: Any, material: Material) -> Any:
+    """The Mitsuba BSDF of ``material``, loaded once per process and variant: a ``roughplastic``
+    integrates its reflectance tables when it is built (~40 ms each, ~1.3 s for a scene's 31
+    materials), and the drives of a suite share their palette. A BSDF's parameters are never
+    changed after loading (only shapes' vertices move), so scenes may share it. Not with the
+    opt-in frozen render (``RSD_FREEZE=1``, set for the whole process): Dr.Jit's recording needs
+    every live BSDF instance to be reachable from the frozen function's inputs, which BSDFs kept
+    for other scenes are not, so each scene then loads its own and none is kept."""
+    if os.environ.get("RSD_FREEZE", "0") == "1":
+        return mi.load_dict(_bsdf(mi, material))
+    key = (mi.variant(), material)
+    if key not in _BSDFS:
+        _BSDFS[key] = mi.load_dict(_bsdf(mi, material))
+    return _BSDFS[key]
+
+
 class MitsubaScene:
     """A Mitsuba scene for one :class:`Scene`, kept across the frames of a drive.
 
@@ -161,7 +180,7 @@ class MitsubaScene:
         self.scalar = self.variant.startswith("scalar")
         self.groups = scene.groups
         self.frame = 0
-        bsdfs = {g.material.name: mi.load_dict(_bsdf(mi, g.material)) for g in self.groups}
+        bsdfs = {g.material.name: _load_bsdf(mi, g.material) for g in self.groups}
         shapes = {
             g.key: self._mesh(g.key, g.vertices, g.faces, g.uv, bsdfs[g.material.name])
             for g in self.groups

@@ -84,10 +84,18 @@ def test_frozen_render_equals_plain_render_with_moving_vehicles(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     scene = build_scene(load_recipe("highway"), 1, frames=6)
+    import gc
+
+    from rsd.render import mitsuba_scene
+
+    # Freezing needs every BSDF instance alive to be reachable from the scene: no BSDFs kept for
+    # other scenes (the process-wide BSDF cache is bypassed when RSD_FREEZE=1 from the start).
+    mitsuba_scene._BSDFS.clear()
+    gc.collect()
+    monkeypatch.setenv("RSD_FREEZE", "1")
     r = Renderer(scene, camera=Camera.kitti(96, 32))
     if r.mitsuba.scalar:
         pytest.skip("scalar variants never freeze")
-    monkeypatch.setenv("RSD_FREEZE", "1")
     frozen = []
     for i in (0, 3, 5):
         r.mitsuba.set_frame(i)
@@ -109,3 +117,21 @@ def test_one_scene_renders_several_cameras_and_spp() -> None:
             assert r.mitsuba.render_rgb(
                 r.camera, scene.world_from_cam(1), spp=spp, seed=0
             ).shape == (*r.camera.shape, 3)
+
+
+def test_bsdfs_shared_between_scenes_render_the_same_image(renderer: Renderer) -> None:
+    """A process keeps each material's BSDF for the next scene; the image is the same bit for bit
+    as with freshly loaded BSDFs."""
+    from rsd.render import mitsuba_scene
+
+    scene, camera, pose = renderer.scene, renderer.camera, renderer.scene.world_from_cam(1)
+    mitsuba_scene._BSDFS.clear()
+    fresh = Renderer(scene, camera=camera, max_depth=3)
+    shared = Renderer(scene, camera=camera, max_depth=3)
+    first = fresh.mitsuba.mi_scene.shapes()[0].bsdf()
+    assert any(first is b for b in (s.bsdf() for s in shared.mitsuba.mi_scene.shapes()))
+    assert len(mitsuba_scene._BSDFS) == len({g.material for g in fresh.mitsuba.groups})
+    np.testing.assert_array_equal(
+        fresh.mitsuba.render_rgb(camera, pose, spp=4, seed=3),
+        shared.mitsuba.render_rgb(camera, pose, spp=4, seed=3),
+    )
