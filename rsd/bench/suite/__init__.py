@@ -4,10 +4,9 @@ A suite says *what* to run, never *where* (paths come from flags): the drives to
 seeds, frame count, split), the resolution and samples per pixel, the LiDAR modes, the two teacher
 presets, the calibration methods and fit spaces, the relative teacher's outlier models × rate
 grid, what to evaluate against and how (crop, metrics, class and distance-band breakdowns, the
-error-vs-distance curve), the
-preview artifacts for the report and the students to train. Every key is checked on load; an
-unknown key or a bad value raises :class:`~rsd._validate.RsdInputError` naming the file, the key
-and what is allowed. See ``docs/bench.md`` for the file format.
+error-vs-distance curve), the preview artifacts for the report and the students to train. Every
+key is checked on load; an unknown key or a bad value raises :class:`~rsd._validate.RsdInputError`
+naming the file, the key and what is allowed. See ``docs/bench.md`` for the file format.
 
 Suites are found by name in the package's ``rsd/data/suites/`` folder (package data, so a wheel
 install has them too) or given as
