@@ -9,7 +9,10 @@ hypotheses, 50-point samples, threshold 0.1 m) it times, side by side in one run
   stopping off (``stop_n_inliers=inf, stop_score=inf, stop_probability=1``), and
   ``LinearRegression`` for ``mse``;
 * the consensus ratio: the exact inlier count of the hypothesis rsd chose over the best inlier
-  count among the *same* 1000 hypotheses scored exhaustively on every point (float64).
+  count among the *same* 1000 hypotheses scored exhaustively on every point (float64);
+* the floors (:func:`_floors`): reading the points once (memory bandwidth), reading the maps and
+  writing the label once, and numpy's brute force (1000 hypotheses × one exact scoring pass),
+  beside rsd's own brute force (the same fit with every hypothesis scored exactly).
 
 Usage::
 
@@ -88,6 +91,41 @@ def _exhaustive_counts(x: np.ndarray, y: np.ndarray, seed: int) -> np.ndarray:
         r = np.abs(yd[None, :] - (s * xd[None, :] + t))
         counts[start : start + 16] = np.where(ok, np.count_nonzero(r <= THRESHOLD, axis=1), -1)
     return counts
+
+
+def _floors(
+    x: np.ndarray, y: np.ndarray, frame_arrays: tuple[np.ndarray, ...], repeats: int
+) -> dict[str, Any]:
+    """What no implementation of the fit can beat on this machine, measured with numpy.
+
+    * ``read_points``: reading the fit's points (x and y) once — the memory-bandwidth floor of
+      any estimator that looks at every point (RANSAC's scoring must, at least once);
+    * ``read_frame``: reading the metric and relative maps once and writing the label — the floor
+      of ``calibrate`` end to end (support selection reads the metric map, the map writes a label);
+    * ``score_one``: one hypothesis scored exactly on every point (residual, threshold, count);
+      ``score_all`` = ``ITERATIONS`` × it, the brute-force floor of numpy's vectorised scoring.
+    """
+    s, t = 1.0, 0.0
+    read = _timeit(lambda: np.add.reduce(x) + np.add.reduce(y), repeats, 3)
+    metric, relative = frame_arrays
+    label = np.empty_like(metric)
+    frame = _timeit(
+        lambda: (np.add.reduce(metric, axis=None), np.multiply(relative, 1.0, out=label)),
+        repeats,
+        3,
+    )
+    one = _timeit(lambda: np.count_nonzero(np.abs(y - (s * x + t)) <= THRESHOLD), repeats, 3)
+    point_bytes = x.nbytes + y.nbytes
+    frame_bytes = metric.nbytes + relative.nbytes + label.nbytes
+    return {
+        "read_points_ms": read["median_ms"],
+        "read_points_bytes": point_bytes,
+        "read_points_gb_s": point_bytes / read["median_ms"] / 1e6,
+        "read_frame_ms": frame["median_ms"],
+        "read_frame_bytes": frame_bytes,
+        "score_one_ms": one["median_ms"],
+        "score_all_ms": one["median_ms"] * ITERATIONS,
+    }
 
 
 def _metadata() -> dict[str, Any]:
@@ -191,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
             row["inlier_fraction"] = fit.inlier_fraction
             row["sklearn_scale"] = float(sk.estimator_.coef_[0])
             row["sklearn_shift"] = float(sk.estimator_.intercept_)
+            row["floors"] = _floors(x, y, (metric, relative), args.repeats)
         rows.append(row)
 
     meta["load_after"] = load_average()
@@ -229,6 +268,19 @@ def main(argv: list[str] | None = None) -> int:
         f"load average before {meta['load'][0]:.2f}, "
         f"after {meta['load_after'][0]:.2f}"
     )
+    print("\nFloors (numpy, this machine): what no fit of these points can beat")
+    for r in rows:
+        if "floors" in r:
+            f = r["floors"]
+            print(
+                f"{r['method']:<14} read points once {f['read_points_ms']:.3f} ms "
+                f"({f['read_points_gb_s']:.1f} GB/s); read maps + write label "
+                f"{f['read_frame_ms']:.3f} ms; one exact hypothesis {f['score_one_ms']:.3f} ms, "
+                f"{ITERATIONS} of them {f['score_all_ms']:.1f} ms; rsd end to end "
+                f"{r['rsd_end_to_end']['median_ms']:.2f} ms = "
+                f"{r['rsd_end_to_end']['median_ms'] / (f['read_points_ms'] + f['read_frame_ms']):.0f}× "
+                "the read floor"
+            )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     record = {
         "command": " ".join([Path(sys.executable).name, *sys.argv]),

@@ -56,9 +56,8 @@ def test_the_wheel_carries_them(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_the_installed_wheel_lists_and_runs_suites_from_an_empty_directory(tmp_path: Path) -> None:
-    """A wheel installed outside the checkout finds its suites and runs one from an empty folder."""
+    """A wheel installed outside the checkout finds its suites and runs quick from an empty folder."""
     import os
-    import shutil
 
     wheel = _build_wheel(tmp_path)
     site = tmp_path / "site"
@@ -105,6 +104,8 @@ def test_the_installed_wheel_lists_and_runs_suites_from_an_empty_directory(tmp_p
     listed = rsd("bench", "list")
     for suite in ("quick", "standard", "outlier-sweep", "paper"):
         assert suite in listed
-    shutil.copy(ROOT / "tests" / "bench" / "suites" / "tiny.toml", empty / "tiny.toml")
-    rsd("bench", "run", "tiny.toml", "--workers", "1", "--out", "runs/tiny")
-    assert (empty / "runs" / "tiny" / "report" / "report.md").is_file()
+    # The packaged quick suite by name (its recipes too come from the wheel), as a newcomer runs it.
+    rsd("bench", "run", "quick", "--out", "runs/quick")
+    report = empty / "runs" / "quick" / "report"
+    assert (report / "report.md").is_file() and (report / "report.html").is_file()
+    assert "Reproduction verdict" in (report / "report.md").read_text(encoding="utf-8")
