@@ -58,6 +58,7 @@ __all__ = [
     "aggregate",
     "align",
     "compute",
+    "compute_by_label",
     "crop_bounds",
     "crop_mask",
     "paired_bootstrap",
@@ -175,6 +176,12 @@ def _valid_pairs(
     assert pred_w is not None
     p = pred_w[valid].astype(np.float64)
     g = gt_w[valid].astype(np.float64)
+    _check_finite_and_clip(p, min_depth, max_depth)
+    return p, g
+
+
+def _check_finite_and_clip(p: NDArray[np.float64], min_depth: float, max_depth: float) -> None:
+    """Raise on NaN/inf predictions at valid pixels; clip the rest to the depth range in place."""
     if p.size and not np.isfinite(p).all():
         bad = int(np.count_nonzero(~np.isfinite(p)))
         raise RsdInputError(
@@ -182,7 +189,6 @@ def _valid_pairs(
             "(rsd loaders never return them; clean the array with rsd.io.sanitize_depth)"
         )
     np.clip(p, min_depth, max_depth, out=p)
-    return p, g
 
 
 def _empty_result() -> dict[str, float | int]:
@@ -272,6 +278,107 @@ def compute(
         "silog": 100.0 * math.sqrt(max(mean_sq_log - mean_log * mean_log, 0.0)),
         "n_valid": int(n),
     }
+
+
+def compute_by_label(
+    pred: ArrayLike,
+    gt: ArrayLike,
+    labels: ArrayLike | Sequence[ArrayLike],
+    n_labels: int | Sequence[int],
+    *,
+    crop: str = "garg",
+    min_depth: float = 1e-3,
+    max_depth: float = 80.0,
+    mask: ArrayLike | None = None,
+) -> list[dict[str, float | int]] | list[list[dict[str, float | int]]]:
+    """:func:`compute` for each of ``n_labels`` disjoint regions at once: region ``k`` is
+    ``labels == k`` (a label outside ``0 … n_labels − 1`` puts a pixel in no region).
+
+    One pass over the valid pixels: every metric is a mean of a per-pixel term (or the root of
+    one), so each region's sums come from one ``np.bincount`` per term instead of one
+    :func:`compute` call per region mask. ``out[k]`` equals ``compute(pred, gt, mask=labels == k)``
+    up to the order of float64 summation (relative differences below 1e-12; tested). An empty
+    region gives NaN metrics and ``n_valid = 0``, without a warning. Several families of regions
+    (e.g. semantic classes and distance bins, each disjoint within itself) share the per-pixel
+    terms: pass a sequence of label maps and a sequence of counts, get a list per family.
+
+    Parameters
+    ----------
+    pred, gt, crop, min_depth, max_depth, mask
+        As for :func:`compute`.
+    labels : ndarray of shape (H, W), integer, or a sequence of them
+        Region index per pixel (e.g. a semantic class id or a distance-bin index).
+    n_labels : int, or a sequence of int (one per label map)
+        Number of regions.
+
+    Returns
+    -------
+    list of dict, or a list of them (one per family)
+        ``n_labels`` dicts with the keys of :func:`compute`.
+    """
+    several = not isinstance(n_labels, (int, np.integer))
+    maps = list(labels) if several else [labels]  # type: ignore[arg-type]
+    counts = [int(n) for n in n_labels] if several else [int(n_labels)]  # type: ignore[union-attr, arg-type]
+    if len(maps) != len(counts):
+        raise RsdInputError(f"labels: {len(maps)} label maps for {len(counts)} region counts")
+    pred_arr, gt_arr, mask_arr = _check_inputs(pred, gt, mask, crop, min_depth, max_depth)
+    if pred_arr is None:
+        raise RsdInputError("pred: expected an array of depths, got None")
+    label_arrs = []
+    for i, (lab_map, n) in enumerate(zip(maps, counts)):
+        name = f"labels[{i}]" if several else "labels"
+        check_range(n, name=f"n_labels{f'[{i}]' if several else ''}", low=0)
+        arr = check_array(lab_map, name=name, ndim=2, dtype_kind="iu")
+        if arr.shape != gt_arr.shape:
+            raise RsdInputError(f"{name}: expected shape {gt_arr.shape} (as gt), got {arr.shape}")
+        label_arrs.append(arr)
+    pred_w, gt_w, valid = _window(pred_arr, gt_arr, mask_arr, crop, min_depth, max_depth)
+    assert pred_w is not None
+    top, bottom, left, right = crop_bounds(gt_arr.shape, crop)
+    p = pred_w[valid].astype(np.float64)
+    g = gt_w[valid].astype(np.float64)
+    _check_finite_and_clip(p, min_depth, max_depth)
+    p_over_g = p / g
+    ratio = np.maximum(p_over_g, g / p)
+    diff = g - p
+    sq = diff * diff
+    log_err = np.log(p_over_g)
+    weights = {
+        "abs_rel": np.abs(diff) / g, "sq_rel": sq / g, "sq": sq, "log": log_err,
+        "log_sq": log_err * log_err, "log_abs": np.abs(log_err),
+    }  # fmt: skip
+    hits = {"d1": ratio < 1.25, "d2": ratio < 1.25**2, "d3": ratio < 1.25**3}
+    families = []
+    for arr, n_regions in zip(label_arrs, counts):
+        lab = arr[top:bottom, left:right][valid].astype(np.int64)
+        lab = np.where((lab >= 0) & (lab < n_regions), lab, n_regions)  # n_regions: no region
+
+        def total(w: NDArray[Any] | None, lab: NDArray[np.int64] = lab, n: int = n_regions) -> Any:
+            return np.bincount(lab, weights=w, minlength=n + 1)[:n]
+
+        n_px = total(None)
+        sums = {name: total(w) for name, w in weights.items()}
+        sums.update({name: np.bincount(lab[h], minlength=n_regions + 1)[:n_regions]
+                     for name, h in hits.items()})  # fmt: skip
+        out: list[dict[str, float | int]] = []
+        for k in range(n_regions):
+            count = int(n_px[k])
+            if count == 0:
+                out.append(_empty_result())
+                continue
+            m = {name: float(t[k]) / count for name, t in sums.items()}
+            out.append(
+                {
+                    "d1": m["d1"], "d2": m["d2"], "d3": m["d3"],
+                    "abs_rel": m["abs_rel"], "sq_rel": m["sq_rel"],
+                    "rmse": math.sqrt(m["sq"]), "rmse_log": math.sqrt(m["log_sq"]),
+                    "log10": m["log_abs"] / _LN10,
+                    "silog": 100.0 * math.sqrt(max(m["log_sq"] - m["log"] * m["log"], 0.0)),
+                    "n_valid": count,
+                }
+            )  # fmt: skip
+        families.append(out)
+    return families if several else families[0]
 
 
 def silog_dav2(
