@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import sys
 import time
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
@@ -158,6 +159,21 @@ def _epoch_generator(seed: int, epoch: int) -> torch.Generator:
     return torch.Generator().manual_seed(int(mixed) & ((1 << 63) - 1))
 
 
+def _use_deterministic_algorithms(mode: bool, *, warn_only: bool) -> None:
+    """``torch.use_deterministic_algorithms`` without its import of ``torch._inductor.config``
+    (3.7 s of imports in a fresh process, paid by every worker that trains a student): the flag
+    it sets there only concerns ``torch.compile``, which rsd never uses, and is still set when
+    something else has imported inductor."""
+    setter = getattr(torch._C, "_set_deterministic_algorithms", None)
+    if setter is None:  # another torch: the public function
+        torch.use_deterministic_algorithms(mode, warn_only=warn_only)
+        return
+    inductor = sys.modules.get("torch._inductor.config")
+    if inductor is not None:
+        inductor.deterministic = mode  # type: ignore[attr-defined]
+    setter(mode, warn_only=warn_only)
+
+
 @contextmanager
 def _deterministic_torch(threads: int | None, device: torch.device):
     prev_threads = torch.get_num_threads()
@@ -167,13 +183,13 @@ def _deterministic_torch(threads: int | None, device: torch.device):
     if threads is not None:
         torch.set_num_threads(int(threads))
     # On CUDA some kernels have no deterministic version: warn instead of failing there.
-    torch.use_deterministic_algorithms(True, warn_only=device.type != "cpu")
+    _use_deterministic_algorithms(True, warn_only=device.type != "cpu")
     torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = True, False
     try:
         yield
     finally:
         torch.set_num_threads(prev_threads)
-        torch.use_deterministic_algorithms(prev_det, warn_only=prev_warn)
+        _use_deterministic_algorithms(prev_det, warn_only=prev_warn)
         torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = prev_cudnn
 
 

@@ -323,3 +323,25 @@ def test_presets_and_frame_selection() -> None:
     with pytest.raises(RsdInputError, match="loss"):
         TrainConfig(loss="nope")
     assert TINY_MODEL.stride == 16
+
+
+def test_training_is_deterministic_without_importing_inductor() -> None:
+    """The deterministic-algorithms switch is set and restored, without torch.use_deterministic_
+    algorithms' import of torch._inductor (seconds per worker process)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, torch\n"
+        "from rsd.student.training import _deterministic_torch\n"
+        "with _deterministic_torch(1, torch.device('cpu')):\n"
+        "    assert torch.are_deterministic_algorithms_enabled()\n"
+        "    assert not torch.is_deterministic_algorithms_warn_only_enabled()\n"
+        "assert not torch.are_deterministic_algorithms_enabled()\n"
+        "assert 'torch._inductor.config' not in sys.modules\n"
+        "import torch._inductor.config as inductor\n"
+        "with _deterministic_torch(1, torch.device('cpu')):\n"
+        "    assert inductor.deterministic\n"
+        "assert not inductor.deterministic\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
