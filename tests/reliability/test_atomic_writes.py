@@ -16,6 +16,7 @@ import pytest
 from _fs import fill
 
 import rsd.io as io
+import rsd.io.depth
 from rsd._validate import RsdError, RsdInputError, RsdOutputError
 from rsd.results.writer import ResultsStore
 
@@ -53,14 +54,14 @@ def test_exr_writer_failing_silently_is_caught(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # The OpenEXR binding returns normally and leaves 0 bytes when the disk fills up.
-    monkeypatch.setattr(io, "_write_exr", lambda tmp, depth: tmp.write_bytes(b""))
+    monkeypatch.setattr(rsd.io.depth, "_write_exr", lambda tmp, depth: tmp.write_bytes(b""))
     target = tmp_path / "d.exr"
     with pytest.raises(RsdOutputError, match=r"d\.exr: cannot write"):
         io.write_depth(target, DEPTH)
     assert _leftovers(tmp_path) == []
     # A truncated file (not empty) is caught by the read-back.
     monkeypatch.setattr(
-        io, "_write_exr", lambda tmp, depth: tmp.write_bytes(b"v/1\x01\x02\x00" * 3)
+        rsd.io.depth, "_write_exr", lambda tmp, depth: tmp.write_bytes(b"v/1\x01\x02\x00" * 3)
     )
     with pytest.raises(RsdOutputError, match=r"incomplete file"):
         io.write_depth(target, DEPTH)
@@ -75,7 +76,7 @@ def test_enospc_from_the_writer_becomes_disk_full(
 
     old = tmp_path / "d.npy"
     io.write_depth(old, DEPTH * 0 + 1)
-    monkeypatch.setattr(io, "_write_npy", full)
+    monkeypatch.setattr(rsd.io.depth, "_write_npy", full)
     with pytest.raises(RsdOutputError, match=r"d\.npy: cannot write: disk full"):
         io.write_depth(old, DEPTH)
     np.testing.assert_array_equal(io.read_depth(old), 1.0)  # the old file is intact

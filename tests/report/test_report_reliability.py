@@ -100,16 +100,16 @@ def test_report_on_a_full_disk_is_one_line(
 ) -> None:
     import errno
 
-    import rsd.io as io
+    import rsd.io.atomic as atomic
 
-    real = io._check_written
+    real = atomic._check_written
 
     def full(tmp: Path, path: Path, verify, *, nonempty: bool) -> None:  # type: ignore[no-untyped-def]
         if path.suffix == ".svg":
             raise OSError(errno.ENOSPC, "No space left on device")
         real(tmp, path, verify, nonempty=nonempty)
 
-    monkeypatch.setattr(io, "_check_written", full)
+    monkeypatch.setattr(atomic, "_check_written", full)
     out = tmp_path / "out"
     with pytest.raises(RsdOutputError, match=r"\.svg: cannot write: disk full"):
         build_report(figure_store, out)
