@@ -1,0 +1,233 @@
+"""The fit functions behind :data:`rsd.calib.estimators.ESTIMATORS`, one family per section.
+
+Least squares, the consensus family (``ransac``, ``msac``, ``lo_ransac`` share one core,
+:func:`_consensus`), the Huber M-estimator and Theil–Sen; each is ``fit(x, y, config, rng) ->
+ScaleShift`` on finite float arrays of shape (N,). The table of what each does, and the
+registry, are in :mod:`rsd.calib.estimators`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rsd.calib._hypotheses import (
+    _design,
+    count_inliers,
+    draw_hypotheses,
+    select_hypothesis,
+)
+from rsd.calib._linear import is_degenerate_spread, lsq_fit, weighted_lsq_fit
+from rsd.calib._scale_shift import ScaleShift
+
+if TYPE_CHECKING:
+    from rsd.calib.estimators import FitConfig
+
+
+def _f32(a: NDArray[np.floating]) -> NDArray[np.float32]:
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+# --------------------------------------------------------------------------- least squares
+
+
+def _fit_lsq(
+    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+) -> ScaleShift:
+    n = x.shape[0]
+    if n < 2:
+        return ScaleShift.failure(f"need at least 2 points, got {n}", estimator="lsq", n_points=n)
+    big = max(float(np.max(np.abs(x))), float(np.max(np.abs(y))))
+    if big > _OVERFLOW:  # the sums of squares would overflow float64: say so, not "constant"
+        return ScaleShift.failure(
+            f"values of magnitude {big:.3g} overflow float64 in the sums of squares; rescale the inputs",
+            estimator="lsq",
+            n_points=n,
+        )
+    fit = lsq_fit(x, y)
+    if fit is None:
+        return ScaleShift.failure(
+            "x is constant: the scale is undetermined", estimator="lsq", n_points=n
+        )
+    return ScaleShift(fit[0], fit[1], estimator="lsq", n_points=n)
+
+
+#: Largest magnitude whose square, summed over ~1e8 points, stays finite in float64.
+_OVERFLOW = 1e150
+
+
+# --------------------------------------------------------------------------- consensus family
+
+
+def _consensus(
+    x: NDArray[np.floating],
+    y: NDArray[np.floating],
+    cfg: FitConfig,
+    rng: np.random.Generator,
+    *,
+    name: str,
+    loss: str,
+    local: bool,
+) -> ScaleShift:
+    n = x.shape[0]
+    if n < cfg.sample_size:
+        return ScaleShift.failure(
+            f"fewer points ({n}) than sample_size ({cfg.sample_size})", estimator=name, n_points=n
+        )
+    hyp = draw_hypotheses(x, y, iterations=cfg.iterations, sample_size=cfg.sample_size, rng=rng)
+    x32, y32 = _f32(x), _f32(y)
+    design = _design(x32, y32)
+    chosen = select_hypothesis(
+        hyp,
+        x32,
+        y32,
+        threshold=cfg.threshold,
+        loss=loss,
+        rng=rng,
+        schedule=cfg.schedule,
+        design=design,
+    )
+    if chosen is None:
+        return ScaleShift.failure(
+            "every sample has constant x: the scale is undetermined", estimator=name, n_points=n
+        )
+    index, _ = chosen
+    scale, shift = float(hyp.scale[index]), float(hyp.shift[index])
+    inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
+    consensus = int(np.count_nonzero(inliers))
+    if consensus < 2:
+        return ScaleShift.failure(
+            f"no hypothesis has 2 or more inliers at threshold {cfg.threshold:g}",
+            estimator=name,
+            n_points=n,
+        )
+    # Final least-squares refit on the consensus set (the paper's last step). A consensus set
+    # with constant x cannot be refitted; the hypothesis itself is then returned.
+    members = np.flatnonzero(inliers)  # one mask scan for both gathers
+    refit = lsq_fit(x.take(members), y.take(members))
+    rounds = 0
+    if refit is not None:
+        scale, shift = refit
+        inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
+        if local:
+            # Local optimisation: refit on the current inliers while the consensus grows.
+            best = int(np.count_nonzero(inliers))
+            while rounds < cfg.local_iterations:
+                step = lsq_fit(np.compress(inliers, x), np.compress(inliers, y))
+                if step is None:
+                    break
+                step_inliers = count_inliers(step[0], step[1], x32, y32, cfg.threshold)
+                size = int(np.count_nonzero(step_inliers))
+                rounds += 1
+                if size <= best:
+                    break
+                scale, shift, inliers, best = step[0], step[1], step_inliers, size
+    extra = {"local_rounds": rounds} if local else {}
+    return ScaleShift(
+        scale,
+        shift,
+        inliers,
+        estimator=name,
+        n_points=n,
+        consensus=consensus,
+        hypothesis=index,
+        iterations=cfg.iterations,
+        extra=extra,
+    )
+
+
+def _fit_ransac(
+    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+) -> ScaleShift:
+    return _consensus(x, y, cfg, rng, name="ransac", loss="ransac", local=False)
+
+
+def _fit_msac(
+    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+) -> ScaleShift:
+    return _consensus(x, y, cfg, rng, name="msac", loss="msac", local=False)
+
+
+def _fit_lo_ransac(
+    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+) -> ScaleShift:
+    return _consensus(x, y, cfg, rng, name="lo_ransac", loss="ransac", local=True)
+
+
+# --------------------------------------------------------------------------- M-estimator
+
+
+def _fit_huber(
+    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+) -> ScaleShift:
+    """IRLS for ``min Σ ρ(r_i)`` with Huber's ρ: weights ``w = min(1, δ/|r|)``.
+
+    Starts from least squares; ``δ = huber_delta`` or ``huber_k · 1.4826 · MAD(r)`` re-estimated
+    each iteration. Converged when ``|Δs| <= tol·(1+|s|)`` and ``|Δt| <= tol·(1+|t|)``.
+    """
+    n = x.shape[0]
+    start = _fit_lsq(x, y, cfg, rng)
+    if not start:
+        return dataclasses.replace(start, estimator="huber")
+    scale, shift = start.scale, start.shift
+    xd = x.astype(np.float64)
+    yd = y.astype(np.float64)
+    iterations = 0
+    for iterations in range(1, cfg.max_irls_iterations + 1):  # noqa: B007 - reported below
+        r = yd - (scale * xd + shift)
+        absr = np.abs(r)
+        if cfg.huber_delta is not None:
+            delta = cfg.huber_delta
+        else:
+            sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+            if sigma == 0.0:
+                break  # half or more of the points fit exactly: the current model is the answer
+            delta = cfg.huber_k * sigma
+        with np.errstate(divide="ignore"):
+            w = np.minimum(1.0, delta / absr)
+        fit = weighted_lsq_fit(xd, yd, w)
+        if fit is None:
+            return ScaleShift.failure("weighted x has no spread", estimator="huber", n_points=n)
+        ds, dt = abs(fit[0] - scale), abs(fit[1] - shift)
+        scale, shift = fit
+        if ds <= cfg.tol * (1 + abs(scale)) and dt <= cfg.tol * (1 + abs(shift)):
+            break
+    return ScaleShift(scale, shift, estimator="huber", n_points=n, iterations=iterations)
+
+
+# --------------------------------------------------------------------------- Theil–Sen
+
+
+def _fit_theil_sen(
+    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+) -> ScaleShift:
+    """Median of slopes over point pairs with distinct x; shift = median(y - s·x).
+
+    All ``N(N-1)/2`` pairs when that is at most ``theil_sen_pairs``; otherwise that many pairs
+    drawn uniformly (two distinct indices each), a randomised approximation whose slope error
+    shrinks as ``1/sqrt(pairs)``.
+    """
+    n = x.shape[0]
+    if n < 2:
+        return ScaleShift.failure(
+            f"need at least 2 points, got {n}", estimator="theil_sen", n_points=n
+        )
+    xd = x.astype(np.float64)
+    yd = y.astype(np.float64)
+    if n * (n - 1) // 2 <= cfg.theil_sen_pairs:
+        i, j = np.triu_indices(n, k=1)
+    else:
+        i = rng.integers(0, n, size=cfg.theil_sen_pairs)
+        j = (i + rng.integers(1, n, size=cfg.theil_sen_pairs)) % n
+    dx = xd[j] - xd[i]
+    keep = ~np.asarray(is_degenerate_spread(dx * dx, 1, 0.5 * (xd[i] + xd[j])))
+    if not keep.any():
+        return ScaleShift.failure(
+            "x is constant: the scale is undetermined", estimator="theil_sen", n_points=n
+        )
+    scale = float(np.median((yd[j][keep] - yd[i][keep]) / dx[keep]))
+    shift = float(np.median(yd - scale * xd))
+    return ScaleShift(scale, shift, estimator="theil_sen", n_points=n)
