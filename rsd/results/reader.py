@@ -9,8 +9,10 @@ it. A store written by an older runner may lack a table; a missing table reads a
 Whole tables for notebooks: :meth:`Results.to_pandas` (needs pandas) and :meth:`Results.to_arrow`
 (needs pyarrow).
 
-One module of about 500 lines on purpose: :class:`Results` is the report's whole read interface
-(every query it makes, each a few lines of SQL), and splitting it would split that contract.
+The row types it returns are in :mod:`rsd.results.rows` (re-exported here).
+
+Long because: :class:`Results` is the report's whole read interface (every query it makes, each a
+few lines of SQL), and splitting the class would split that contract.
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ import json
 import sqlite3
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from types import TracebackType
@@ -28,6 +29,7 @@ from typing import Any
 
 from rsd._validate import RsdInputError, check_choice
 from rsd.results.names import SCHEMA_VERSION, STORE_NAME, table_order
+from rsd.results.rows import CalibrationRow, RunInfo, SeriesKey, Setting, StudentRow
 
 __all__ = [
     "STORE_NAME",
@@ -40,75 +42,6 @@ __all__ = [
     "find_store",
     "open_results",
 ]
-
-Setting = tuple[str, float]
-"""An outlier setting: ``(outlier_model, outlier_rate)``; ``("none", 0.0)`` means no outliers."""
-
-
-@dataclass(frozen=True, order=True)
-class SeriesKey:
-    """What one list of per-frame metric values belongs to."""
-
-    method: str
-    space: str
-    outlier_model: str
-    outlier_rate: float
-    gt: str
-    region: str
-    metric: str
-
-    @property
-    def setting(self) -> Setting:
-        return (self.outlier_model, self.outlier_rate)
-
-
-@dataclass(frozen=True)
-class RunInfo:
-    """One row of ``runs``, with its JSON columns parsed (``{}`` when unparsable)."""
-
-    run_id: str
-    suite: str
-    suite_hash: str
-    command: str
-    config: dict[str, Any]
-    env: dict[str, Any]
-    started_at: str
-    finished_at: str | None
-    status: str
-
-
-@dataclass(frozen=True)
-class CalibrationRow:
-    """One fitted (s, t) of ``calibrations``."""
-
-    frame_id: str
-    method: str
-    space: str
-    outlier_model: str
-    outlier_rate: float
-    status: str
-    scale: float | None
-    shift: float | None
-    true_scale: float | None
-    true_shift: float | None
-    inlier_fraction: float | None
-    error: str | None
-
-
-@dataclass(frozen=True)
-class StudentRow:
-    """One row of ``students`` (``dataset``: ``synthetic`` or ``kitti``, see :data:`~rsd.results.names.DATASETS`)."""
-
-    student_id: str
-    dataset: str
-    label_source: str
-    space: str
-    preset: str
-    status: str
-    train_s: float | None
-    n_train: int | None
-    n_params: int | None
-    error: str | None
 
 
 def find_store(results: str | Path) -> Path:
