@@ -1,10 +1,11 @@
-"""Torch kernels of the batched calibration: least squares, RANSAC, supports, the applied map.
+"""Torch kernels of the batched calibration: least squares, RANSAC, the applied map.
 
 Only the numerical work lives here; :mod:`rsd.calib.torch.engine` validates (with
 :class:`rsd.calib.CalibrationOptions`, as the numpy engine) and dispatches through the registries
 :data:`TORCH_ESTIMATORS` and :data:`TORCH_SUPPORTS`, keyed by the names of
 :data:`rsd.calib.ESTIMATORS` and :data:`rsd.calib.SUPPORTS`. The percentile bracketing and the
-float bounds are the numpy engine's (:mod:`rsd.calib.support`).
+float bounds are the numpy engine's (:mod:`rsd.calib.support`). The support kernels are in
+:mod:`rsd.calib.torch.supports` (re-exported here).
 """
 
 from __future__ import annotations
@@ -18,13 +19,7 @@ import torch
 from rsd._registry import Registry
 from rsd.calib._hypotheses import _Z
 from rsd.calib.estimators import FitConfig
-from rsd.calib.support import (
-    bracket_indices,
-    float_bounds,
-    lerp_percentile,
-    percentile_ranks,
-    subsample_step,
-)
+from rsd.calib.torch.supports import TORCH_SUPPORTS, TorchSupportFn, percentile_bounds
 
 __all__ = [
     "TORCH_ESTIMATORS",
@@ -41,84 +36,6 @@ _EPS64 = float(np.finfo(np.float64).eps)
 _TINY64 = float(np.finfo(np.float64).tiny)
 _CHUNK = 1 << 24  # elements of one residual block on CUDA (64 MB of float32)
 _CPU_BLOCK = 1 << 20  # elements of one residual block on the CPU (4 MB: stays in cache)
-
-
-# --------------------------------------------------------------------------- support
-
-
-def _order_statistics(values: torch.Tensor, groups: list[list[int]]) -> dict[int, float]:
-    """Exact ``k``-th smallest values of a 1-D tensor, bracketed as :func:`rsd.calib.support.percentiles`.
-
-    A bracket the counts do not confirm falls back to a full sort.
-    """
-    n = int(values.shape[0])
-    stats: dict[int, float] = {}
-    full: torch.Tensor | None = None
-    step = subsample_step(n)
-    if step is None:
-        full = torch.sort(values).values
-    else:
-        sub = torch.sort(values[::step]).values
-        m = int(sub.shape[0])
-        for group in groups:
-            found = bracket_indices(n, m, group)
-            if found is not None:
-                lo, hi = sub[found[0]], sub[found[1]]
-                below = int(torch.count_nonzero(values < lo))
-                inside = values[(values >= lo) & (values <= hi)]
-                if below <= min(group) and max(group) < below + int(inside.shape[0]):
-                    srt = torch.sort(inside).values
-                    for k in group:
-                        stats[k] = float(srt[k - below])
-                    continue
-            if full is None:
-                full = torch.sort(values).values
-    if full is not None:
-        for group in groups:
-            for k in group:
-                stats.setdefault(k, float(full[k]))
-    return stats
-
-
-def percentile_bounds(values: torch.Tensor, low: float, high: float) -> tuple[float, float]:
-    """``numpy.percentile(values, (low, high))`` (linear) of a 1-D float32 tensor, exactly."""
-    pos, groups = percentile_ranks(int(values.shape[0]), (low, high))
-    stats = _order_statistics(values, groups)
-    p_low, p_high = (lerp_percentile(stats[g[0]], stats[g[1]], p) for p, g in zip(pos, groups))
-    return p_low, p_high
-
-
-TorchSupportFn = Callable[[torch.Tensor, torch.Tensor, float, float], torch.Tensor]
-
-
-def _support_all(
-    metric: torch.Tensor, valid: torch.Tensor, low: float, high: float
-) -> torch.Tensor:
-    return valid
-
-
-def _support_percentile(
-    metric: torch.Tensor, valid: torch.Tensor, low: float, high: float
-) -> torch.Tensor:
-    """Per frame of (B, H, W): valid pixels ``<= p_low`` or ``>= p_high`` of the frame's valid depths."""
-    support = torch.zeros_like(valid)
-    f32 = np.dtype(np.float32)
-    for i in range(metric.shape[0]):
-        values = metric[i][valid[i]]
-        if values.numel() == 0:
-            continue
-        lo, hi = float_bounds(*percentile_bounds(values, low, high), f32)
-        support[i] = ((metric[i] <= float(lo)) | (metric[i] >= float(hi))) & valid[i]
-    return support
-
-
-#: Torch support kernels by the :data:`rsd.calib.SUPPORTS` name they implement:
-#: ``fn(metric (B, H, W), valid (B, H, W) bool, low, high) -> (B, H, W) bool``.
-TORCH_SUPPORTS: Registry[TorchSupportFn] = Registry("batched support strategy")
-TORCH_SUPPORTS.register("all", _support_all, summary="every valid pixel")
-TORCH_SUPPORTS.register(
-    "percentile", _support_percentile, summary="valid pixels <= p_low or >= p_high"
-)
 
 
 # --------------------------------------------------------------------------- least squares
