@@ -83,7 +83,7 @@ def render_default_drives(
 
 
 def synthetic_frames(*, n: int, width: int, height: int) -> list[FitFrame]:
-    """``n`` frames of the synthetic street of ``rsd/testing.py`` (one per seed)."""
+    """``n`` frames of the synthetic street of ``rsd.testing`` (one per seed)."""
     sys.path.insert(0, str(REPO))
     from rsd.testing import street_frames
 

@@ -1,6 +1,6 @@
 """Speed benchmark of rsd.calib against scikit-learn's RANSACRegressor (a script, not a test).
 
-On a synthetic 375×1242 road frame (rsd/testing.py) with the paper's settings (1000
+On a synthetic 375×1242 road frame (rsd.testing) with the paper's settings (1000
 hypotheses, 50-point samples, threshold 0.1 m) it times, side by side in one run:
 
 * ``masked_ransac`` (support = p10/p90 pixels, ~20 %), ``ransac`` (all pixels) and ``mse``,
@@ -237,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                 "height": 375,
                 "width": 1242,
                 "seed": args.seed,
-                "factory": "rsd/testing.py:make_calibration_frame",
+                "factory": "rsd.testing:make_calibration_frame",
             },
             "iterations": ITERATIONS,
             "sample_size": SAMPLE_SIZE,

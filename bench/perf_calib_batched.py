@@ -1,6 +1,6 @@
 """Throughput of the batched torch calibration (rsd.calib.torch) in frames/s (a script, not a test).
 
-Synthetic KITTI-sized road frames (375×1242, rsd/testing.py ``make_calibration_frame``: 15 %
+Synthetic KITTI-sized road frames (375×1242, rsd.testing ``make_calibration_frame``: 15 %
 biased regions, 3 % noise) are calibrated with the paper's settings (1000 hypotheses, 50-point
 samples, threshold 0.1 m) in batches of 1, 8 and 32 frames, on the CPU or a CUDA device; the numpy
 engine (``rsd.calib.calibrate``, one frame at a time) runs beside it on the same frames as the
