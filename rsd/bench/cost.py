@@ -34,6 +34,10 @@ of the last runs on *this* machine (:data:`HISTORY` of them; stages no run measu
 constant) and the wall time by the measured/modelled ratio of the last cold runs. The file also
 caches each planned suite's shape (by suite hash and stage versions), so ``rsd bench list --count``
 need not plan the suites again.
+
+Long because: the model's constants, the measurements that calibrate them and the estimate that
+applies both are one calibrated model: a change to a stage's shape has to change its constant, the
+recorded ratios and the estimate together, so they are kept in one place.
 """
 
 from __future__ import annotations

@@ -34,6 +34,10 @@ teachers (prediction files), pseudo-label and evaluation tasks per real KITTI fr
 Seeds come from :func:`rsd.bench.tasks.derive_seed` over the suite seed and the task's identity.
 The relative teacher and the calibration use the same seed at every outlier setting of a frame,
 so a sweep varies the outliers and nothing else.
+
+Long because: :func:`build_plan` builds one task graph, and each stage's tasks read the tasks of the
+stages before it (the table above); cutting the function by stage would pass that whole graph state
+between modules.
 """
 
 from __future__ import annotations

@@ -12,6 +12,10 @@ A failed task is recorded with its error; the tasks that need it are recorded as
 The runner does not build the report (rsd.bench does not import rsd.report): a caller that wants
 one passes its builder as ``run_suite(report=...)`` (``rsd bench run`` passes
 :func:`rsd.report.build_report`), and the runner records it as the run's ``report`` task.
+
+Long because: :func:`run_suite` and the checks it makes before it creates anything (the results
+directory's owner, the suite's limits, the executor's arguments), and :func:`suite_status`, which
+reads back what a run left, are one runner's life cycle over one results directory.
 """
 
 from __future__ import annotations

@@ -17,6 +17,9 @@ Degenerate-input policy
 * Calibrated values that are not valid depths (``s·rel + t <= 0`` in depth space; ``s·rel + t <= 0``
   before inversion in disparity space, or an inverse that overflows float32) are set to 0
   (invalid) and counted in ``n_nonpositive`` / ``n_overflow``; inf is never returned.
+
+Long because: :func:`calibrate` is one algorithm with the degenerate-input policy above, and
+:class:`CalibrationResult` documents each of the fields it fills; both change together.
 """
 
 from __future__ import annotations

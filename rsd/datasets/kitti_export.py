@@ -51,6 +51,10 @@ Velodyne scans: rendered drives store no LiDAR point clouds, so ``velodyne_point
 (:func:`rsd.sensors.scan_frame`, Mitsuba ray casting, ``lidar_seed``) and writes its points in the
 LiDAR frame; the sweep covers the camera's field of view ±5° (not 360°) and the reflectance
 column is 0 (the emulation has no intensity).
+
+Long because: :func:`export_kitti` writes one layout (above), and the KITTI text formats it writes
+(calibration files, timestamps, the split file) are only for it; the KITTI reader that checks the
+result is :mod:`rsd.datasets.kitti`.
 """
 
 from __future__ import annotations

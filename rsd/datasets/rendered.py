@@ -13,6 +13,9 @@ Every file is written atomically (temporary file + rename, :mod:`rsd.io`), and a
 rendered only once all four of its files exist, so a killed render never leaves a frame that a
 later run trusts: the next run renders the missing frames again. A folder holding a drive with
 other settings (recipe, seed, size, K, spp, path length) is refused unless ``overwrite``.
+
+Long because: the writer (:func:`render_drive`) and the reader (:class:`RenderedDrive`) of one on-
+disk format live together so that the layout above has one definition.
 """
 
 from __future__ import annotations

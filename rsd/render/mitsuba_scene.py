@@ -10,6 +10,11 @@ Mitsuba (float32) decides *which* triangle each ray hits first; the hit distance
 recomputed in float64 against that triangle's plane, ``t = n·(v0 − o) / n·d``. The result is
 exact to float64 rounding and identical on every variant whenever the variants agree on the
 triangle, which makes depth a property of the geometry rather than of the renderer.
+
+Long because: :class:`MitsubaScene` is one object, the Mitsuba scene kept across frames, and its
+parts (the meshes it uploads, the per-frame vertex updates, the exact-depth intersection and its JIT
+variant, the sensor and the RGB render) all work on the same uploaded buffers; the sensor plugin and
+the BSDF mapping beside it exist only for it.
 """
 
 from __future__ import annotations

@@ -8,6 +8,10 @@ so a killed run (even ``kill -9``) never leaves half a task behind and a resumed
 duplicate. WAL mode lets readers (``rsd bench status``, a report) read while a run writes.
 
 The run lock that keeps two runners off one results directory is :mod:`rsd.results.lock`.
+
+Long because: :class:`ResultsStore` is the store's one writer, and every write (tasks with their
+rows in one transaction, runs, pruning, export) must go through the same connection and error
+handling, so splitting the class would split the transaction contract.
 """
 
 from __future__ import annotations

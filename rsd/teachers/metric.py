@@ -37,6 +37,9 @@ Pixel sizes are at 1242 px image width and scale with the width. Each component 
 own random stream (spawned from the frame's generator), so switching one component on or off
 does not change the others' draws (common random numbers for fitting). Output: float32, every
 pixel finite and in ``[min_depth_m, max_depth_m]``.
+
+Long because: one emulator, and :class:`MetricTeacherParams` documents each component listed above
+next to its presets; the components are steps of one prediction in log depth.
 """
 
 from __future__ import annotations
