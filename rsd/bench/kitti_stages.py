@@ -22,21 +22,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rsd._validate import RsdInputError
-from rsd.bench.tasks import StageContext
+from rsd.bench.tasks import Rows, StageContext
 
 if TYPE_CHECKING:
     from rsd.student.data import StudentSample
 
 __all__ = [
     "KittiTrainSamples",
-    "Rows",
     "evaluate_kitti",
     "load_kitti_prediction",
     "read_kitti_gt",
     "train_kitti_student",
 ]
-
-Rows = dict[str, list[dict[str, Any]]]
 
 
 def load_kitti_prediction(ctx: StageContext) -> Rows:
