@@ -4,8 +4,8 @@ A file over :data:`MAX_LINES` lines (counted as ``wc -l`` does) must hold one co
 long, and its module docstring must say so in a sentence starting ``Long because:``; a file that
 holds several concepts is split into modules by concept instead. There is no exemption list.
 
-Before the split of rsd issue 14 this test failed for nineteen modules, ``rsd/io.py`` (901 lines)
-and ``rsd/scene/builder.py`` (707) the longest.
+Before the split of rsd issue 14 this test failed for 23 modules, ``rsd/io.py`` (901 lines),
+``rsd/bench/stages.py`` (804) and ``rsd/scene/builder.py`` (707) the longest.
 """
 
 from __future__ import annotations
