@@ -13,9 +13,7 @@ The runner does not build the report (rsd.bench does not import rsd.report): a c
 one passes its builder as ``run_suite(report=...)`` (``rsd bench run`` passes
 :func:`rsd.report.build_report`), and the runner records it as the run's ``report`` task.
 
-Long because: :func:`run_suite` and the checks it makes before it creates anything (the results
-directory's owner, the suite's limits, the executor's arguments), and :func:`suite_status`, which
-reads back what a run left, are one runner's life cycle over one results directory.
+What a run left is read back by :mod:`rsd.bench.status` (:func:`suite_status`, re-exported here).
 """
 
 from __future__ import annotations
@@ -28,7 +26,6 @@ import sys
 import time
 import uuid
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +41,7 @@ from rsd.bench.scheduler import (
     run_tasks,
     tasks_left,
 )
+from rsd.bench.status import StageStatus, suite_status
 from rsd.bench.suite import Suite
 from rsd.bench.tasks import STAGES, TaskResult, _error_summary, task_key
 from rsd.results.lock import RunLock
@@ -364,49 +362,3 @@ def check_executor_args(executor: str, *, workers: int, address: str | None) -> 
         raise RsdInputError(f"workers: expected an integer >= 1, got {workers!r}")
     if address and executor != "ray":
         raise RsdInputError("--address is only meaningful with --executor ray")
-
-
-@dataclass
-class StageStatus:
-    """Done / failed / left counts of one stage of a suite in a results directory."""
-
-    total: int = 0
-    done: int = 0
-    failed: int = 0
-
-    @property
-    def left(self) -> int:
-        return self.total - self.done
-
-
-def suite_status(
-    results_dir: str | Path,
-) -> tuple[dict[str, Any], dict[str, StageStatus], list[tuple[str, str, str]]]:
-    """What is done and left in a results directory, per stage, for its latest run's suite.
-
-    Returns ``(last run, {stage: StageStatus}, failed tasks as (stage, label, error))``.
-    """
-    from rsd.bench.plan import build_plan
-    from rsd.bench.suite import suite_from_dict
-
-    with ResultsStore(results_dir, readonly=True) as store:
-        run = store.last_run()
-        if run is None:
-            raise RsdInputError(f"{results_dir}: the results store has no run yet")
-        suite = suite_from_dict(run["config"], source=f"{results_dir} (stored config)")
-        kitti = run["env"].get("kitti_root")
-        plan = build_plan(suite, kitti_root=kitti if kitti and Path(kitti).is_dir() else None)
-        status = store.task_status()
-        failed = store.failed_tasks()
-    out: dict[str, StageStatus] = {}
-    for t in plan.tasks:
-        st = out.setdefault(t.stage, StageStatus())
-        st.total += 1
-        st.done += status.get(t.key) == "done"
-        st.failed += status.get(t.key) == "failed"
-    with ResultsStore(results_dir, readonly=True) as store:
-        reports = store.query("SELECT status FROM tasks WHERE stage = 'report'")
-    out["report"] = StageStatus(
-        total=1, done=int(("done",) in reports), failed=int(("failed",) in reports)
-    )
-    return run, out, failed
