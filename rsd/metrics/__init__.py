@@ -43,7 +43,14 @@ to use.
 from __future__ import annotations
 
 from rsd.crops import CROPS, crop_bounds, crop_mask, register_crop
-from rsd.metrics.frame import METRIC_KEYS, EmptyFrameWarning, compute, silog_dav2, valid_mask
+from rsd.metrics.frame import (
+    METRIC_KEYS,
+    EmptyFrameWarning,
+    compute,
+    compute_by_label,
+    silog_dav2,
+    valid_mask,
+)
 from rsd.metrics.protocols import ALIGNMENTS, align, resize_bilinear, to_space
 from rsd.metrics.stats import PairedDifference, aggregate, paired_bootstrap
 
@@ -56,6 +63,7 @@ __all__ = [
     "aggregate",
     "align",
     "compute",
+    "compute_by_label",
     "crop_bounds",
     "crop_mask",
     "paired_bootstrap",
