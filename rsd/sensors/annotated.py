@@ -36,8 +36,6 @@ stream of ``(seed, index)``.
 
 from __future__ import annotations
 
-import hashlib
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
@@ -47,6 +45,7 @@ from numpy.typing import NDArray
 from rsd._validate import check_choice, check_range
 from rsd.camera import Camera
 from rsd.render.raycast import RayCaster
+from rsd.sensors.filters import consistency_filter, local_agreement
 from rsd.sensors.lidar import (
     LidarParams,
     LidarScan,
@@ -62,6 +61,7 @@ from rsd.sensors.lidar import (
 from rsd.sensors.pattern import hdl64e_pattern
 from rsd.sensors.projection import Rounding, crop_density, depth_spread, project_points
 from rsd.sensors.stereo import StereoCheck, stereo_consistent, stereo_disparity
+from rsd.sensors.sweeps import Sweep, SweepMemo, extend_poses, pattern_key
 
 Cleaning = Literal["stereo", "local"]
 Incomplete = Literal["keep", "drop"]
@@ -79,182 +79,6 @@ __all__ = [
     "local_agreement",
     "scan_annotated",
 ]
-
-
-def extend_poses(
-    world_from_cam: Sequence[NDArray[np.floating]],
-) -> Callable[[int], NDArray[np.float64] | None]:
-    """The camera pose of any frame of a drive driven at constant motion between frames.
-
-    Parameters
-    ----------
-    world_from_cam : sequence of ndarray of shape (4, 4)
-        Poses of frames ``0 … n − 1``.
-
-    Returns
-    -------
-    pose_at : callable
-        ``pose_at(j)``: the given pose for ``0 ≤ j < n``; before frame 0 the first pose moved back by
-        the first step (``p0 · (p0⁻¹ p1)^j``), after frame ``n − 1`` the last pose moved on by the
-        last step (``p[n−1] · (p[n−2]⁻¹ p[n−1])^(j−n+1)``): the drive's frame spacing, exact for
-        rsd's scenes (constant ego speed). ``None`` when the drive has one frame (no motion known).
-    """
-    poses = [np.asarray(p, dtype=np.float64) for p in world_from_cam]
-    n = len(poses)
-    first = np.linalg.inv(poses[0]) @ poses[1] if n > 1 else None
-    last = np.linalg.inv(poses[-2]) @ poses[-1] if n > 1 else None
-
-    def pose_at(j: int) -> NDArray[np.float64] | None:
-        if 0 <= j < n:
-            return poses[j]
-        if first is None or last is None:
-            return None
-        if j < 0:
-            return poses[0] @ np.linalg.matrix_power(first, j)
-        return poses[-1] @ np.linalg.matrix_power(last, j - n + 1)
-
-    return pose_at
-
-
-def consistency_filter(
-    depth: NDArray[np.floating],
-    *,
-    radius: int = 2,
-    rel_tol: float = 0.1,
-    min_support: int = 2,
-    quantile: float = 0.25,
-) -> NDArray[np.bool_]:
-    """Pixels of a sparse depth map consistent with a low quantile of their valid neighbours.
-
-    Parameters
-    ----------
-    depth : ndarray of shape (H, W), metres, 0 = none.
-    radius : int
-        Window half-size, pixels (window ``2·radius + 1`` square).
-    rel_tol : float
-        Allowed ``|d − ref| / ref`` with ``ref`` the ``quantile`` of the neighbours' depths.
-    min_support : int
-        Valid neighbours (excluding the pixel itself) required.
-    quantile : float
-        Quantile of the neighbours' depths used as the reference (0.5 = median).
-
-    Returns
-    -------
-    keep : ndarray of shape (H, W), bool (False where ``depth`` is 0).
-    """
-    d = np.asarray(depth, dtype=np.float32)
-    h, w = d.shape
-    pad = np.pad(np.where(d > 0, d, np.nan), radius, constant_values=np.nan)
-    shifts = [
-        pad[radius + dy : radius + dy + h, radius + dx : radius + dx + w]
-        for dy in range(-radius, radius + 1)
-        for dx in range(-radius, radius + 1)
-        if (dy, dx) != (0, 0)
-    ]
-    stack = np.stack(shifts)
-    support = np.count_nonzero(np.isfinite(stack), axis=0)
-    valid = d > 0
-    keep = np.zeros_like(valid)
-    enough = valid & (support >= min_support)
-    if np.any(enough):
-        # nanquantile is slow on millions of short columns: sort (NaN last) and interpolate.
-        ordered = np.sort(stack[:, enough], axis=0)
-        pos = quantile * (support[enough] - 1)
-        lo = np.floor(pos).astype(np.int64)
-        hi = np.minimum(lo + 1, support[enough] - 1)
-        cols = np.arange(ordered.shape[1])
-        ref = ordered[lo, cols] + (pos - lo) * (ordered[hi, cols] - ordered[lo, cols])
-        keep[enough] = np.abs(d[enough] - ref) <= rel_tol * ref
-    return keep
-
-
-def local_agreement(
-    depth: NDArray[np.floating],
-    *,
-    rows: int = 1,
-    cols: int = 2,
-    rel_tol: float = 0.1,
-) -> NDArray[np.bool_]:
-    """Pixels of a sparse depth map whose neighbours all lie within ``rel_tol`` of the nearest.
-
-    A pixel is kept when the valid pixels of the ``(2·rows + 1) × (2·cols + 1)`` window around it
-    (itself included) satisfy ``(z_max − z_min) ≤ rel_tol · z_min``: a depth discontinuity inside
-    the window removes the points on both of its sides.
-
-    Parameters
-    ----------
-    depth : ndarray of shape (H, W), metres, 0 = none.
-    rows, cols : int
-        Window half-height and half-width, pixels.
-    rel_tol : float
-        Allowed relative spread (``inf`` keeps every point).
-
-    Returns
-    -------
-    keep : ndarray of shape (H, W), bool (False where ``depth`` is 0).
-    """
-    from scipy import ndimage
-
-    d = np.asarray(depth, dtype=np.float64)
-    valid = d > 0
-    size = (2 * rows + 1, 2 * cols + 1)
-    hi = ndimage.maximum_filter(
-        np.where(valid, d, -np.inf), size=size, mode="constant", cval=-np.inf
-    )
-    lo = ndimage.minimum_filter(np.where(valid, d, np.inf), size=size, mode="constant", cval=np.inf)
-    return valid & (hi - lo <= rel_tol * lo)
-
-
-Sweep = tuple[
-    NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.uint8], NDArray[np.bool_]
-]
-
-
-class SweepMemo:
-    """Traced sweeps of *one* drive, kept for the next frames' windows.
-
-    Frame ``i``'s annotated map gathers the sweeps ``i − window … i + window``; frame ``i + 1``'s
-    window shares all but one of them. A caller that scans several frames of the same drive in one
-    process passes one memo to every :func:`scan_annotated` call, and each sweep is traced once
-    instead of up to ``2·window + 1`` times. The results are those of the unmemoised call to the
-    bit: a sweep depends only on what the key holds (sweep index, LiDAR pose, scan pattern, sensor
-    parameters, seed) and on the scene, which is why a memo must never serve two drives.
-
-    Parameters
-    ----------
-    maxsize : int
-        Sweeps kept (least recently used dropped first); ``2·window + 2`` covers consecutive
-        frames. One sweep at the native 1242×375 pattern is about 2 MB.
-    """
-
-    def __init__(self, maxsize: int = 24) -> None:
-        check_range(maxsize, name="maxsize", low=1)
-        self.maxsize = int(maxsize)
-        self._items: OrderedDict[tuple[Any, ...], Sweep] = OrderedDict()
-        self.hits = 0
-        self.misses = 0
-
-    def get(self, key: tuple[Any, ...], trace: Callable[[], Sweep]) -> Sweep:
-        """The sweep under ``key``, traced by ``trace()`` when it is not held."""
-        if key in self._items:
-            self._items.move_to_end(key)
-            self.hits += 1
-            return self._items[key]
-        self.misses += 1
-        sweep = trace()
-        for array in sweep:
-            array.setflags(write=False)  # shared between frames: nobody may edit it in place
-        self._items[key] = sweep
-        while len(self._items) > self.maxsize:
-            self._items.popitem(last=False)
-        return sweep
-
-
-def _pattern_key(pattern: Any, params: LidarParams, seed: int) -> str:
-    digest = hashlib.sha256(repr((params, int(seed), pattern.shape)).encode())
-    for array in (pattern.elevation_deg, pattern.azimuth_deg):
-        digest.update(np.ascontiguousarray(array).tobytes())
-    return digest.hexdigest()
 
 
 def _stereo_rng(seed: int, index: int) -> np.random.Generator:
@@ -396,7 +220,7 @@ def scan_annotated(
     if incomplete == "drop" and not complete:
         frames = []
     cam_i_from_world = np.linalg.inv(poses[index])
-    sweep_key = _pattern_key(pattern, params, seed) if memo is not None else ""
+    sweep_key = pattern_key(pattern, params, seed) if memo is not None else ""
     pts_cam, pts_lidar, beams, azs, offsets, statuses, glass = [], [], [], [], [], [], []
     lidar_from_cam = np.linalg.inv(c_l)
     for j in frames:

@@ -24,6 +24,11 @@ native_height``, 1242×375) whatever the output image, then resampled to the out
 against the exact depth of the output image.
 
 Presets (:data:`LIDAR_PRESETS`, :meth:`LidarParams.preset`) name other sensor settings.
+
+Long because: it is the sensor model in one place: :class:`LidarParams` (21 documented physical
+parameters and their presets), the sweep trace the four steps above describe, and the raw scan
+with its :class:`LidarScan` record; the annotated mode reuses the trace and the private
+projection helpers rather than a second copy of them.
 """
 
 from __future__ import annotations
