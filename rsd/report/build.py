@@ -260,7 +260,10 @@ def build_report(
     wanted = _check_formats(formats)
     out = Path(out_dir)
     cache = out / CACHE_DIR
-    with cached_summaries(cache / "summaries.json"), open_results(results_dir) as res:
+    with (
+        cached_summaries(cache / "summaries.json"),
+        open_results(results_dir, cache_dir=cache) as res,
+    ):
         ctx = _Ctx(read_once(res), _check_metrics(metrics), cache / "figures")
         if against is not None:
             with open_results(against) as other:

@@ -17,8 +17,11 @@ few lines of SQL), and splitting the class would split that contract.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
+import os
+import pickle
 import sqlite3
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
@@ -146,9 +149,10 @@ class Results:
     sorted deterministically, so a report built twice from the same store is the same.
     """
 
-    def __init__(self, store: Path) -> None:
+    def __init__(self, store: Path, *, cache_dir: Path | None = None) -> None:
         self.path = store
         self.root = store.parent
+        self.cache_dir = cache_dir
         uri = store.resolve().as_uri() + "?mode=ro"
         try:
             self._conn = sqlite3.connect(uri, uri=True)
@@ -272,9 +276,32 @@ class Results:
     # -- metrics ----------------------------------------------------------------------------
     @cached_property
     def _metric_index(self) -> _MetricIndex:
-        """Every metric row, read once (one scan of the table instead of one per query)."""
+        """Every metric row, read once (one scan of the table instead of one per query).
+
+        With a ``cache_dir``, the index is kept there for the next reader of the same store
+        (:func:`_index_cache_key`: the store's and its WAL's size and modification time, the
+        schema and the headline fit region), so a rebuilt report does not scan it again.
+        """
         if "metrics" not in self.tables:
             return _MetricIndex([], {})
+        if self.cache_dir is None:
+            return self._read_metric_index()
+        path = (
+            Path(self.cache_dir)
+            / f"metric-index-{_index_cache_key(self.path, self.headline_fit_region)}.pickle"
+        )
+        try:
+            with path.open("rb") as f:
+                index = pickle.load(f)
+            if isinstance(index, _MetricIndex):
+                return index
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+            pass  # absent, unreadable or from another rsd: rebuild it
+        index = self._read_metric_index()
+        _save_index(path, index)
+        return index
+
+    def _read_metric_index(self) -> _MetricIndex:
         datasets: dict[str, str] = {}
         if "frames" in self.tables:
             datasets = dict(
@@ -451,6 +478,41 @@ def _optional(module: str, what: str) -> Any:
         ) from None
 
 
-def open_results(results: str | Path) -> Results:
-    """Open the store of a results directory read-only (see :func:`find_store`)."""
-    return Results(find_store(results))
+def open_results(results: str | Path, *, cache_dir: Path | None = None) -> Results:
+    """Open the store of a results directory read-only (see :func:`find_store`); ``cache_dir``
+    keeps its metric index for the next reader (:attr:`Results._metric_index`)."""
+    return Results(find_store(results), cache_dir=cache_dir)
+
+
+#: Bumped when :class:`_MetricIndex` changes shape, so an old cached index is not loaded.
+_INDEX_FORMAT = 1
+
+
+def _index_cache_key(store: Path, headline_fit_region: str) -> str:
+    """A digest of what the metric index depends on: the store file and its write-ahead log (size
+    and modification time in ns: any committed write changes one of them), the schema version and
+    the headline fit region (it names the methods)."""
+    parts: list[Any] = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region]
+    for path in (store, store.with_name(store.name + "-wal")):
+        try:
+            st = path.stat()
+            parts += [st.st_size, st.st_mtime_ns]
+        except OSError:
+            parts += [None, None]
+    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:24]
+
+
+def _save_index(path: Path, index: _MetricIndex) -> None:
+    """Write ``index`` atomically and drop the older cached indexes beside it; a cache that cannot
+    be written (read-only folder, full disk) is skipped, never an error."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with tmp.open("wb") as f:
+            pickle.dump(index, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+        for old in path.parent.glob("metric-index-*.pickle"):
+            if old != path:
+                old.unlink(missing_ok=True)
+    except OSError:
+        pass

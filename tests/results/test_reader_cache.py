@@ -1,0 +1,61 @@
+"""The reader's metric index, kept in a cache folder for the next reader of the same store."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rsd.results.reader import open_results
+from rsd.results.writer import ResultsStore
+
+
+def _metric(frame: str, method: str, value: float) -> dict[str, object]:
+    return {
+        "frame_id": frame, "subject": "pseudo_label", "method": method, "space": "depth",
+        "fit_region": "uncapped", "outlier_model": "none", "outlier_rate": 0.0, "gt": "exact",
+        "region": "all", "metric": "abs_rel", "value": value,
+    }  # fmt: skip
+
+
+def _write(results: Path, key: str, rows: list[dict[str, object]]) -> None:
+    task = {
+        "key": key, "stage": "pseudo_labels", "label": key, "status": "done", "error": None,
+        "wall_s": 0.1, "worker": "w", "run_id": "r1", "finished_at": "2026-01-01T00:00:00+00:00",
+    }  # fmt: skip
+    with ResultsStore(results) as store:
+        if not store.query("SELECT run_id FROM runs"):
+            store.start_run(
+                run_id="r1", suite="t", suite_hash="h", command="test", config={}, env={}
+            )
+        store.write_task(task, {"metrics": rows})
+
+
+def _series(results: Path, cache: Path | None) -> dict[object, object]:
+    with open_results(results, cache_dir=cache) as res:
+        return res.metric_series(subject="pseudo_label", dataset="synthetic", metrics=["abs_rel"])
+
+
+def test_a_cached_index_gives_the_same_series_and_a_write_invalidates_it(tmp_path: Path) -> None:
+    results, cache = tmp_path / "run", tmp_path / "cache"
+    _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3)])
+    fresh = _series(results, None)
+    assert _series(results, cache) == fresh  # builds and keeps the index
+    (kept,) = cache.glob("metric-index-*.pickle")
+    assert _series(results, cache) == fresh  # read from the cache
+    _write(results, "t2", [_metric("f0", "masked_mse", 0.1)])
+    after = _series(results, cache)
+    assert after == _series(results, None) and after != fresh
+    assert list(cache.glob("metric-index-*.pickle")) != [kept]  # the stale one was replaced
+    assert len(list(cache.glob("metric-index-*.pickle"))) == 1
+
+
+def test_a_damaged_or_unwritable_cache_is_rebuilt_or_skipped(tmp_path: Path) -> None:
+    results, cache = tmp_path / "run", tmp_path / "cache"
+    _write(results, "t1", [_metric("f0", "mse", 0.2)])
+    fresh = _series(results, None)
+    _series(results, cache)
+    (kept,) = cache.glob("metric-index-*.pickle")
+    kept.write_bytes(b"not a pickle")
+    assert _series(results, cache) == fresh
+    blocked = tmp_path / "file"
+    blocked.write_text("a file where the cache folder would be")
+    assert _series(results, blocked) == fresh
