@@ -5,7 +5,7 @@ against each ground truth of the suite (:func:`ground_truths`) over its regions
 (:func:`region_masks`: ``all``, ``clean``, ``class:<name>``, ``band:<lo>-<hi>``) with
 :func:`rsd.metrics.compute`, and, for the ground truths of ``breakdown_gt`` when the suite sets
 ``evaluation.curve_bin_m``, with AbsRel per bin of ground-truth depth (``bin:<lo>-<hi>``, one
-:func:`rsd.metrics.abs_rel_by_bin` pass). Every value is an ordinary ``metrics`` row; an
+:func:`rsd.metrics.compute_by_label` pass). Every value is an ordinary ``metrics`` row; an
 undefined value (no valid pixel in the region) is NULL.
 """
 
@@ -16,7 +16,7 @@ import math
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -96,14 +96,25 @@ def _curve_rows(
     crop: str,
     base: Mapping[str, Any],
 ) -> list[dict[str, Any]]:
-    """``bin:<lo>-<hi>`` rows of AbsRel per bin of ``gt`` (``curve`` = [bin m, max m]), one pass."""
-    from rsd.metrics import abs_rel_by_bin
+    """``bin:<lo>-<hi>`` rows of AbsRel per bin of ``gt`` (``curve`` = [bin m, max m]), one pass.
+
+    Bin ``k`` is ``edges[k] <= gt < edges[k + 1]``, the mask a ``band:`` region has; the bin
+    index of every pixel goes to :func:`rsd.metrics.compute_by_label` (one ``np.bincount`` per
+    term over the valid pixels, equal to :func:`rsd.metrics.compute` with the bin as its mask).
+    """
+    from rsd.metrics import compute_by_label
 
     edges = curve_edges(float(curve[0]), float(curve[1]))
-    values, _ = abs_rel_by_bin(pred, gt, edges, crop=crop)
+    # searchsorted: edges[k - 1] <= gt < edges[k], so bin k - 1; -1 and len(edges) - 1 are no bin
+    labels = np.searchsorted(edges, gt, side="right") - 1
+    # one family of regions (an int n_labels): one dict per bin
+    per_bin = cast(
+        list[dict[str, float]], compute_by_label(pred, gt, labels, edges.size - 1, crop=crop)
+    )
+    values = [float(m[CURVE_METRIC]) for m in per_bin]
     return [
         {**base, "region": distance_region(BIN_PREFIX, lo, hi), "metric": CURVE_METRIC,
-         "value": None if math.isnan(v) else float(v)}
+         "value": None if math.isnan(v) else v}
         for lo, hi, v in zip(edges[:-1], edges[1:], values, strict=True)
     ]  # fmt: skip
 
@@ -121,7 +132,7 @@ def score_regions(
 
     With ``params["curve"]`` (``[bin m, max m]``) and ``abs_rel`` among ``params["metrics"]``,
     the ground truths of ``params["breakdown_gt"]`` also get one ``bin:<lo>-<hi>`` AbsRel row per
-    bin of their depth (:func:`rsd.metrics.abs_rel_by_bin`: :func:`rsd.metrics.compute`'s crop,
+    bin of their depth (:func:`rsd.metrics.compute_by_label`: :func:`rsd.metrics.compute`'s crop,
     validity and clipping).
     """
     from rsd.metrics import EmptyFrameWarning, compute

@@ -9,18 +9,22 @@ it. A store written by an older runner may lack a table; a missing table reads a
 Whole tables for notebooks: :meth:`Results.to_pandas` (needs pandas) and :meth:`Results.to_arrow`
 (needs pyarrow).
 
-One module of about 500 lines on purpose: :class:`Results` is the report's whole read interface
-(every query it makes, each a few lines of SQL), and splitting it would split that contract.
+The row types it returns are in :mod:`rsd.results.rows` (re-exported here).
+
+Long because: :class:`Results` is the report's whole read interface (every query it makes, each a
+few lines of SQL), and splitting the class would split that contract.
 """
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
+import os
+import pickle
 import sqlite3
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from types import TracebackType
@@ -28,6 +32,7 @@ from typing import Any
 
 from rsd._validate import RsdInputError, check_choice
 from rsd.results.names import SCHEMA_VERSION, STORE_NAME, table_order
+from rsd.results.rows import CalibrationRow, RunInfo, SeriesKey, Setting, StudentRow
 
 __all__ = [
     "STORE_NAME",
@@ -40,75 +45,6 @@ __all__ = [
     "find_store",
     "open_results",
 ]
-
-Setting = tuple[str, float]
-"""An outlier setting: ``(outlier_model, outlier_rate)``; ``("none", 0.0)`` means no outliers."""
-
-
-@dataclass(frozen=True, order=True)
-class SeriesKey:
-    """What one list of per-frame metric values belongs to."""
-
-    method: str
-    space: str
-    outlier_model: str
-    outlier_rate: float
-    gt: str
-    region: str
-    metric: str
-
-    @property
-    def setting(self) -> Setting:
-        return (self.outlier_model, self.outlier_rate)
-
-
-@dataclass(frozen=True)
-class RunInfo:
-    """One row of ``runs``, with its JSON columns parsed (``{}`` when unparsable)."""
-
-    run_id: str
-    suite: str
-    suite_hash: str
-    command: str
-    config: dict[str, Any]
-    env: dict[str, Any]
-    started_at: str
-    finished_at: str | None
-    status: str
-
-
-@dataclass(frozen=True)
-class CalibrationRow:
-    """One fitted (s, t) of ``calibrations``."""
-
-    frame_id: str
-    method: str
-    space: str
-    outlier_model: str
-    outlier_rate: float
-    status: str
-    scale: float | None
-    shift: float | None
-    true_scale: float | None
-    true_shift: float | None
-    inlier_fraction: float | None
-    error: str | None
-
-
-@dataclass(frozen=True)
-class StudentRow:
-    """One row of ``students`` (``dataset``: ``synthetic`` or ``kitti``, see :data:`~rsd.results.names.DATASETS`)."""
-
-    student_id: str
-    dataset: str
-    label_source: str
-    space: str
-    preset: str
-    status: str
-    train_s: float | None
-    n_train: int | None
-    n_params: int | None
-    error: str | None
 
 
 def find_store(results: str | Path) -> Path:
@@ -213,9 +149,10 @@ class Results:
     sorted deterministically, so a report built twice from the same store is the same.
     """
 
-    def __init__(self, store: Path) -> None:
+    def __init__(self, store: Path, *, cache_dir: Path | None = None) -> None:
         self.path = store
         self.root = store.parent
+        self.cache_dir = cache_dir
         uri = store.resolve().as_uri() + "?mode=ro"
         try:
             self._conn = sqlite3.connect(uri, uri=True)
@@ -339,9 +276,32 @@ class Results:
     # -- metrics ----------------------------------------------------------------------------
     @cached_property
     def _metric_index(self) -> _MetricIndex:
-        """Every metric row, read once (one scan of the table instead of one per query)."""
+        """Every metric row, read once (one scan of the table instead of one per query).
+
+        With a ``cache_dir``, the index is kept there for the next reader of the same store
+        (:func:`_index_cache_key`: the store's and its WAL's size and modification time, the
+        schema and the headline fit region), so a rebuilt report does not scan it again.
+        """
         if "metrics" not in self.tables:
             return _MetricIndex([], {})
+        if self.cache_dir is None:
+            return self._read_metric_index()
+        path = (
+            Path(self.cache_dir)
+            / f"metric-index-{_index_cache_key(self.path, self.headline_fit_region)}.pickle"
+        )
+        try:
+            with path.open("rb") as f:
+                index = pickle.load(f)
+            if isinstance(index, _MetricIndex):
+                return index
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+            pass  # absent, unreadable or from another rsd: rebuild it
+        index = self._read_metric_index()
+        _save_index(path, index)
+        return index
+
+    def _read_metric_index(self) -> _MetricIndex:
         datasets: dict[str, str] = {}
         if "frames" in self.tables:
             datasets = dict(
@@ -518,6 +478,41 @@ def _optional(module: str, what: str) -> Any:
         ) from None
 
 
-def open_results(results: str | Path) -> Results:
-    """Open the store of a results directory read-only (see :func:`find_store`)."""
-    return Results(find_store(results))
+def open_results(results: str | Path, *, cache_dir: Path | None = None) -> Results:
+    """Open the store of a results directory read-only (see :func:`find_store`); ``cache_dir``
+    keeps its metric index for the next reader (:attr:`Results._metric_index`)."""
+    return Results(find_store(results), cache_dir=cache_dir)
+
+
+#: Bumped when :class:`_MetricIndex` changes shape, so an old cached index is not loaded.
+_INDEX_FORMAT = 1
+
+
+def _index_cache_key(store: Path, headline_fit_region: str) -> str:
+    """A digest of what the metric index depends on: the store file and its write-ahead log (size
+    and modification time in ns: any committed write changes one of them), the schema version and
+    the headline fit region (it names the methods)."""
+    parts: list[Any] = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region]
+    for path in (store, store.with_name(store.name + "-wal")):
+        try:
+            st = path.stat()
+            parts += [st.st_size, st.st_mtime_ns]
+        except OSError:
+            parts += [None, None]
+    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:24]
+
+
+def _save_index(path: Path, index: _MetricIndex) -> None:
+    """Write ``index`` atomically and drop the older cached indexes beside it; a cache that cannot
+    be written (read-only folder, full disk) is skipped, never an error."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with tmp.open("wb") as f:
+            pickle.dump(index, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+        for old in path.parent.glob("metric-index-*.pickle"):
+            if old != path:
+                old.unlink(missing_ok=True)
+    except OSError:
+        pass

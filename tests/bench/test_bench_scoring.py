@@ -24,19 +24,24 @@ IDENTITY = {"frame_id": "f", "subject": "pseudo_label", "method": "mse", "space"
 
 def _frame() -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     exact = road_depth((96, 320), seed=3)
+    exact[80, 100:104] = [2.0, 4.0, 40.0, 79.99]  # on bin edges, inside the Garg crop
     gts = {"exact": exact, "lidar_raw": sparse_lidar(exact, density=0.2, seed=4)}
     pred = (exact * np.random.default_rng(5).uniform(0.8, 1.3, exact.shape)).astype(np.float32)
     semantics = np.full(exact.shape, 1, np.uint8)
     return pred, gts, semantics
 
 
-def test_bin_rows_equal_compute_with_the_bin_mask() -> None:
+@pytest.mark.parametrize("curve", [[2.0, 80.0], [2.5, 40.0]])
+def test_bin_rows_equal_compute_with_the_bin_mask(curve: list[float]) -> None:
     pred, gts, semantics = _frame()
-    rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=PARAMS)
+    params = {**PARAMS, "curve": curve}
+    rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=params)
     bins = [r for r in rows if r["region"].startswith("bin:")]
-    assert len(bins) == 40  # 0-80 m in 2 m bins, for the breakdown ground truth only
+    n_bins = round(curve[1] / curve[0])
+    assert len(bins) == n_bins  # [0, max) in equal bins, for the breakdown ground truth only
     assert {r["gt"] for r in bins} == {"exact"} and {r["metric"] for r in bins} == {"abs_rel"}
-    assert [r["region"] for r in bins[:3]] == ["bin:0-2", "bin:2-4", "bin:4-6"]
+    w = curve[0]
+    assert [r["region"] for r in bins[:2]] == [f"bin:0-{w:g}", f"bin:{w:g}-{2 * w:g}"]
     exact = gts["exact"]
     n_empty = 0
     for r in bins:
@@ -52,7 +57,8 @@ def test_bin_rows_equal_compute_with_the_bin_mask() -> None:
             n_empty += 1
         else:
             assert r["value"] == pytest.approx(want["abs_rel"], abs=1e-6)
-    assert 0 < n_empty < 40  # the road reaches some bins and not others
+    assert n_empty < n_bins // 2  # the road reaches most bins
+    assert (n_empty > 0) == (curve[1] == 80.0)  # not every bin out to 80 m: NULL rows checked
 
 
 def test_no_curve_without_abs_rel_or_without_the_option() -> None:
