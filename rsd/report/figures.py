@@ -1,27 +1,28 @@
 """Plots of the report (matplotlib, Agg), saved reproducibly as PNG and SVG bytes.
 
-Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot state). Saving strips
-every date and software stamp and fixes the SVG id salt, so the same data give the same bytes
-and a regenerated, committed report shows small diffs.
+Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot state). Their look
+(one colour and marker per method, legends) and the saving are :mod:`rsd.report.styles`
+(re-exported here): saving strips every date and software stamp and fixes the SVG id salt, so the
+same data give the same bytes and a regenerated, committed report shows small diffs.
 """
 
 from __future__ import annotations
 
-import io
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from typing import Any
 
-import matplotlib
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.lines import Line2D
 
-from rsd.report._format import method_order, metric_label, space_order
+from rsd.report._format import metric_label, space_order
 from rsd.report.stats import Summary
 from rsd.report.stress import FitError, StressCurve
+from rsd.report.styles import Style, method_styles, save_figure
+from rsd.report.styles import legend_below as _legend_below
+from rsd.report.styles import legend_entries as _legend_entries
+from rsd.report.styles import plot_order as _plot_order
 
 __all__ = [
     "Style",
@@ -33,92 +34,7 @@ __all__ = [
     "stress_figure",
 ]
 
-_SALT = "rsd-report"
 _LINESTYLES = {"depth": "-", "disparity": "--"}
-
-
-def save_figure(
-    fig: MplFigure, *, dpi: int = 110, svg: bool = True, jpeg: bool = False
-) -> tuple[bytes, bytes | None]:
-    """Raster and (unless ``svg=False``) SVG bytes of ``fig``, without timestamps or version stamps.
-
-    The raster is PNG, or with ``jpeg=True`` a JPEG (quality 82, for image panels: a tenth of
-    the PNG's size at the same display size).
-    """
-    FigureCanvasAgg(fig)
-    with matplotlib.rc_context({"svg.hashsalt": _SALT, "svg.fonttype": "path"}):
-        png = io.BytesIO()
-        if jpeg:
-            fig.savefig(png, format="jpg", dpi=dpi, pil_kwargs={"quality": 82, "optimize": True})
-        else:
-            fig.savefig(png, format="png", dpi=dpi, metadata={"Software": None})
-        if not svg:
-            return png.getvalue(), None
-        out = io.BytesIO()
-        fig.savefig(out, format="svg", metadata={"Date": None, "Creator": None})
-    return png.getvalue(), out.getvalue()
-
-
-@dataclass(frozen=True)
-class Style:
-    """How one method is drawn: colour, marker, line style and width, and whether it is one of
-    the paper's five (drawn bold, with its interval band) or another estimator (thin, no band)."""
-
-    colour: str
-    marker: str
-    line: str = "-"
-    width: float = 1.8
-    emphasised: bool = True
-
-
-# Okabe & Ito's colour-blind-safe palette for the paper's five methods and the oracle; every
-# method also has its own marker, so that the figures read in grey print.
-_PAPER_STYLES = {
-    "baseline": Style("#000000", "s", "--"),
-    "mse": Style("#E69F00", "o"),
-    "masked_mse": Style("#56B4E9", "^"),
-    "ransac": Style("#009E73", "D"),
-    "masked_ransac": Style("#D55E00", "v"),
-    "oracle": Style("#CC79A7", "*", ":"),
-}
-# Paul Tol's muted palette (colour-blind safe) and further markers for the other estimators.
-_OTHER_COLOURS = (
-    "#332288",
-    "#88CCEE",
-    "#44AA99",
-    "#117733",
-    "#999933",
-    "#DDCC77",
-    "#882255",
-    "#AA4499",
-)
-_OTHER_MARKERS = ("P", "X", "h", "<", ">", "p", "d", "8", "H", "1", "2", "3")
-
-
-def method_styles(methods: Iterable[str]) -> dict[str, Style]:
-    """A fixed :class:`Style` per method: the paper's five and the oracle always the same, the
-    other estimators by their place in the report's method order (a distinct colour and marker
-    each, for up to 8 and 12 of them)."""
-    names = set(methods)
-    out: dict[str, Style] = {}
-    others = [m for m in method_order(names) if m not in _PAPER_STYLES]
-    for m in names & set(_PAPER_STYLES):
-        out[m] = _PAPER_STYLES[m]
-    for i, m in enumerate(others):
-        out[m] = Style(
-            _OTHER_COLOURS[i % len(_OTHER_COLOURS)],
-            _OTHER_MARKERS[i % len(_OTHER_MARKERS)],
-            "-",
-            1.0,
-            False,
-        )
-    return out
-
-
-def _plot_order(methods: Iterable[str]) -> list[str]:
-    """Other estimators first, so that the paper's five are drawn on top."""
-    order = method_order(set(methods))
-    return [m for m in order if m not in _PAPER_STYLES] + [m for m in order if m in _PAPER_STYLES]
 
 
 def stress_figure(curves: Sequence[StressCurve], *, metric: str) -> MplFigure:
@@ -199,20 +115,6 @@ def stress_figure(curves: Sequence[StressCurve], *, metric: str) -> MplFigure:
     ring = Line2D([], [], marker="o", ms=9, mfc="none", mec="black", ls="none")
     _legend_below(fig, [*handles, ring], [*labels, "breakdown point"])
     return fig
-
-
-def _legend_entries(axes: Any) -> tuple[list[Any], list[str]]:
-    handles, labels = [], []
-    for ax in axes.flat:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab not in labels:
-                handles.append(h)
-                labels.append(lab)
-    order = _plot_order(labels)
-    ranked = sorted(
-        zip(handles, labels), key=lambda hl: (hl[1] not in _PAPER_STYLES, order.index(hl[1]))
-    )
-    return [h for h, _ in ranked], [lab for _, lab in ranked]
 
 
 _SHIFT_UNIT = {"depth": "m", "disparity": "1/m"}
@@ -353,15 +255,6 @@ def distance_figure(
     handles, labels = _legend_entries(np.array([ax]))
     _legend_below(fig, handles, labels)
     return fig
-
-
-def _legend_below(fig: MplFigure, handles: list[Any], labels: list[str]) -> None:
-    """A legend under the axes, in as many rows as the figure's width needs."""
-    width, height = fig.get_size_inches()
-    ncol = max(1, min(len(labels), int(width // 1.9)))
-    rows = -(-len(labels) // ncol)
-    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, min(0.4, (0.25 * rows + 0.15) / height), 1, 1))
 
 
 _TARGET_LABEL = {

@@ -332,11 +332,10 @@ def _parse_curve(t: Table, metrics: tuple[str, ...]) -> tuple[float | None, floa
             )
         return None, float(raw_max)
     check_range(
-        raw_bin, name=f"field {t.key('curve_bin_m')!r}", low=0.0, low_open=True, source=t.source
+        raw_bin, name=f"field {t.key('curve_bin_m')!r}", low=0, low_open=True, source=t.source
     )
-    bin_m = float(raw_bin)
-    check_range(raw_max, name=f"field {t.key('curve_max_m')!r}", low=bin_m, source=t.source)
-    max_m = float(raw_max)
+    check_range(raw_max, name=f"field {t.key('curve_max_m')!r}", low=raw_bin, source=t.source)
+    bin_m, max_m = float(raw_bin), float(raw_max)
     n = max_m / bin_m
     if abs(n - round(n)) > 1e-9 * n:
         raise RsdInputError(
@@ -349,10 +348,8 @@ def _parse_curve(t: Table, metrics: tuple[str, ...]) -> tuple[float | None, floa
             f"at most {MAX_CURVE_BINS} (each is a metric row per prediction and frame)"
         )
     if "abs_rel" not in metrics:
-        raise RsdInputError(
-            f"{where(t.source, t.key('curve_bin_m'))}the curve is AbsRel per bin: "
-            "add 'abs_rel' to evaluation.metrics or remove curve_bin_m"
-        )
+        raise RsdInputError(f"{where(t.source, t.key('curve_bin_m'))}the curve is AbsRel per bin: "
+                            "add 'abs_rel' to evaluation.metrics or remove curve_bin_m")  # fmt: skip
     return bin_m, max_m
 
 

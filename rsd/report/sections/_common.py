@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, cast
 
 from rsd.report import figures as figs
-from rsd.report import panels
+from rsd.report import panels, styles
 from rsd.report._format import (
     fmt,
     fmt_rate,
@@ -104,7 +104,7 @@ def _error_line(text: str | None) -> str:
 def _code_digest() -> str:
     """Digest of the modules that draw the figures: a change to them invalidates the cache."""
     h = hashlib.sha256()
-    for module in (figs, panels):
+    for module in (figs, panels, styles):
         h.update(Path(module.__file__ or "").read_bytes())
     return h.hexdigest()
 
