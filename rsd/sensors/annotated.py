@@ -61,7 +61,7 @@ from rsd.sensors.lidar import (
 from rsd.sensors.pattern import hdl64e_pattern
 from rsd.sensors.projection import Rounding, crop_density, depth_spread, project_points
 from rsd.sensors.stereo import StereoCheck, stereo_consistent, stereo_disparity
-from rsd.sensors.sweeps import Sweep, SweepMemo, extend_poses, pattern_key
+from rsd.sensors.sweeps import SweepMemo, extend_poses
 
 Cleaning = Literal["stereo", "local"]
 Incomplete = Literal["keep", "drop"]
@@ -220,22 +220,20 @@ def scan_annotated(
     if incomplete == "drop" and not complete:
         frames = []
     cam_i_from_world = np.linalg.inv(poses[index])
-    sweep_key = pattern_key(pattern, params, seed) if memo is not None else ""
     pts_cam, pts_lidar, beams, azs, offsets, statuses, glass = [], [], [], [], [], [], []
     lidar_from_cam = np.linalg.inv(c_l)
     for j in frames:
         world_from_cam_j = pose_at(j)
         assert world_from_cam_j is not None  # frames holds only the frames with a pose
         world_from_lidar = world_from_cam_j @ c_l
-
-        def trace(j: int = j, pose: NDArray[np.float64] = world_from_lidar) -> Sweep:
-            return trace_sweep(caster_at(j), pose, pattern, params, frame_rng(seed, j))
-
         if memo is None:
-            points, beam, az_i, status, through = trace()
+            points, beam, az_i, status, through = trace_sweep(
+                caster_at(j), world_from_lidar, pattern, params, frame_rng(seed, j)
+            )
         else:
-            key = (j, world_from_lidar.tobytes(), sweep_key)
-            points, beam, az_i, status, through = memo.get(key, trace)
+            points, beam, az_i, status, through = memo.sweep(
+                j, caster_at, world_from_lidar, pattern, params, seed
+            )
         glass.append(through)
         cam_i_from_lidar_j = cam_i_from_world @ world_from_cam_j @ c_l
         p_cam = _to_cam(cam_i_from_lidar_j, points)

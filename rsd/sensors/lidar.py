@@ -34,7 +34,7 @@ projection helpers rather than a second copy of them.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +43,9 @@ from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_array, check_choice, check_range
 from rsd.camera import KITTI_HEIGHT, KITTI_WIDTH, Camera
 from rsd.classes import SemanticClass
+
+if TYPE_CHECKING:
+    from rsd.sensors.sweeps import SweepMemo
 from rsd.render.raycast import RayCaster
 from rsd.sensors.pattern import (
     KITTI_AZIMUTH_STEP_DEG,
@@ -556,11 +559,13 @@ def scan_frame(
     *,
     seed: int | None = None,
     rng: np.random.Generator | None = None,
+    frame: int = 0,
     params: LidarParams | None = None,
     exact_depth: NDArray[np.floating] | None = None,
     rounding: Rounding = "kitti",
     parallax_rel_tol: float = 0.05,
     parallax_abs_tol: float = 0.1,
+    memo: SweepMemo | None = None,
 ) -> LidarScan:
     """Emulate one HDL-64E sweep (``raw`` mode) and project it into the camera.
 
@@ -577,8 +582,11 @@ def scan_frame(
     cam_from_lidar : ndarray of shape (4, 4)
         LiDAR mount in the camera frame (:func:`rsd.camera.cam_from_lidar_kitti`).
     seed, rng
-        Randomness: a generator, or a seed (``seed=s`` equals ``rng=frame_rng(s, 0)``); one is
-        required.
+        Randomness: a generator, or a seed (``seed=s`` equals ``rng=frame_rng(s, frame)``); one
+        is required.
+    frame : int
+        With ``seed``: the sweep's frame index in its drive (the generator ``frame_rng(seed,
+        frame)``, as the annotated mode's sweep ``frame``).
     params : LidarParams, optional
         Sensor model (defaults: :class:`LidarParams`).
     exact_depth : ndarray of shape (H, W), optional
@@ -589,12 +597,19 @@ def scan_frame(
         Pixel rule of the projection (:mod:`rsd.sensors.projection`).
     parallax_rel_tol, parallax_abs_tol : float
         Tolerances of :func:`rsd.sensors.projection.parallax_mask` (fraction, metres).
+    memo : SweepMemo, optional
+        The drive's traced sweeps (:class:`rsd.sensors.SweepMemo`, with ``seed`` and ``frame``,
+        not ``rng``): the sweep is shared with the annotated maps of frames ``frame ± window``.
 
     Returns
     -------
     LidarScan
     """
-    gen = _resolve_rng(seed, rng)
+    if memo is not None and (rng is not None or seed is None):
+        raise RsdInputError(
+            "scan_frame: a sweep memo needs seed= and frame= (the drive's sweep generator), not rng="
+        )
+    gen = _resolve_rng(seed, rng, frame)
     params = params or LidarParams()
     w_c = check_array(world_from_cam, name="world_from_cam", shape=(4, 4), dtype_kind="fiu").astype(
         np.float64
@@ -609,7 +624,13 @@ def scan_frame(
         margin_deg=params.margin_deg,
         layout=params.layout,
     )
-    points, beam, az_i, status, glass = trace_sweep(caster, w_c @ c_l, pattern, params, gen)
+    if memo is None:
+        points, beam, az_i, status, glass = trace_sweep(caster, w_c @ c_l, pattern, params, gen)
+    else:
+        assert seed is not None
+        points, beam, az_i, status, glass = memo.sweep(
+            frame, lambda _j: caster, w_c @ c_l, pattern, params, seed
+        )
     native_depth, winner = project_points(_to_cam(c_l, points), native, rounding=rounding)
     depth, flags, facts = _to_output(
         native_depth, {"through_glass": _pixels_of(winner, glass)}, camera, params
@@ -637,9 +658,11 @@ def scan_frame(
     )
 
 
-def _resolve_rng(seed: int | None, rng: np.random.Generator | None) -> np.random.Generator:
+def _resolve_rng(
+    seed: int | None, rng: np.random.Generator | None, frame: int = 0
+) -> np.random.Generator:
     if rng is not None:
         return rng
     if seed is None:
         raise TypeError("scan: pass seed=... or rng=... (rsd has no global random state)")
-    return frame_rng(seed, 0)
+    return frame_rng(seed, frame)

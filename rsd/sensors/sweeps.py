@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rsd._validate import check_range
-from rsd.sensors.lidar import LidarParams
+from rsd.render.raycast import RayCaster
+from rsd.sensors.lidar import LidarParams, frame_rng, trace_sweep
 from rsd.sensors.pattern import ScanPattern
 
 __all__ = ["Sweep", "SweepMemo", "extend_poses", "pattern_key"]
@@ -50,6 +51,27 @@ class SweepMemo:
         self._items: OrderedDict[tuple[Any, ...], Sweep] = OrderedDict()
         self.hits = 0
         self.misses = 0
+
+    def sweep(
+        self,
+        j: int,
+        caster_at: Callable[[int], RayCaster],
+        world_from_lidar: NDArray[np.float64],
+        pattern: ScanPattern,
+        params: LidarParams,
+        seed: int,
+    ) -> Sweep:
+        """Sweep ``j`` of the drive (:func:`rsd.sensors.lidar.trace_sweep` in the scene
+        ``caster_at(j)`` with the generator ``frame_rng(seed, j)``) from the LiDAR pose
+        ``world_from_lidar``, traced when not held (``caster_at`` is then not called)."""
+        key = (int(j), np.asarray(world_from_lidar, dtype=np.float64).tobytes(),
+               pattern_key(pattern, params, seed))  # fmt: skip
+        return self.get(
+            key,
+            lambda: trace_sweep(
+                caster_at(j), world_from_lidar, pattern, params, frame_rng(seed, j)
+            ),
+        )
 
     def get(self, key: tuple[Any, ...], trace: Callable[[], Sweep]) -> Sweep:
         """The sweep under ``key``, traced by ``trace()`` when it is not held."""

@@ -214,3 +214,23 @@ def test_a_sweep_memo_gives_the_same_maps_and_traces_each_sweep_once(box_scene) 
     scan_annotated(caster_at, cam, POSES, cam_from_lidar_kitti(), 5, seed=2, window=2,
                    params=COARSE, exact_depth=exact, memo=memo)  # fmt: skip
     assert memo.misses == 12
+
+
+def test_the_raw_scan_shares_its_sweep_with_the_annotated_maps_through_the_memo(box_scene) -> None:  # type: ignore[no-untyped-def]
+    from rsd.sensors import SweepMemo
+
+    cam, caster, exact = box_scene
+    memo = SweepMemo(maxsize=8)
+    c_l = cam_from_lidar_kitti()
+    plain = scan_frame(caster, cam, POSES[5], c_l, rng=frame_rng(1, 5), params=COARSE,
+                       exact_depth=exact)  # fmt: skip
+    shared = scan_frame(caster, cam, POSES[5], c_l, seed=1, frame=5, params=COARSE,
+                        exact_depth=exact, memo=memo)  # fmt: skip
+    assert np.array_equal(plain.depth, shared.depth)
+    assert np.array_equal(plain.points_lidar, shared.points_lidar)
+    assert (memo.hits, memo.misses) == (0, 1)
+    scan_annotated(lambda j: caster, cam, POSES, c_l, 5, seed=1, window=1, params=COARSE,
+                   exact_depth=exact, memo=memo)  # fmt: skip
+    assert (memo.hits, memo.misses) == (1, 3)  # sweep 5 came from the raw scan
+    with pytest.raises(RsdInputError, match="seed= and frame="):
+        scan_frame(caster, cam, POSES[5], c_l, rng=frame_rng(1, 5), params=COARSE, memo=memo)
