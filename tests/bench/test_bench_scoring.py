@@ -79,3 +79,37 @@ def test_the_cost_model_counts_the_bin_rows() -> None:
 def test_curve_edges_are_whole_bins() -> None:
     assert curve_edges(2.0, 80.0).tolist() == [2.0 * k for k in range(41)]
     assert len(curve_edges(0.5, 3.0)) == 7
+
+
+@pytest.mark.parametrize(
+    "bands",
+    [[[0, 20], [20, 80]], [[20, 80], [0, 10]], [[0, 30], [20, 80]]],
+    ids=["disjoint", "unsorted", "overlapping"],
+)
+def test_class_and_band_rows_equal_compute_with_their_masks(bands: list[list[float]]) -> None:
+    """Classes and disjoint bands are scored in one compute_by_label pass, overlapping bands one
+    mask each; every row is what compute gives with the region's mask (to 1e-12 relative)."""
+    from rsd.classes import CLASS_NAMES
+
+    pred, gts, _ = _frame()
+    semantics = np.random.default_rng(8).choice([1, 2, 3], gts["exact"].shape).astype(np.uint8)
+    classes = [CLASS_NAMES[1], CLASS_NAMES[3]]
+    params = {**PARAMS, "metrics": ["abs_rel", "rmse", "d1", "silog", "n_valid"],
+              "classes": classes, "bands": bands}  # fmt: skip
+    rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=params)
+    exact = gts["exact"]
+    ids = {name: cid for cid, name in CLASS_NAMES.items()}
+    masks = {f"class:{c}": semantics == ids[c] for c in classes}
+    masks |= {f"band:{lo:g}-{hi:g}": (exact >= lo) & (exact < hi) for lo, hi in bands}
+    scored = {(r["region"], r["metric"]): r["value"] for r in rows if r["gt"] == "exact"}
+    assert {region for region, _ in scored} >= set(masks) | {"all"}
+    for region, mask in masks.items():
+        want = compute(pred, exact, crop="garg", mask=mask)
+        for metric in params["metrics"]:
+            assert scored[(region, metric)] == pytest.approx(want[metric], rel=1e-12), (
+                region,
+                metric,
+            )
+    assert scored[("all", "abs_rel")] == compute(pred, exact, crop="garg")["abs_rel"]  # bit for bit
+    # The other ground truth has no breakdown.
+    assert {r["region"] for r in rows if r["gt"] == "lidar_raw"} == {"all"}
