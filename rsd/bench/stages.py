@@ -119,7 +119,6 @@ def scan_lidar(ctx: StageContext) -> Rows:
         LidarParams,
         drive_sweeps,
         edge_errors,
-        frame_rng,
         scan_annotated,
         scan_frame,
     )
@@ -135,15 +134,16 @@ def scan_lidar(ctx: StageContext) -> Rows:
     poses = [drive.world_from_cam(j) for j in range(int(drive.metadata["frames"]))]
     meta: dict[str, Any] = {}
     rows = []
+    memo = _sweep_memo(ctx.input("render"))  # the raw sweep of frame i is the annotated maps' too
     for mode in p["modes"]:
-        if mode == "raw":
+        if mode == "raw":  # frame_rng(seed, i), the generator of the drive's sweep i
             scan = scan_frame(
                 drive.ray_caster(i), drive.camera, poses[i], drive.cam_from_lidar,
-                rng=frame_rng(p["seed"], i), params=params, exact_depth=exact, rounding=rounding,
+                seed=p["seed"], frame=i, params=params, exact_depth=exact, rounding=rounding,
+                memo=memo,
             )  # fmt: skip
         else:  # +-window sweeps along the drive's trajectory, rendered frames or not
             caster_at, built = drive_sweeps(drive, len(poses))
-            memo = _sweep_memo(ctx.input("render"))
             scan = scan_annotated(
                 caster_at, drive.camera, poses, drive.cam_from_lidar, i, seed=p["seed"],
                 window=window, params=params, exact_depth=exact, rounding=rounding, built=built,
