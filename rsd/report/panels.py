@@ -20,16 +20,18 @@ from __future__ import annotations
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
 import numpy as np
-from matplotlib.figure import Figure as MplFigure
 from numpy.typing import NDArray
 
 from rsd.report._artifacts import load_depth_like, load_rgb
 from rsd.report._format import HIGHER_IS_BETTER, method_order, space_order
 from rsd.results.reader import Setting
+
+if TYPE_CHECKING:  # matplotlib is imported when a panel is drawn, not when frames are chosen
+    import matplotlib.axes
+    from matplotlib.figure import Figure as MplFigure
 
 __all__ = ["ERROR_MAX", "PanelFrame", "choose_frames", "panel_figure"]
 
@@ -169,6 +171,9 @@ def panel_figure(
     th = tw * aspect
     width = ncols * tw + (ncols + 1) * gap
     height = top + nrows * (th + title_h) + 2 * bar_h
+    import matplotlib
+    from matplotlib.figure import Figure as MplFigure
+
     fig = MplFigure(figsize=(width, height))
     axes = np.empty((nrows, ncols), dtype=object)
     for r in range(nrows):

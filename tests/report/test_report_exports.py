@@ -182,3 +182,18 @@ def test_student_panel_shows_each_students_prediction(tmp_path: Path) -> None:
     md = (out / "report.md").read_text(encoding="utf-8")
     assert "no student panel" not in md and "figures/student-panel.jpg" in md
     assert (out / "figures" / "student-panel.jpg").is_file()
+
+
+def test_a_warm_rebuild_does_not_import_matplotlib(full_store: Path, tmp_path: Path) -> None:
+    """Every figure cached: a fresh process rebuilds the report without loading matplotlib."""
+    import subprocess
+    import sys
+
+    out = build_report(full_store, tmp_path / "report")
+    code = (
+        "import sys\n"
+        "from rsd.report import build_report\n"
+        f"build_report({str(full_store)!r}, {str(out)!r})\n"
+        "assert 'matplotlib' not in sys.modules, 'matplotlib imported on a warm rebuild'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=300)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
+import importlib.util
 import json
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -11,8 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
-from rsd.report import figures as figs
-from rsd.report import panels, styles
 from rsd.report._format import (
     fmt,
     fmt_rate,
@@ -102,11 +102,25 @@ def _error_line(text: str | None) -> str:
 
 
 def _code_digest() -> str:
-    """Digest of the modules that draw the figures: a change to them invalidates the cache."""
+    """Digest of the modules that draw the figures: a change to them invalidates the cache.
+
+    Read from their files, not imported: matplotlib (0.7 s) is imported only when a figure is
+    actually drawn, so a rebuild whose figures are all cached never loads it.
+    """
     h = hashlib.sha256()
-    for module in (figs, panels, styles):
-        h.update(Path(module.__file__ or "").read_bytes())
+    for name in _DRAWING_MODULES:
+        spec = importlib.util.find_spec(name)
+        h.update(Path(spec.origin if spec and spec.origin else "").read_bytes())
     return h.hexdigest()
+
+
+_DRAWING_MODULES = ("rsd.report.figures", "rsd.report.panels", "rsd.report.styles")
+
+
+def drawing() -> Any:
+    """:mod:`rsd.report.figures`, imported on first use (with matplotlib): for ``make`` callables
+    of :meth:`_Ctx.figure`, which run only when the figure is not cached."""
+    return importlib.import_module("rsd.report.figures")
 
 
 _CODE = _code_digest()
@@ -178,7 +192,7 @@ class _Ctx:
             except (OSError, ValueError, KeyError, TypeError):
                 pass
         fig, extra = make()
-        image, svg_bytes = figs.save_figure(fig, svg=svg, jpeg=not svg)
+        image, svg_bytes = drawing().save_figure(fig, svg=svg, jpeg=not svg)
         if self.cache is not None:
             from rsd.io import write_bytes_atomic
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from rsd.report import figures as figs
 from rsd.report._format import (
     gt_label,
     gt_order,
@@ -27,6 +26,7 @@ from rsd.report.sections._common import (
     _rows_of,
     _setting_label,
     _table_rows,
+    drawing,
 )
 from rsd.report.stats import Summary, summarize
 from rsd.report.tables import (
@@ -115,7 +115,7 @@ def _distance_figure(
     )
     figure, _ = ctx.figure(
         "error-vs-distance",
-        lambda: (figs.distance_figure(curves, metric=metric, space=space), None),
+        lambda: (drawing().distance_figure(curves, metric=metric, space=space), None),
         caption,
         key=(curves, metric, space, gt),
     )

@@ -19,7 +19,6 @@ from rsd.report.document import (
     Paragraph,
     Section,
 )
-from rsd.report.figures import scatter_figure
 from rsd.report.panels import choose_frames, panel_figure
 from rsd.report.paper import PAPER_METHODS
 from rsd.report.sections._common import (
@@ -29,6 +28,7 @@ from rsd.report.sections._common import (
     _Ctx,
     _file_key,
     _setting_label,
+    drawing,
 )
 from rsd.report.tables import (
     RowKey,
@@ -223,7 +223,7 @@ def scatter_section(ctx: _Ctx, *, setting: Setting | None) -> Section:
         keyed = {(str(p), sp, 0.0): p for sp, p in files}
         figure, _ = ctx.figure(
             "scatter",
-            lambda: (scatter_figure(rows), None),
+            lambda: (drawing().scatter_figure(rows), None),
             caption,
             key=(caption, [t for t, _ in rows], _file_key(keyed)),
         )

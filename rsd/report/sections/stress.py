@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 from dataclasses import replace
 
-from rsd.report import figures as figs
 from rsd.report._format import (
     fmt_rate,
     metric_label,
@@ -28,6 +27,7 @@ from rsd.report.sections._common import (
     _Ctx,
     _error_line,
     _num,
+    drawing,
 )
 from rsd.report.stats import Summary
 from rsd.report.stress import (
@@ -129,7 +129,7 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
         section.blocks.append(
             ctx.figure(
                 "outlier-stress",
-                lambda: (figs.stress_figure(curves, metric=metric), None),
+                lambda: (drawing().stress_figure(curves, metric=metric), None),
                 f"{metric_label(metric)} vs outlier rate; rings mark breakdown points.",
                 key=(curves, metric),
             )[0]
@@ -203,7 +203,7 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
         section.blocks.append(
             ctx.figure(
                 "fit-error",
-                lambda: (figs.calibration_error_figure(swept), None),
+                lambda: (drawing().calibration_error_figure(swept), None),
                 "Fitted (s, t) against the relative teacher's true map, median over frames: the "
                 "scale error |s/s_true − 1| (no unit) and the shift error |t − t_true|, one row per "
                 "fit space because the shift has the space's unit (m for depth fits, 1/m for "
