@@ -69,12 +69,22 @@ __all__ = [
 ReportBuilder = Callable[[Path, Path], Any]
 
 
-def collect_env(executor: Executor | None = None) -> dict[str, Any]:
-    """Environment facts recorded with every run: :func:`rsd.provenance.environment` (``full``),
-    plus the executor, its workers and the torch threads per task."""
-    from rsd.provenance import environment
+#: Recorded instead of the Mitsuba and torch facts by a run with no task to compute.
+NOT_COLLECTED = "not collected: no task to compute (Mitsuba and torch were not imported)"
 
-    env = environment(full=True)
+
+def collect_env(executor: Executor | None = None, *, full: bool = True) -> dict[str, Any]:
+    """Environment facts recorded with every run: :func:`rsd.provenance.environment`, plus the
+    executor, its workers and the torch threads per task.
+
+    ``full=False`` (a run with nothing to compute) skips the facts that import Mitsuba and torch
+    (5 s, most of a rerun's time) and says so in each of those keys.
+    """
+    from rsd.provenance import FULL_KEYS, environment
+
+    env = environment(full=full)
+    if not full:
+        env.update(dict.fromkeys(FULL_KEYS, NOT_COLLECTED))
     if executor is not None:
         env.update(
             executor=executor.name, workers=executor.workers, threads_per_task=executor.threads
@@ -252,7 +262,7 @@ def run_suite(
         exe = create_executor(executor, workers=workers, address=address)
         run_id = new_run_id()
         summary = RunSummary(run_id, results_dir, pruned=pruned, notes=list(plan.notes))
-        env = collect_env(exe)
+        env = collect_env(exe, full=bool(tasks_left(plan.tasks, store, cache)))
         if plan.kitti is not None:
             env["kitti_root"] = str(plan.kitti.root)
         store.start_run(

@@ -17,6 +17,7 @@ few lines of SQL), and splitting the class would split that contract.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import json
@@ -279,17 +280,15 @@ class Results:
         """Every metric row, read once (one scan of the table instead of one per query).
 
         With a ``cache_dir``, the index is kept there for the next reader of the same store
-        (:func:`_index_cache_key`: the store's and its WAL's size and modification time, the
-        schema and the headline fit region), so a rebuilt report does not scan it again.
+        (:func:`_index_cache_key`: the metrics' count and value sum, the frames, the schema and
+        the headline fit region), so a rebuilt report does not build it again.
         """
         if "metrics" not in self.tables:
             return _MetricIndex([], {})
         if self.cache_dir is None:
             return self._read_metric_index()
-        path = (
-            Path(self.cache_dir)
-            / f"metric-index-{_index_cache_key(self.path, self.headline_fit_region)}.pickle"
-        )
+        key = _index_cache_key(self._conn, self.path, self.headline_fit_region)
+        path = Path(self.cache_dir) / f"metric-index-{key}.pickle"
         try:
             with path.open("rb") as f:
                 index = pickle.load(f)
@@ -488,17 +487,21 @@ def open_results(results: str | Path, *, cache_dir: Path | None = None) -> Resul
 _INDEX_FORMAT = 1
 
 
-def _index_cache_key(store: Path, headline_fit_region: str) -> str:
-    """A digest of what the metric index depends on: the store file and its write-ahead log (size
-    and modification time in ns: any committed write changes one of them), the schema version and
-    the headline fit region (it names the methods)."""
-    parts: list[Any] = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region]
-    for path in (store, store.with_name(store.name + "-wal")):
-        try:
-            st = path.stat()
-            parts += [st.st_size, st.st_mtime_ns]
-        except OSError:
-            parts += [None, None]
+def _index_cache_key(conn: sqlite3.Connection, store: Path, headline_fit_region: str) -> str:
+    """A digest of what the metric index holds, read from the store's content rather than its
+    file (every run writes its ``runs`` row, which must not invalidate the index): the metrics'
+    count and the sum of their values, the frames' datasets, the schema version, the headline fit
+    region (it names the methods) and the store's path. One scan of the values (~60 ms for the
+    quick suite's 145k rows) instead of building the index (~2 s)."""
+    count, total = conn.execute("SELECT COUNT(*), TOTAL(value) FROM metrics").fetchone()
+    frames: Any = None
+    with contextlib.suppress(sqlite3.DatabaseError):
+        frames = conn.execute(
+            "SELECT COUNT(*), TOTAL(LENGTH(frame_id) * 31 + LENGTH(COALESCE(dataset, ''))), "
+            "GROUP_CONCAT(DISTINCT dataset) FROM frames"
+        ).fetchone()
+    parts = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region, count,
+             repr(total), repr(frames)]  # fmt: skip
     return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:24]
 
 

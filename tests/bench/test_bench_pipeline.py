@@ -19,8 +19,15 @@ import pytest
 
 from rsd.bench.cache import StageCache
 from rsd.bench.plan import build_plan
-from rsd.bench.runner import ResultsOwnedError, TaskFailedError, run_suite, suite_status
+from rsd.bench.runner import (
+    NOT_COLLECTED,
+    ResultsOwnedError,
+    TaskFailedError,
+    run_suite,
+    suite_status,
+)
 from rsd.bench.suite import Suite, suite_from_dict
+from rsd.provenance import FULL_KEYS
 from rsd.report import build_report
 from rsd.results.writer import ResultsStore
 
@@ -182,9 +189,15 @@ def test_tiny_suite_records_every_figure(
 
     _, stages, failed = suite_status(results)
     assert all(s.left == 0 for s in stages.values()) and not failed
-    # A rerun finds everything done.
+    assert run["env"]["mitsuba variant"] != NOT_COLLECTED  # this run computed: full facts
+    # A rerun finds everything done, and records that it imported neither Mitsuba nor torch.
     again = run_suite(tiny_suite, results, workers=1)
     assert sum(s.computed + s.cached for s in again.stages.values()) == 0
+    with ResultsStore(results) as store:
+        rerun = store.last_run()
+    assert rerun is not None and rerun["run_id"] != run["run_id"]
+    assert {rerun["env"][k] for k in FULL_KEYS} == {NOT_COLLECTED}
+    assert rerun["env"]["torch"] == run["env"]["torch"]  # versions still come from metadata
 
 
 def test_executors_agree(tmp_path: Path, tiny_suite: Suite, tiny_render_cache: Path) -> None:

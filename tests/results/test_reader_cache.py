@@ -59,3 +59,18 @@ def test_a_damaged_or_unwritable_cache_is_rebuilt_or_skipped(tmp_path: Path) -> 
     blocked = tmp_path / "file"
     blocked.write_text("a file where the cache folder would be")
     assert _series(results, blocked) == fresh
+
+
+def test_a_new_run_row_keeps_the_index_and_a_changed_value_replaces_it(tmp_path: Path) -> None:
+    results, cache = tmp_path / "run", tmp_path / "cache"
+    _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3)])
+    _series(results, cache)
+    (kept,) = cache.glob("metric-index-*.pickle")
+    with ResultsStore(results) as store:  # what every rerun writes, with nothing to compute
+        store.start_run(run_id="r2", suite="t", suite_hash="h", command="again", config={}, env={})
+    _series(results, cache)
+    assert list(cache.glob("metric-index-*.pickle")) == [kept]
+    _write(results, "t1", [_metric("f0", "mse", 0.25), _metric("f1", "mse", 0.3)])  # same count
+    changed = _series(results, cache)
+    assert changed == _series(results, None)
+    assert list(cache.glob("metric-index-*.pickle")) != [kept]
