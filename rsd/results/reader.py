@@ -24,6 +24,7 @@ import json
 import os
 import pickle
 import sqlite3
+import zlib
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
 from functools import cached_property
@@ -288,13 +289,12 @@ class Results:
         if self.cache_dir is None:
             return self._read_metric_index()
         key = _index_cache_key(self._conn, self.path, self.headline_fit_region)
-        path = Path(self.cache_dir) / f"metric-index-{key}.pickle"
+        path = Path(self.cache_dir) / f"metric-index-{key}.pickle.z"
         try:
-            with path.open("rb") as f:
-                index = pickle.load(f)
+            index = pickle.loads(zlib.decompress(path.read_bytes()))
             if isinstance(index, _MetricIndex):
                 return index
-        except (OSError, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
+        except (OSError, zlib.error, pickle.UnpicklingError, EOFError, AttributeError, TypeError):
             pass  # absent, unreadable or from another rsd: rebuild it
         index = self._read_metric_index()
         _save_index(path, index)
@@ -506,15 +506,15 @@ def _index_cache_key(conn: sqlite3.Connection, store: Path, headline_fit_region:
 
 
 def _save_index(path: Path, index: _MetricIndex) -> None:
-    """Write ``index`` atomically and drop the older cached indexes beside it; a cache that cannot
-    be written (read-only folder, full disk) is skipped, never an error."""
+    """Write ``index`` atomically (pickled, zlib level 1: the quick suite's 15 MB index in 2 MB,
+    read back in about half a second) and drop the older cached indexes beside it; a cache that
+    cannot be written (read-only folder, full disk) is skipped, never an error."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with tmp.open("wb") as f:
-            pickle.dump(index, f, protocol=pickle.HIGHEST_PROTOCOL)
+        tmp.write_bytes(zlib.compress(pickle.dumps(index, protocol=pickle.HIGHEST_PROTOCOL), 1))
         os.replace(tmp, path)
-        for old in path.parent.glob("metric-index-*.pickle"):
+        for old in path.parent.glob("metric-index-*"):
             if old != path:
                 old.unlink(missing_ok=True)
     except OSError:

@@ -39,13 +39,13 @@ def test_a_cached_index_gives_the_same_series_and_a_write_invalidates_it(tmp_pat
     _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3)])
     fresh = _series(results, None)
     assert _series(results, cache) == fresh  # builds and keeps the index
-    (kept,) = cache.glob("metric-index-*.pickle")
+    (kept,) = cache.glob("metric-index-*")
     assert _series(results, cache) == fresh  # read from the cache
     _write(results, "t2", [_metric("f0", "masked_mse", 0.1)])
     after = _series(results, cache)
     assert after == _series(results, None) and after != fresh
-    assert list(cache.glob("metric-index-*.pickle")) != [kept]  # the stale one was replaced
-    assert len(list(cache.glob("metric-index-*.pickle"))) == 1
+    assert list(cache.glob("metric-index-*")) != [kept]  # the stale one was replaced
+    assert len(list(cache.glob("metric-index-*"))) == 1
 
 
 def test_a_damaged_or_unwritable_cache_is_rebuilt_or_skipped(tmp_path: Path) -> None:
@@ -53,7 +53,7 @@ def test_a_damaged_or_unwritable_cache_is_rebuilt_or_skipped(tmp_path: Path) -> 
     _write(results, "t1", [_metric("f0", "mse", 0.2)])
     fresh = _series(results, None)
     _series(results, cache)
-    (kept,) = cache.glob("metric-index-*.pickle")
+    (kept,) = cache.glob("metric-index-*")
     kept.write_bytes(b"not a pickle")
     assert _series(results, cache) == fresh
     blocked = tmp_path / "file"
@@ -65,12 +65,12 @@ def test_a_new_run_row_keeps_the_index_and_a_changed_value_replaces_it(tmp_path:
     results, cache = tmp_path / "run", tmp_path / "cache"
     _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3)])
     _series(results, cache)
-    (kept,) = cache.glob("metric-index-*.pickle")
+    (kept,) = cache.glob("metric-index-*")
     with ResultsStore(results) as store:  # what every rerun writes, with nothing to compute
         store.start_run(run_id="r2", suite="t", suite_hash="h", command="again", config={}, env={})
     _series(results, cache)
-    assert list(cache.glob("metric-index-*.pickle")) == [kept]
+    assert list(cache.glob("metric-index-*")) == [kept]
     _write(results, "t1", [_metric("f0", "mse", 0.25), _metric("f1", "mse", 0.3)])  # same count
     changed = _series(results, cache)
     assert changed == _series(results, None)
-    assert list(cache.glob("metric-index-*.pickle")) != [kept]
+    assert list(cache.glob("metric-index-*")) != [kept]
