@@ -29,24 +29,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-#: Table -> primary-key columns (schema.sql).
-KEYS = {
-    "calibrations": ("frame_id", "method", "space", "fit_region", "outlier_model", "outlier_rate"),
-    "metrics": (
-        "frame_id",
-        "subject",
-        "method",
-        "space",
-        "fit_region",
-        "outlier_model",
-        "outlier_rate",
-        "gt",
-        "region",
-        "metric",
-    ),
-    "students": ("student_id",),
-    "frames": ("frame_id",),
-}
 #: Columns that say when/where/how long, not what.
 IGNORED = {
     "calib_ms",
@@ -71,8 +53,10 @@ def _store(path: str) -> Path:
 def _rows(
     conn: sqlite3.Connection, table: str
 ) -> tuple[list[str], dict[tuple[Any, ...], tuple[Any, ...]]]:
-    cols = [r[1] for r in conn.execute(f"PRAGMA table_info({table})")]
-    key = KEYS[table]
+    info = list(conn.execute(f"PRAGMA table_info({table})"))
+    cols = [r[1] for r in info]
+    # The table's primary key, as the store declares it (schema.sql), in key order.
+    key = tuple(r[1] for r in sorted((r for r in info if r[5]), key=lambda r: r[5]))
     values = [c for c in cols if c not in key and c not in IGNORED]
     out = {}
     for row in conn.execute(f"SELECT {', '.join(key + tuple(values))} FROM {table}"):
