@@ -281,3 +281,64 @@ def test_negative_seed_is_an_input_error() -> None:
 
     with pytest.raises(RsdInputError, match="seed"):
         fit_scale_shift(np.arange(60.0), np.arange(60.0), seed=-1)
+
+
+# --------------------------------------------------------------------------- the fast median
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=1, max_size=400),
+    st.booleans(),
+)
+def test_the_one_partition_median_equals_numpy_to_the_bit(values: list, round_them: bool) -> None:
+    from rsd.calib._fits import _median
+
+    a = np.asarray(values, np.float64)
+    if round_them:  # ties at the middle ranks
+        a = np.round(a / (np.abs(a).max() + 1.0), 1)
+    assert _median(a) == float(np.median(a))
+    assert _median(a) == _median(a[::-1].copy())
+
+
+def _huber_reference(x: np.ndarray, y: np.ndarray, k: float = 1.345, tol: float = 1e-10):  # type: ignore[no-untyped-def]
+    """The plain IRLS the fast one must equal: np.median, weighted_lsq_fit, fresh arrays."""
+    from rsd.calib._linear import lsq_fit, weighted_lsq_fit
+
+    scale, shift = lsq_fit(x, y)  # type: ignore[misc]
+    xd, yd = x.astype(np.float64), y.astype(np.float64)
+    for _ in range(50):
+        r = yd - (scale * xd + shift)
+        sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+        if sigma == 0.0:
+            break
+        with np.errstate(divide="ignore"):
+            w = np.minimum(1.0, k * sigma / np.abs(r))
+        fit = weighted_lsq_fit(xd, yd, w)
+        assert fit is not None
+        ds, dt = abs(fit[0] - scale), abs(fit[1] - shift)
+        scale, shift = fit
+        if ds <= tol * (1 + abs(scale)) and dt <= tol * (1 + abs(shift)):
+            break
+    return scale, shift
+
+
+@pytest.mark.parametrize("n", [20_001, 20_000])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_huber_and_theil_sen_equal_their_plain_numpy_forms_to_the_bit(
+    n: int, dtype: type, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Huber with its reused buffers and one-partition medians equals the plain IRLS; Theil-Sen
+    with the one-partition median equals it with numpy's; odd and even point counts."""
+    from rsd.calib import _fits
+
+    x, y, _ = make_affine_points(n, scale=0.8, shift=-2.0, noise=0.2, seed=5)
+    y[::7] += 40.0  # outliers, so the fit iterates
+    x, y = x.astype(dtype), y.astype(dtype)
+    huber = fit_scale_shift(x, y, estimator="huber")
+    assert huber.iterations > 3
+    assert (huber.scale, huber.shift) == _huber_reference(x, y)
+    fast = fit_scale_shift(x, y, estimator="theil_sen", seed=1)
+    monkeypatch.setattr(_fits, "_median", lambda a: float(np.median(a)))
+    slow = fit_scale_shift(x, y, estimator="theil_sen", seed=1)
+    assert (fast.scale, fast.shift) == (slow.scale, slow.shift)
