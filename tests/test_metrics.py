@@ -432,3 +432,34 @@ def test_paired_bootstrap_rejects_unpaired() -> None:
 
     with pytest.raises(RsdInputError):
         paired_bootstrap([1.0, 2.0], [1.0])
+
+
+def test_bootstrap_intervals_equal_the_chunked_draw_to_the_bit_cached_or_not() -> None:
+    """The one-draw path (indices drawn once per seed and shape, kept) gives the intervals of
+    drawing them afresh each call, chunk by chunk as for large frame counts; a caller cannot
+    change the kept indices."""
+    from rsd.metrics import stats
+
+    def fresh(values: np.ndarray, n_boot: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        rng = np.random.default_rng(seed)
+        idx = rng.integers(0, values.shape[0], size=(n_boot, values.shape[0]))
+        means = values[idx].mean(axis=1)
+        alpha = (1.0 - 0.95) / 2.0  # as the library computes it (not exactly 0.025)
+        lo, hi = np.percentile(means, [100.0 * alpha, 100.0 * (1.0 - alpha)], axis=0)
+        return lo, hi
+
+    rng = np.random.default_rng(3)
+    for n, k, seed in [(1, 1, 0), (7, 1, 0), (7, 3, 0), (30, 9, 5), (30, 1, 5), (7, 1, 0)]:
+        values = rng.normal(size=(n, k))
+        got = stats._bootstrap_interval(values, confidence=0.95, n_boot=1000, seed=seed)
+        want = fresh(values, 1000, seed)
+        assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True)), (n, k)
+    assert stats._resample_indices.cache_info().hits >= 2
+    with pytest.raises(ValueError):
+        stats._resample_indices(0, 7, 1000)[0, 0] = 1
+    # Above the one-draw size the chunked loop runs (not kept); it draws the same stream.
+    values = rng.normal(size=(600, 2))
+    before = stats._resample_indices.cache_info().currsize
+    chunked = stats._bootstrap_interval(values, confidence=0.95, n_boot=1000, seed=2)
+    assert stats._resample_indices.cache_info().currsize == before
+    assert all(np.array_equal(c, w) for c, w in zip(chunked, fresh(values, 1000, 2), strict=True))

@@ -6,6 +6,7 @@ with percentile bootstrap intervals; :func:`paired_bootstrap` compares two metho
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -92,19 +93,37 @@ def aggregate(
     return out
 
 
+#: Resample indices drawn per chunk (and the largest draw :func:`_resample_indices` keeps).
+_CHUNK_INDICES = 500_000
+
+
+@functools.lru_cache(maxsize=32)
+def _resample_indices(seed: int, n: int, n_boot: int) -> NDArray[np.int64]:
+    """The ``(n_boot, n)`` frame indices of a fresh ``default_rng(seed)``'s one draw, read-only.
+
+    A report summarises thousands of series over the same frames with the same seed; drawing
+    their indices once is the same draw each time (at most 32 × 4 MB kept)."""
+    idx = np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
+    idx.flags.writeable = False
+    return idx
+
+
 def _bootstrap_interval(
     values: NDArray[np.float64], *, confidence: float, n_boot: int, seed: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Percentile interval of the column means of ``values`` (frames × metrics) over resamples."""
-    rng = np.random.default_rng(seed)
     n = values.shape[0]
-    boot_means = np.empty((n_boot, values.shape[1]))
     # Resample in chunks of about 500k indices so 20k+ frames × 1000 resamples stays small in memory.
-    chunk = max(1, 500_000 // n)
-    for start in range(0, n_boot, chunk):
-        stop = min(n_boot, start + chunk)
-        idx = rng.integers(0, n, size=(stop - start, n))
-        boot_means[start:stop] = values[idx].mean(axis=1)
+    chunk = max(1, _CHUNK_INDICES // n)
+    if chunk >= n_boot:  # one draw: the same for every call with this seed and shape (a report's)
+        boot_means = values[_resample_indices(seed, n, n_boot)].mean(axis=1)
+    else:
+        rng = np.random.default_rng(seed)
+        boot_means = np.empty((n_boot, values.shape[1]))
+        for start in range(0, n_boot, chunk):
+            stop = min(n_boot, start + chunk)
+            idx = rng.integers(0, n, size=(stop - start, n))
+            boot_means[start:stop] = values[idx].mean(axis=1)
     alpha = (1.0 - confidence) / 2.0
     lo, hi = np.percentile(boot_means, [100.0 * alpha, 100.0 * (1.0 - alpha)], axis=0)
     return lo, hi
