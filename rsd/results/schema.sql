@@ -122,6 +122,9 @@ CREATE TABLE IF NOT EXISTS artifacts (   -- files the report may show (qualitati
 -- Added by the runner (additive): lookups by task, for resume and pruning.
 CREATE INDEX IF NOT EXISTS tasks_stage ON tasks (stage, status);
 CREATE INDEX IF NOT EXISTS calibrations_task ON calibrations (task_key);
-CREATE INDEX IF NOT EXISTS metrics_task ON metrics (task_key);
+-- No index on metrics (task_key): in a WITHOUT ROWID table it copies the whole primary key, half
+-- the store (22 of 44 MB on quick). Only a rerun of a done task deletes metrics by task_key
+-- (the writer checks the tasks row first), and pruning, both rare; they scan instead.
+DROP INDEX IF EXISTS metrics_task;
 CREATE INDEX IF NOT EXISTS students_task ON students (task_key);
 CREATE INDEX IF NOT EXISTS artifacts_task ON artifacts (task_key);

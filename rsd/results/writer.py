@@ -250,21 +250,31 @@ class ResultsStore:
         for table in rows:
             check_choice(table, RESULT_TABLES, name="result table")
         with self.transaction():
-            for table in RESULT_TABLES:
-                self.conn.execute(f"DELETE FROM {table} WHERE task_key = ?", (key,))
+            if self._wrote_rows(key):
+                for table in RESULT_TABLES:
+                    self.conn.execute(f"DELETE FROM {table} WHERE task_key = ?", (key,))
             for table, table_rows in rows.items():
                 self._insert(table, [{**r, "task_key": key} for r in table_rows])
             self._insert("tasks", [task])
+
+    def _wrote_rows(self, key: str) -> bool:
+        """Whether rows of task ``key`` may be in the store: only a done attempt wrote any (rows
+        and the tasks row go in one transaction; a failed or blocked attempt writes none, and
+        the report task never does). The check spares each new task a scan of ``metrics``,
+        which has no index on ``task_key`` (see schema.sql)."""
+        row = self.conn.execute(
+            "SELECT 1 FROM tasks WHERE key = ? AND status = 'done' AND stage != 'report'", (key,)
+        ).fetchone()
+        return row is not None
 
     def write_blocked(self, tasks: Sequence[Mapping[str, Any]]) -> None:
         """Write ``tasks`` rows of tasks not run (upstream failure), and drop their old rows."""
         if not tasks:
             return
         with self.transaction():
+            stale = [(t["key"],) for t in tasks if self._wrote_rows(t["key"])]
             for table in RESULT_TABLES:
-                self.conn.executemany(
-                    f"DELETE FROM {table} WHERE task_key = ?", [(t["key"],) for t in tasks]
-                )
+                self.conn.executemany(f"DELETE FROM {table} WHERE task_key = ?", stale)
             self._insert("tasks", tasks)
 
     def sync_frames(self, frames: Sequence[Mapping[str, Any]]) -> None:

@@ -105,6 +105,40 @@ def test_write_task_is_idempotent_and_replaces_earlier_rows(tmp_path: Path) -> N
         assert [r[7] for r in store.dump("calibrations")] == [2.5]  # scale
 
 
+def test_a_failed_then_blocked_then_done_task_leaves_exactly_its_last_rows(tmp_path: Path) -> None:
+    """Old rows go only with a done attempt (the only kind that writes rows): a failure after a
+    done attempt drops them, a retry after a failure adds to nothing."""
+    with ResultsStore(tmp_path) as store:
+        store.write_task(_task("k1"), {"calibrations": [_calib("f0", 0.1, 2.0)]})
+        store.write_task(_task("k1", status="failed"))
+        assert store.dump("calibrations") == []
+        store.write_blocked([_task("k1", status="failed")])
+        store.write_task(_task("k1"), {"calibrations": [_calib("f0", 0.2, 3.0)]})
+        store.write_task(_task("k2"), {"calibrations": [_calib("f1", 0.2, 4.0)]})
+        assert sorted(r[7] for r in store.dump("calibrations")) == [3.0, 4.0]  # scale
+        store.write_blocked([_task("k2", status="failed")])  # its upstream failed on a rerun
+        assert [r[7] for r in store.dump("calibrations")] == [3.0]
+
+
+def test_metrics_carry_no_task_index_and_an_old_store_loses_it(tmp_path: Path) -> None:
+    """An index on metrics(task_key) of a WITHOUT ROWID table copies the whole primary key: half
+    the store. New stores do not have it; opening an older store drops it."""
+
+    def indexes() -> set[str]:
+        with sqlite3.connect(tmp_path / "results.sqlite") as con:
+            return {
+                r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'index'")
+            }
+
+    ResultsStore(tmp_path).close()
+    assert "metrics_task" not in indexes() and "calibrations_task" in indexes()
+    with sqlite3.connect(tmp_path / "results.sqlite") as con:
+        con.execute("CREATE INDEX metrics_task ON metrics (task_key)")
+    assert "metrics_task" in indexes()
+    ResultsStore(tmp_path).close()
+    assert "metrics_task" not in indexes()
+
+
 def test_write_task_is_atomic(tmp_path: Path) -> None:
     with ResultsStore(tmp_path) as store:
         bad = {"calibrations": [_calib("f0", 0.1, 2.0), {"frame_id": "f1", "nonsense": 1}]}
