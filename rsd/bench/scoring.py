@@ -12,6 +12,9 @@ value is an ordinary ``metrics`` row; an undefined value (no valid pixel in the 
 Cost per prediction against 3 ground truths (10 metrics, 6 classes, 4 bands, 40 bins; a 2-CPU VM
 at load 1, 2026-12-16): 32 ms at 416×128 and 169 ms at 1242×375, against 36 / 245 ms with one
 :func:`rsd.metrics.compute` per class, band and bin, and 24 / 162 ms before the bins existed.
+``all`` and ``clean`` are scored on valid pixels found once per frame
+(:func:`rsd.metrics.valid_pixels`): 19.6 ms for the two against 39.5 ms with two
+:func:`rsd.metrics.compute` calls, per prediction and ground truth at 1242×375 (same VM, load 1).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +34,9 @@ from numpy.typing import NDArray
 from rsd.bench._stage_io import Rows, load_npy, rendered_drive
 from rsd.bench.tasks import StageContext
 from rsd.results.names import BAND_PREFIX, BIN_PREFIX, CURVE_METRIC, distance_region
+
+if TYPE_CHECKING:
+    from rsd.metrics import ValidPixels
 
 __all__ = [
     "CURVE_METRIC",
@@ -62,10 +68,13 @@ class RegionFamily:
 class GtRegions:
     """The scored regions of one ground truth: ``masks`` scored one :func:`rsd.metrics.compute`
     call each (``all``: mask None, ``clean``, any region that overlaps another of its family),
-    then the ``families`` in one :func:`rsd.metrics.compute_by_label` pass."""
+    then the ``families`` in one :func:`rsd.metrics.compute_by_label` pass. ``pixels``: the
+    masks' valid pixels (:func:`rsd.metrics.valid_pixels`, found once per frame), when given
+    scored with :func:`rsd.metrics.compute_at` (equal to ``compute``, bit for bit)."""
 
     masks: tuple[tuple[str, NDArray[np.bool_] | None], ...]
     families: tuple[RegionFamily, ...] = ()
+    pixels: tuple[ValidPixels, ...] = ()
 
 
 #: The scored regions of each ground truth, ``{gt: GtRegions}`` (:func:`region_masks`).
@@ -149,7 +158,10 @@ def region_masks(
             _family_or_masks(_band_family(gt, list(params["bands"])), masks, families)
             if curve:
                 families.append(_curve_family(gt, curve))
-        out[gt_name] = GtRegions(tuple(masks), tuple(families))
+        from rsd.metrics import valid_pixels
+
+        pixels = tuple(valid_pixels(gt, crop=params["crop"], mask=m) for _, m in masks)
+        out[gt_name] = GtRegions(tuple(masks), tuple(families), pixels)
     return out
 
 
@@ -172,13 +184,14 @@ def score_regions(
     """Metric rows of one prediction against the ground truths ``gts`` over their ``regions``
     (:func:`region_masks`, built once per frame). Undefined metrics (no valid pixel) are NULL.
 
-    ``all`` and ``clean`` are one :func:`rsd.metrics.compute` call each; a ground truth's
+    ``all`` and ``clean`` are one :func:`rsd.metrics.compute` each (:func:`rsd.metrics.compute_at`
+    on the pixels :func:`region_masks` found, the same values); a ground truth's
     families of disjoint regions (classes, bands, the curve's bins) are one
     :func:`rsd.metrics.compute_by_label` pass that shares the per-pixel terms (equal to
     :func:`rsd.metrics.compute` on each region's mask up to float64 summation order, below 1e-12
     relative).
     """
-    from rsd.metrics import EmptyFrameWarning, compute, compute_by_label
+    from rsd.metrics import EmptyFrameWarning, compute, compute_at, compute_by_label
 
     keep = set(params["metrics"])
     rows: list[dict[str, Any]] = []
@@ -193,10 +206,14 @@ def score_regions(
 
     for gt_name, gt_regions in regions.items():
         gt = gts[gt_name]
-        for region, mask in gt_regions.masks:
+        for i, (region, mask) in enumerate(gt_regions.masks):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", EmptyFrameWarning)
-                add(gt_name, region, compute(pred, gt, crop=params["crop"], mask=mask), None)
+                if gt_regions.pixels:
+                    scored = compute_at(pred, gt_regions.pixels[i])
+                else:
+                    scored = compute(pred, gt, crop=params["crop"], mask=mask)
+                add(gt_name, region, scored, None)
         if gt_regions.families:
             fams = gt_regions.families
             per_family = cast(

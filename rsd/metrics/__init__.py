@@ -34,7 +34,9 @@ scale and shift in depth) or ``lsq-disparity`` (least-squares scale and shift in
 MiDaS and Depth Anything evaluate affine-invariant disparity; the aligned disparity is capped
 below at 1/max_depth before inversion).
 
-The package: :mod:`rsd.metrics.frame` (valid mask, :func:`compute`), :mod:`rsd.metrics.stats`
+The package: :mod:`rsd.metrics.frame` (valid mask, :func:`compute`), :mod:`rsd.metrics.pixels`
+(one ground truth's valid pixels found once, :func:`valid_pixels`, and scored per prediction,
+:func:`compute_at`, equal to :func:`compute` to the bit), :mod:`rsd.metrics.stats`
 (:func:`aggregate`, :func:`paired_bootstrap`) and :mod:`rsd.metrics.protocols` (resize, space,
 alignment); everything is re-exported here, so ``from rsd.metrics import compute`` is the import
 to use.
@@ -51,6 +53,7 @@ from rsd.metrics.frame import (
     silog_dav2,
     valid_mask,
 )
+from rsd.metrics.pixels import ValidPixels, compute_at, valid_pixels
 from rsd.metrics.protocols import ALIGNMENTS, align, resize_bilinear, to_space
 from rsd.metrics.stats import PairedDifference, aggregate, paired_bootstrap
 
@@ -60,9 +63,11 @@ __all__ = [
     "METRIC_KEYS",
     "EmptyFrameWarning",
     "PairedDifference",
+    "ValidPixels",
     "aggregate",
     "align",
     "compute",
+    "compute_at",
     "compute_by_label",
     "crop_bounds",
     "crop_mask",
@@ -72,4 +77,5 @@ __all__ = [
     "silog_dav2",
     "to_space",
     "valid_mask",
+    "valid_pixels",
 ]

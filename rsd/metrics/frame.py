@@ -197,8 +197,7 @@ def compute(
         raise :class:`~rsd._validate.RsdInputError`.
     """
     p, g = _valid_pairs(pred, gt, crop, min_depth, max_depth, mask)
-    n = p.size
-    if n == 0:
+    if p.size == 0:
         warnings.warn(
             f"no valid ground-truth pixel (crop={crop!r}, {min_depth:g} < gt < {max_depth:g}"
             f"{', extra mask' if mask is not None else ''}); metrics are NaN",
@@ -206,7 +205,12 @@ def compute(
             stacklevel=2,
         )
         return _empty_result()
+    return _metrics_of(p, g)
 
+
+def _metrics_of(p: NDArray[np.float64], g: NDArray[np.float64]) -> dict[str, float | int]:
+    """:func:`compute`'s values of the clipped float64 pairs ``(p, g)`` (at least one)."""
+    n = p.size
     p_over_g = p / g
     ratio = np.maximum(p_over_g, g / p)
     diff = g - p

@@ -1,0 +1,96 @@
+"""One ground truth's valid pixels, found once and scored against many predictions.
+
+A benchmark scores every label of a frame (tens of calibration methods and spaces) against the
+same ground truths over the same regions. :func:`valid_pixels` does the part of
+:func:`~rsd.metrics.compute` that depends only on the ground truth (input checks, the crop
+window, the depth range and the region mask, the gather of the ground-truth values), and
+:func:`compute_at` the rest for one prediction: the same pixels in the same order, the same
+float64 arithmetic, so ``compute_at(pred, valid_pixels(gt, crop=c, mask=m))`` equals
+``compute(pred, gt, crop=c, mask=m)`` to the bit (tested), including the
+:class:`~rsd.metrics.EmptyFrameWarning` of an empty region.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rsd._validate import check_array
+from rsd.crops import crop_bounds
+from rsd.metrics.frame import (
+    EmptyFrameWarning,
+    _check_finite_and_clip,
+    _check_inputs,
+    _empty_result,
+    _metrics_of,
+    _window,
+)
+
+__all__ = ["ValidPixels", "compute_at", "valid_pixels"]
+
+
+@dataclass(frozen=True, eq=False)
+class ValidPixels:
+    """The pixels :func:`~rsd.metrics.compute` scores for one ground truth, crop and mask.
+
+    Attributes
+    ----------
+    shape : (int, int)
+        The frame's ``(H, W)``; a prediction must have it.
+    index : ndarray of shape (N,), intp
+        Row-major flat indices of the valid pixels, in :func:`~rsd.metrics.compute`'s order.
+    gt : ndarray of shape (N,), float64
+        The ground truth at those pixels (metres).
+    crop, min_depth, max_depth, masked
+        How they were chosen (``masked``: an extra mask was given), for the empty-region warning.
+    """
+
+    shape: tuple[int, int]
+    index: NDArray[np.intp]
+    gt: NDArray[np.float64]
+    crop: str
+    min_depth: float
+    max_depth: float
+    masked: bool
+
+
+def valid_pixels(
+    gt: ArrayLike,
+    *,
+    crop: str = "garg",
+    min_depth: float = 1e-3,
+    max_depth: float = 80.0,
+    mask: ArrayLike | None = None,
+) -> ValidPixels:
+    """The valid pixels of ``gt`` as :func:`~rsd.metrics.compute` takes them (same arguments)."""
+    _, gt_arr, mask_arr = _check_inputs(None, gt, mask, crop, min_depth, max_depth)
+    _, gt_w, valid = _window(None, gt_arr, mask_arr, crop, min_depth, max_depth)
+    top, _, left, _ = crop_bounds(gt_arr.shape, crop)
+    rows, cols = np.nonzero(valid)
+    index = (rows + top) * gt_arr.shape[1] + (cols + left)
+    values = gt_w[valid].astype(np.float64)
+    values.flags.writeable = False
+    index.flags.writeable = False
+    return ValidPixels(
+        (int(gt_arr.shape[0]), int(gt_arr.shape[1])), index, values, crop, min_depth, max_depth,
+        mask is not None,
+    )  # fmt: skip
+
+
+def compute_at(pred: ArrayLike, pixels: ValidPixels) -> dict[str, float | int]:
+    """:func:`~rsd.metrics.compute` of ``pred`` on ``pixels`` (:func:`valid_pixels`), to the bit."""
+    pred_arr = check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu")
+    if pixels.index.size == 0:
+        warnings.warn(
+            f"no valid ground-truth pixel (crop={pixels.crop!r}, {pixels.min_depth:g} < gt < "
+            f"{pixels.max_depth:g}{', extra mask' if pixels.masked else ''}); metrics are NaN",
+            EmptyFrameWarning,
+            stacklevel=2,
+        )
+        return _empty_result()
+    p = np.ravel(pred_arr).take(pixels.index).astype(np.float64)
+    _check_finite_and_clip(p, pixels.min_depth, pixels.max_depth)
+    return _metrics_of(p, pixels.gt)
