@@ -199,13 +199,19 @@ def compute(
     p, g = _valid_pairs(pred, gt, crop, min_depth, max_depth, mask)
     if p.size == 0:
         warnings.warn(
-            f"no valid ground-truth pixel (crop={crop!r}, {min_depth:g} < gt < {max_depth:g}"
-            f"{', extra mask' if mask is not None else ''}); metrics are NaN",
+            _empty_message(crop, min_depth, max_depth, mask is not None),
             EmptyFrameWarning,
             stacklevel=2,
         )
         return _empty_result()
     return _metrics_of(p, g)
+
+
+def _empty_message(crop: str, min_depth: float, max_depth: float, masked: bool) -> str:
+    return (
+        f"no valid ground-truth pixel (crop={crop!r}, {min_depth:g} < gt < {max_depth:g}"
+        f"{', extra mask' if masked else ''}); metrics are NaN"
+    )
 
 
 def _metrics_of(p: NDArray[np.float64], g: NDArray[np.float64]) -> dict[str, float | int]:

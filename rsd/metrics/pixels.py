@@ -24,6 +24,7 @@ from rsd.metrics.frame import (
     EmptyFrameWarning,
     _check_finite_and_clip,
     _check_inputs,
+    _empty_message,
     _empty_result,
     _metrics_of,
     _window,
@@ -84,12 +85,8 @@ def compute_at(pred: ArrayLike, pixels: ValidPixels) -> dict[str, float | int]:
     """:func:`~rsd.metrics.compute` of ``pred`` on ``pixels`` (:func:`valid_pixels`), to the bit."""
     pred_arr = check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu")
     if pixels.index.size == 0:
-        warnings.warn(
-            f"no valid ground-truth pixel (crop={pixels.crop!r}, {pixels.min_depth:g} < gt < "
-            f"{pixels.max_depth:g}{', extra mask' if pixels.masked else ''}); metrics are NaN",
-            EmptyFrameWarning,
-            stacklevel=2,
-        )
+        message = _empty_message(pixels.crop, pixels.min_depth, pixels.max_depth, pixels.masked)
+        warnings.warn(message, EmptyFrameWarning, stacklevel=2)
         return _empty_result()
     p = np.ravel(pred_arr).take(pixels.index).astype(np.float64)
     _check_finite_and_clip(p, pixels.min_depth, pixels.max_depth)
