@@ -3,7 +3,8 @@
 The layers, lowest first (a unit is a top-level module or a subpackage of ``rsd``)::
 
     0  rsd (the package's __init__: the version), _validate, data (package data: suites, recipes)
-    1  _registry, _options    (the one registry type; typed options built from mappings)
+    1  _registry, _options, _lazy  (the one registry type; typed options built from mappings;
+                                 package names loaded on first use)
     2  _limits, _progress, io, camera, classes, crops        (foundation: no science, no I/O policy)
     3  scene            (recipes are rsd.scene.recipe: recipe -> scene is inside one package)
     4  render
@@ -35,6 +36,8 @@ imported ``rsd.bench.store`` and ``rsd.sensors.projection`` imported ``rsd.metri
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -44,7 +47,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "rsd"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("rsd", "_validate", "data"),
-    ("_registry", "_options"),
+    ("_registry", "_options", "_lazy"),
     ("_limits", "_progress", "io", "camera", "classes", "crops"),
     ("scene",),
     ("render",),
@@ -174,3 +177,21 @@ def test_the_checker_allows_downward_and_same_package_imports(tmp_path: Path) ->
         "cli.py": "from rsd.commands import bench\n",
     })  # fmt: skip
     assert violations(root) == []
+
+
+def test_loading_and_planning_a_suite_imports_no_renderer_or_mesh_library() -> None:
+    """A rerun with nothing to compute loads the suite and plans it; that must not import trimesh
+    (~1.6 s), Mitsuba or torch: rsd.scene, rsd.render and rsd.datasets load their names lazily."""
+    code = (
+        "import sys\n"
+        "from rsd.bench.suite import load_suite\n"
+        "from rsd.bench.plan import build_plan\n"
+        "import rsd.cli, rsd.sensors.lidar, rsd.scene, rsd.render, rsd.datasets\n"
+        "plan = build_plan(load_suite('quick'))\n"
+        "assert rsd.scene.list_recipes() and rsd.render.RayCaster\n"
+        "print(sorted(m for m in ('trimesh', 'mitsuba', 'drjit', 'torch') if m in sys.modules))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=PACKAGE.parent
+    )
+    assert out.stdout.strip() == "[]", out.stderr

@@ -6,13 +6,8 @@ trimesh, ~2 s) on first use, so that importing the KITTI adapter alone stays lig
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from rsd._lazy import lazy_names
 
 __all__ = ["FORMAT", "FRAME_FOLDERS", "DriveResult", "RenderedDrive", "frame_name", "render_drive"]
 
-
-def __getattr__(name: str) -> Any:
-    if name in __all__:
-        return getattr(importlib.import_module("rsd.datasets.rendered"), name)
-    raise AttributeError(f"module 'rsd.datasets' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_names(__name__, dict.fromkeys(__all__, "rendered"))
