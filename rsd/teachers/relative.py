@@ -30,14 +30,13 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import ndimage
 
 from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_array, check_choice, check_range, did_you_mean
 from rsd.classes import SemanticClass
-from rsd.teachers._fields import smooth_field
 from rsd.teachers.base import AffineMap, Kind, TeacherFrame, TeacherOutput, frame_seed_rng
 from rsd.teachers.outliers import DEFAULT_SEMANTIC_CLASSES, OUTLIER_MODELS, select_outliers
+from rsd.teachers.relative_target import CLEAN_TARGETS, clean_key, clean_target
 
 __all__ = [
     "RELATIVE_PRESETS",
@@ -46,7 +45,6 @@ __all__ = [
     "emulate_relative",
 ]
 
-_REFERENCE_WIDTH = 1242.0
 _STREAM = 0x5E1
 
 #: Default ranges of the drawn map ``relative = a·g + b`` per space.
@@ -163,16 +161,6 @@ RELATIVE_PRESETS: Registry[RelativeTeacherParams] = Registry.of(
 )
 
 
-def _window_extremes(
-    g: NDArray[np.float64], valid: NDArray[np.bool_]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    big = np.where(valid, g, np.inf)
-    small = np.where(valid, g, -np.inf)
-    lo = ndimage.minimum_filter(big, size=5, mode="nearest")
-    hi = ndimage.maximum_filter(small, size=5, mode="nearest")
-    return lo, hi
-
-
 def emulate_relative(
     depth: NDArray[np.floating],
     params: RelativeTeacherParams,
@@ -199,34 +187,16 @@ def emulate_relative(
     d = check_array(depth, name="depth", ndim=2, dtype_kind="fiu").astype(np.float64)
     h, w = d.shape
     valid = d > 0
-    if params.space == "disparity":
-        g = np.where(valid, 1.0 / np.where(valid, d, 1.0), 0.0)
-    else:
-        g = np.where(valid, d, params.sky_depth_m)
+    key = clean_key(d, params, rng)
     # Three independent streams, so that an outlier sweep over one frame changes only the
     # outliers: the frame's affine map and warp, its noise fields, and the outliers.
     frame_rng, noise_rng, outlier_rng = rng.spawn(3)
-    (a_lo, a_hi), (b_lo, b_hi) = params.ranges()
-    a = float(np.exp(frame_rng.uniform(np.log(a_lo), np.log(a_hi))))
-    b = float(frame_rng.uniform(b_lo, b_hi))
-    gamma = (
-        float(frame_rng.uniform(-params.warp_gamma, params.warp_gamma))
-        if params.warp_gamma > 0
-        else 0.0
-    )
-    m = float(np.median(g[valid])) if valid.any() else 1.0
-    if gamma and valid.any():
-        g = np.where(g > 0, m * (np.maximum(g, 1e-12) / m) ** (1.0 + gamma), 0.0)
-    field_px = params.field_scale_px * w / _REFERENCE_WIDTH
-    if params.field_sigma > 0:
-        g = g * np.exp(params.field_sigma * smooth_field((h, w), field_px, noise_rng))
-    if params.offset_sigma > 0:
-        shifted = np.maximum(
-            g + params.offset_sigma * m * smooth_field((h, w), field_px, noise_rng), 0.2 * g
-        )
-        g = np.where(valid, shifted, g)
-    if params.noise_sigma > 0:
-        g = g * np.exp(params.noise_sigma * noise_rng.standard_normal((h, w)))
+    clean = CLEAN_TARGETS.get(key) if key is not None else None
+    if clean is None:  # steps 1-3, unless this process did them for another outlier setting
+        clean = clean_target(d, valid, params, frame_rng, noise_rng)
+        if key is not None:
+            CLEAN_TARGETS.put(key, clean)
+    g, a, b, gamma = clean.g, clean.a, clean.b, clean.gamma
 
     population = valid.copy()
     sem_classes = [c.lower() for c in params.outlier_classes]
@@ -254,7 +224,7 @@ def emulate_relative(
         factor = np.exp(outlier_rng.choice([-1.0, 1.0], n) * outlier_rng.uniform(lo_f, hi_f, n))
         flat = g.ravel().copy()
         new = flat[idx] * factor
-        lo, hi = _window_extremes(g, valid)
+        lo, hi = clean.extremes(valid)
         lo_i, hi_i = lo.ravel()[idx], hi.ravel()[idx]
         flying_ok = (
             np.isfinite(lo_i) & np.isfinite(hi_i) & (hi_i > lo_i * params.outlier_min_factor)
