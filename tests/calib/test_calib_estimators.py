@@ -297,8 +297,9 @@ def test_the_one_partition_median_equals_numpy_to_the_bit(values: list, round_th
     a = np.asarray(values, np.float64)
     if round_them:  # ties at the middle ranks
         a = np.round(a / (np.abs(a).max() + 1.0), 1)
-    assert _median(a) == float(np.median(a))
-    assert _median(a) == _median(a[::-1].copy())
+    with np.errstate(over="ignore"):  # two middle values near the float64 limit: inf, as numpy's
+        assert _median(a) == float(np.median(a))
+        assert _median(a) == _median(a[::-1].copy())
 
 
 def _huber_reference(x: np.ndarray, y: np.ndarray, k: float = 1.345, tol: float = 1e-10):  # type: ignore[no-untyped-def]

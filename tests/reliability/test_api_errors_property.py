@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from rsd._validate import RsdError
 from rsd.io import DepthValueWarning, read_depth, write_depth
+from rsd.metrics import EmptyFrameWarning
 
 # Values that are not what the functions document: wrong types, shapes, dtypes, sizes.
 bad_scalars = st.one_of(
@@ -41,6 +42,9 @@ SETTINGS = settings(
 def _accepts_only_rsd_errors(fn, *args, **kwargs):  # type: ignore[no-untyped-def]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DepthValueWarning)
+        warnings.simplefilter(
+            "ignore", EmptyFrameWarning
+        )  # an accepted map may have no valid pixel
         try:
             return fn(*args, **kwargs)
         except RsdError:
