@@ -99,19 +99,21 @@ def _json(text: str | None) -> dict[str, Any]:
 
 
 class _MetricIndex:
-    """The metric rows of a store in its order, grouped by ``(dataset, subject, metric, region)``.
+    """The metric rows of a store in its order, grouped by ``(dataset, subject, metric, region,
+    outlier_model, outlier_rate)``.
 
     ``rows[i]`` is ``(method, space, outlier_model, outlier_rate, gt, region, metric, frame_id,
     value)`` with the rate and value as floats (value None where the store holds NULL); a group
     lists its row numbers in ascending order, so merging groups and sorting the numbers gives the
-    rows in the store's order.
+    rows in the store's order. The setting is part of the group so that a query for one setting
+    reads only its rows (the outlier sweep's report asks for one setting at a time, of 29).
     """
 
     def __init__(
         self, rows: Iterable[tuple[Any, ...]], datasets: Mapping[str, str] | None = None
     ) -> None:
         self.rows: list[tuple[Any, ...]] = []
-        self.groups: dict[tuple[str, str, str, str], list[int]] = defaultdict(list)
+        self.groups: dict[tuple[str, str, str, str, str, float], list[int]] = defaultdict(list)
         self.settings: dict[tuple[str, str], set[Setting]] = defaultdict(set)
         self.methods: dict[tuple[str, str], set[str]] = defaultdict(set)
         datasets = datasets or {}
@@ -120,7 +122,7 @@ class _MetricIndex:
                 frame, "synthetic"
             )  # frames absent from ``frames`` are synthetic
             rate = float(rate)
-            self.groups[(dataset, subject, metric, region)].append(len(self.rows))
+            self.groups[(dataset, subject, metric, region, model, rate)].append(len(self.rows))
             self.rows.append(
                 (
                     method,
@@ -336,9 +338,12 @@ class Results:
         if not names:
             return {}
         index = self._metric_index
+        want = None if setting is None else (setting[0], float(setting[1]))
         picked: list[int] = []
-        for (ds, subj, metric, reg), rows in index.groups.items():
+        for (ds, subj, metric, reg, model, rate), rows in index.groups.items():
             if ds != dataset or subj != subject or metric not in names:
+                continue
+            if want is not None and (model, rate) != want:
                 continue
             if region is not None and reg != region:
                 continue
@@ -347,11 +352,8 @@ class Results:
             picked.extend(rows)
         picked.sort()  # the store's order: method, space, setting, gt, region, metric, frame
         out: dict[SeriesKey, list[tuple[str, float | None]]] = defaultdict(list)
-        want = None if setting is None else (setting[0], float(setting[1]))
         for i in picked:
             r = index.rows[i]
-            if want is not None and (r[2], r[3]) != want:
-                continue
             if gt is not None and r[4] != gt:
                 continue
             key = SeriesKey(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
@@ -484,7 +486,7 @@ def open_results(results: str | Path, *, cache_dir: Path | None = None) -> Resul
 
 
 #: Bumped when :class:`_MetricIndex` changes shape, so an old cached index is not loaded.
-_INDEX_FORMAT = 1
+_INDEX_FORMAT = 2  # 2: groups keyed by the setting too
 
 
 def _index_cache_key(conn: sqlite3.Connection, store: Path, headline_fit_region: str) -> str:

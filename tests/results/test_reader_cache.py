@@ -74,3 +74,28 @@ def test_a_new_run_row_keeps_the_index_and_a_changed_value_replaces_it(tmp_path:
     changed = _series(results, cache)
     assert changed == _series(results, None)
     assert list(cache.glob("metric-index-*")) != [kept]
+
+
+def test_one_setting_s_series_are_the_all_settings_series_at_that_setting(tmp_path: Path) -> None:
+    """The index groups rows by setting too; a query for one setting gives exactly its rows, in
+    the store's order."""
+    results, cache = tmp_path / "run", tmp_path / "cache"
+    rows = []
+    for model, rate in (("none", 0.0), ("uniform", 0.1), ("uniform", 0.3), ("edges", 0.1)):
+        for frame in ("f1", "f0"):
+            for method in ("mse", "baseline"):
+                row = _metric(frame, method, rate + (0.01 if frame == "f0" else 0.02))
+                rows.append({**row, "outlier_model": model, "outlier_rate": rate})
+    _write(results, "t1", rows)
+    with open_results(results, cache_dir=cache) as res:
+        every = res.metric_series(subject="pseudo_label", dataset="synthetic", metrics=["abs_rel"])
+        for model, rate in (("uniform", 0.1), ("edges", 0.1), ("none", 0.0)):
+            one = res.metric_series(
+                subject="pseudo_label", dataset="synthetic", metrics=["abs_rel"],
+                setting=(model, rate),
+            )  # fmt: skip
+            assert one == {k: v for k, v in every.items() if k.setting == (model, rate)}
+            assert all([f for f, _ in v] == ["f0", "f1"] for v in one.values())
+        assert not res.metric_series(
+            subject="pseudo_label", dataset="synthetic", metrics=["abs_rel"], setting=("edges", 0.3)
+        )
