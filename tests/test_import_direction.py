@@ -3,8 +3,8 @@
 The layers, lowest first (a unit is a top-level module or a subpackage of ``rsd``)::
 
     0  rsd (the package's __init__: the version), _validate, data (package data: suites, recipes)
-    1  _registry, _options, _lazy  (the one registry type; typed options built from mappings;
-                                 package names loaded on first use)
+    1  _registry, _options, _lazy, _memo  (the one registry type; typed options built from
+                                 mappings; package names loaded on first use; an LRU memo)
     2  _limits, _progress, io, camera, classes, crops        (foundation: no science, no I/O policy)
     3  scene            (recipes are rsd.scene.recipe: recipe -> scene is inside one package)
     4  render
@@ -47,7 +47,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "rsd"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("rsd", "_validate", "data"),
-    ("_registry", "_options", "_lazy"),
+    ("_registry", "_options", "_lazy", "_memo"),
     ("_limits", "_progress", "io", "camera", "classes", "crops"),
     ("scene",),
     ("render",),

@@ -66,15 +66,14 @@ class RegionFamily:
 
 @dataclass(frozen=True)
 class GtRegions:
-    """The scored regions of one ground truth: ``masks`` scored one :func:`rsd.metrics.compute`
-    call each (``all``: mask None, ``clean``, any region that overlaps another of its family),
-    then the ``families`` in one :func:`rsd.metrics.compute_by_label` pass. ``pixels``: the
-    masks' valid pixels (:func:`rsd.metrics.valid_pixels`, found once per frame), when given
-    scored with :func:`rsd.metrics.compute_at` (equal to ``compute``, bit for bit)."""
+    """The scored regions of one ground truth: ``masks`` scored one
+    :func:`rsd.metrics.compute_at` call each (``all``, ``clean``, any region that overlaps another
+    of its family), on their valid pixels found once per frame (:func:`rsd.metrics.valid_pixels`;
+    equal to :func:`rsd.metrics.compute` with the mask, bit for bit), then the ``families`` in one
+    :func:`rsd.metrics.compute_by_label` pass."""
 
-    masks: tuple[tuple[str, NDArray[np.bool_] | None], ...]
+    masks: tuple[tuple[str, ValidPixels], ...]
     families: tuple[RegionFamily, ...] = ()
-    pixels: tuple[ValidPixels, ...] = ()
 
 
 #: The scored regions of each ground truth, ``{gt: GtRegions}`` (:func:`region_masks`).
@@ -160,8 +159,8 @@ def region_masks(
                 families.append(_curve_family(gt, curve))
         from rsd.metrics import valid_pixels
 
-        pixels = tuple(valid_pixels(gt, crop=params["crop"], mask=m) for _, m in masks)
-        out[gt_name] = GtRegions(tuple(masks), tuple(families), pixels)
+        found = tuple((name, valid_pixels(gt, crop=params["crop"], mask=m)) for name, m in masks)
+        out[gt_name] = GtRegions(found, tuple(families))
     return out
 
 
@@ -184,14 +183,14 @@ def score_regions(
     """Metric rows of one prediction against the ground truths ``gts`` over their ``regions``
     (:func:`region_masks`, built once per frame). Undefined metrics (no valid pixel) are NULL.
 
-    ``all`` and ``clean`` are one :func:`rsd.metrics.compute` each (:func:`rsd.metrics.compute_at`
-    on the pixels :func:`region_masks` found, the same values); a ground truth's
-    families of disjoint regions (classes, bands, the curve's bins) are one
+    ``all`` and ``clean`` are one :func:`rsd.metrics.compute_at` each, on the pixels
+    :func:`region_masks` found (the values of :func:`rsd.metrics.compute` with their masks); a
+    ground truth's families of disjoint regions (classes, bands, the curve's bins) are one
     :func:`rsd.metrics.compute_by_label` pass that shares the per-pixel terms (equal to
     :func:`rsd.metrics.compute` on each region's mask up to float64 summation order, below 1e-12
     relative).
     """
-    from rsd.metrics import EmptyFrameWarning, compute, compute_at, compute_by_label
+    from rsd.metrics import EmptyFrameWarning, compute_at, compute_by_label
 
     keep = set(params["metrics"])
     rows: list[dict[str, Any]] = []
@@ -206,14 +205,10 @@ def score_regions(
 
     for gt_name, gt_regions in regions.items():
         gt = gts[gt_name]
-        for i, (region, mask) in enumerate(gt_regions.masks):
+        for region, pixels in gt_regions.masks:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", EmptyFrameWarning)
-                if gt_regions.pixels:
-                    scored = compute_at(pred, gt_regions.pixels[i])
-                else:
-                    scored = compute(pred, gt, crop=params["crop"], mask=mask)
-                add(gt_name, region, scored, None)
+                add(gt_name, region, compute_at(pred, pixels), None)
         if gt_regions.families:
             fams = gt_regions.families
             per_family = cast(

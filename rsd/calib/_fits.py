@@ -20,7 +20,7 @@ from rsd.calib._hypotheses import (
     draw_hypotheses,
     select_hypothesis,
 )
-from rsd.calib._linear import _sum, is_degenerate_spread, lsq_fit
+from rsd.calib._linear import is_degenerate_spread, lsq_fit, weighted_lsq_fit
 from rsd.calib._scale_shift import ScaleShift
 
 if TYPE_CHECKING:
@@ -32,7 +32,12 @@ def _f32(a: NDArray[np.floating]) -> NDArray[np.float32]:
 
 
 def _median(a: NDArray[np.float64]) -> float:
-    """``np.median`` of a finite 1-D float64 array, to the bit, in one partition.
+    """``np.median`` of a finite 1-D float64 array, to the bit, in one partition (of a copy)."""
+    return _median_in_place(a.copy())
+
+
+def _median_in_place(a: NDArray[np.float64]) -> float:
+    """:func:`_median` of ``a``, which it reorders.
 
     ``np.median`` partitions at two middle ranks and one more for its NaN check; the upper middle
     element's partition already puts every smaller value before it, so the lower middle is the
@@ -41,10 +46,10 @@ def _median(a: NDArray[np.float64]) -> float:
     """
     n = a.shape[0]
     half = n // 2
-    part = np.partition(a, half)
+    a.partition(half)
     if n % 2:
-        return float(part[half])
-    return float((part[:half].max() + part[half]) / 2.0)
+        return float(a[half])
+    return float((a[:half].max() + a[half]) / 2.0)
 
 
 # --------------------------------------------------------------------------- least squares
@@ -184,9 +189,9 @@ def _fit_huber(
     Starts from least squares; ``δ = huber_delta`` or ``huber_k · 1.4826 · MAD(r)`` re-estimated
     each iteration. Converged when ``|Δs| <= tol·(1+|s|)`` and ``|Δt| <= tol·(1+|t|)``.
 
-    Each iteration works in five arrays allocated once (:class:`_HuberBuffers`): the arithmetic
-    is :func:`~rsd.calib._linear.weighted_lsq_fit`'s and ``np.median``'s, operation for operation,
-    without a dozen fresh arrays per iteration.
+    Each iteration works in five arrays allocated once (:class:`_HuberBuffers`, passed to
+    :func:`~rsd.calib._linear.weighted_lsq_fit` as its ``work``), with ``np.median``'s value from
+    one partition (:func:`_median_in_place`), instead of a dozen fresh arrays per iteration.
     """
     n = x.shape[0]
     start = _fit_lsq(x, y, cfg, rng)
@@ -206,7 +211,7 @@ def _fit_huber(
             if sigma == 0.0:
                 break  # half or more of the points fit exactly: the current model is the answer
             delta = cfg.huber_k * sigma
-        fit = buf.weighted_fit(xd, yd, buf.weights(r, delta))
+        fit = weighted_lsq_fit(xd, yd, buf.weights(r, delta), work=(buf.a, buf.b, buf.c))
         if fit is None:
             return ScaleShift.failure("weighted x has no spread", estimator="huber", n_points=n)
         ds, dt = abs(fit[0] - scale), abs(fit[1] - shift)
@@ -230,22 +235,13 @@ class _HuberBuffers:
         np.add(self.a, shift, out=self.a)
         return np.subtract(yd, self.a, out=self.r)
 
-    def _median_of(self, a: NDArray[np.float64]) -> float:
-        """:func:`_median` of ``a`` (which it reorders)."""
-        n = a.shape[0]
-        half = n // 2
-        a.partition(half)
-        if n % 2:
-            return float(a[half])
-        return float((a[:half].max() + a[half]) / 2.0)
-
     def mad(self, r: NDArray[np.float64]) -> float:
         """``median(|r - median(r)|)``."""
         np.copyto(self.a, r)
-        center = self._median_of(self.a)
+        center = _median_in_place(self.a)
         np.subtract(r, center, out=self.a)
         np.abs(self.a, out=self.a)
-        return self._median_of(self.a)
+        return _median_in_place(self.a)
 
     def weights(self, r: NDArray[np.float64], delta: float) -> NDArray[np.float64]:
         """``min(1, delta / |r|)`` (1 where ``r`` is 0)."""
@@ -253,25 +249,6 @@ class _HuberBuffers:
         with np.errstate(divide="ignore"):
             np.divide(delta, self.w, out=self.w)
         return np.minimum(1.0, self.w, out=self.w)
-
-    def weighted_fit(
-        self, xd: NDArray[np.float64], yd: NDArray[np.float64], w: NDArray[np.float64]
-    ) -> tuple[float, float] | None:
-        """:func:`~rsd.calib._linear.weighted_lsq_fit` of float64 ``xd, yd``, to the bit."""
-        wsum = float(w.sum())
-        if xd.shape[0] < 2 or wsum <= 0.0:
-            return None
-        a, b, c = self.a, self.b, self.c
-        mx = _sum(np.multiply(w, xd, out=a)) / wsum
-        my = _sum(np.multiply(w, yd, out=a)) / wsum
-        np.subtract(xd, mx, out=b)
-        np.subtract(yd, my, out=c)
-        np.multiply(w, b, out=a)  # w·(x - x̄)
-        sxx = _sum(np.multiply(a, b, out=b))
-        if is_degenerate_spread(sxx, int(np.count_nonzero(w)), mx):
-            return None
-        scale = _sum(np.multiply(a, c, out=c)) / sxx
-        return scale, my - scale * mx
 
 
 # --------------------------------------------------------------------------- Theil–Sen

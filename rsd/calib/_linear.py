@@ -80,23 +80,30 @@ def lsq_fit(x: NDArray[np.floating], y: NDArray[np.floating]) -> tuple[float, fl
 
 
 def weighted_lsq_fit(
-    x: NDArray[np.floating], y: NDArray[np.floating], w: NDArray[np.float64]
+    x: NDArray[np.floating],
+    y: NDArray[np.floating],
+    w: NDArray[np.float64],
+    *,
+    work: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> tuple[float, float] | None:
-    """Weighted least squares ``(scale, shift)``; ``w`` are non-negative weights of shape (N,)."""
+    """Weighted least squares ``(scale, shift)``; ``w`` are non-negative weights of shape (N,).
+
+    ``work``: three float64 arrays of shape (N,) to compute in (an iterated fit passes the same
+    ones each time instead of allocating six arrays per call); the result does not depend on it.
+    """
     wsum = float(w.sum())
     if x.shape[0] < 2 or wsum <= 0.0:
         return None
-    xd = x.astype(np.float64)
-    yd = y.astype(np.float64)
-    mx = _sum(w * xd) / wsum
-    my = _sum(w * yd) / wsum
-    xd -= mx
-    yd -= my
-    wx = w * xd
-    sxx = _sum(wx * xd)
+    a, b, c = work if work is not None else (np.empty(x.shape[0]) for _ in range(3))
+    mx = _sum(np.multiply(w, x, out=a, dtype=np.float64)) / wsum
+    my = _sum(np.multiply(w, y, out=a, dtype=np.float64)) / wsum
+    np.subtract(x, mx, out=b, dtype=np.float64)  # x - x̄ in float64, as x.astype(float64) - x̄
+    np.subtract(y, my, out=c, dtype=np.float64)
+    np.multiply(w, b, out=a)  # w·(x - x̄)
+    sxx = _sum(np.multiply(a, b, out=b))
     if is_degenerate_spread(sxx, int(np.count_nonzero(w)), mx):
         return None
-    scale = _sum(wx * yd) / sxx
+    scale = _sum(np.multiply(a, c, out=c)) / sxx
     return scale, my - scale * mx
 
 

@@ -317,25 +317,8 @@ class Results:
         # in 1.0 s instead of 3.1, pickled in 0.7 s instead of 4.0, half the bytes).
         memo: dict[Any, Any] = {}
         keep = memo.setdefault
-        rows = []
-        for (
-            method,
-            space,
-            model,
-            rate,
-            gt,
-            region,
-            metric,
-            frame,
-            value,
-            subject,
-        ) in self._conn.execute(sql):
-            rate = float(rate)
-            rows.append(
-                (keep(method, method), keep(space, space), keep(model, model), keep(rate, rate),
-                 keep(gt, gt), keep(region, region), keep(metric, metric), keep(frame, frame), value,
-                 keep(subject, subject))
-            )  # fmt: skip
+        # every column but the value (index 8), which is nearly always distinct
+        rows = [(*map(keep, r[:8], r[:8]), r[8], keep(r[9], r[9])) for r in self._conn.execute(sql)]
         # Sorting in Python is ~10x cheaper than SQLite's ORDER BY here; the sort key is the store's
         # order (method, space, setting, gt, region, metric, frame), unique per row.
         rows.sort(key=lambda r: r[:8])

@@ -9,14 +9,12 @@ whose windows share all sweeps but one.
 from __future__ import annotations
 
 import hashlib
-from collections import OrderedDict
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Callable, Hashable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rsd._validate import check_range
+from rsd._memo import LruMemo
 from rsd.render.raycast import RayCaster
 from rsd.sensors.lidar import LidarParams, frame_rng, trace_sweep
 from rsd.sensors.pattern import ScanPattern
@@ -28,7 +26,7 @@ Sweep = tuple[
 ]
 
 
-class SweepMemo:
+class SweepMemo(LruMemo[Sweep]):
     """Traced sweeps of *one* drive, kept for the next frames' windows.
 
     Frame ``i``'s annotated map gathers the sweeps ``i − window … i + window``; frame ``i + 1``'s
@@ -46,11 +44,7 @@ class SweepMemo:
     """
 
     def __init__(self, maxsize: int = 24) -> None:
-        check_range(maxsize, name="maxsize", low=1)
-        self.maxsize = int(maxsize)
-        self._items: OrderedDict[tuple[Any, ...], Sweep] = OrderedDict()
-        self.hits = 0
-        self.misses = 0
+        super().__init__(maxsize)
 
     def sweep(
         self,
@@ -73,20 +67,16 @@ class SweepMemo:
             ),
         )
 
-    def get(self, key: tuple[Any, ...], trace: Callable[[], Sweep]) -> Sweep:
-        """The sweep under ``key``, traced by ``trace()`` when it is not held."""
-        if key in self._items:
-            self._items.move_to_end(key)
-            self.hits += 1
-            return self._items[key]
-        self.misses += 1
-        sweep = trace()
-        for array in sweep:
-            array.setflags(write=False)  # shared between frames: nobody may edit it in place
-        self._items[key] = sweep
-        while len(self._items) > self.maxsize:
-            self._items.popitem(last=False)
-        return sweep
+    def get(self, key: Hashable, compute: Callable[[], Sweep]) -> Sweep:
+        """The sweep under ``key``, traced by ``compute()`` when it is not held; its arrays are
+        read-only (shared between frames: nobody may edit them in place)."""
+        return super().get(key, lambda: _read_only(compute()))
+
+
+def _read_only(sweep: Sweep) -> Sweep:
+    for array in sweep:
+        array.setflags(write=False)
+    return sweep
 
 
 def pattern_key(pattern: ScanPattern, params: LidarParams, seed: int) -> str:

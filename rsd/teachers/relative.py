@@ -36,7 +36,7 @@ from rsd._validate import RsdInputError, check_array, check_choice, check_range,
 from rsd.classes import SemanticClass
 from rsd.teachers.base import AffineMap, Kind, TeacherFrame, TeacherOutput, frame_seed_rng
 from rsd.teachers.outliers import DEFAULT_SEMANTIC_CLASSES, OUTLIER_MODELS, select_outliers
-from rsd.teachers.relative_target import CLEAN_TARGETS, clean_key, clean_target
+from rsd.teachers.relative_target import CLEAN_TARGETS, CleanTarget, clean_key, clean_target
 
 __all__ = [
     "RELATIVE_PRESETS",
@@ -191,11 +191,12 @@ def emulate_relative(
     # Three independent streams, so that an outlier sweep over one frame changes only the
     # outliers: the frame's affine map and warp, its noise fields, and the outliers.
     frame_rng, noise_rng, outlier_rng = rng.spawn(3)
-    clean = CLEAN_TARGETS.get(key) if key is not None else None
-    if clean is None:  # steps 1-3, unless this process did them for another outlier setting
-        clean = clean_target(d, valid, params, frame_rng, noise_rng)
-        if key is not None:
-            CLEAN_TARGETS.put(key, clean)
+
+    def steps_1_to_3() -> CleanTarget:
+        return clean_target(d, valid, params, frame_rng, noise_rng)
+
+    # Steps 1-3, unless this process did them for another outlier setting of the frame.
+    clean = steps_1_to_3() if key is None else CLEAN_TARGETS.get(key, steps_1_to_3)
     g, a, b, gamma = clean.g, clean.a, clean.b, clean.gamma
 
     population = valid.copy()

@@ -9,7 +9,6 @@ and only step 4 runs again. The outputs are the same arrays to the bit, hit or m
 from __future__ import annotations
 
 import hashlib
-from collections import OrderedDict
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
@@ -17,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from rsd._memo import LruMemo
 from rsd.teachers._fields import smooth_field
 
 if TYPE_CHECKING:
@@ -123,25 +123,5 @@ def clean_key(
     )
 
 
-class _Memo:
-    """The last few frames' :class:`CleanTarget` in this process: an outlier sweep emulates one
-    frame at every setting, and steps 1-3 (~60 ms at 621×188) are the same each time."""
-
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self._items: OrderedDict[tuple[Any, ...], CleanTarget] = OrderedDict()
-
-    def get(self, key: tuple[Any, ...]) -> CleanTarget | None:
-        item = self._items.get(key)
-        if item is not None:
-            self._items.move_to_end(key)
-        return item
-
-    def put(self, key: tuple[Any, ...], item: CleanTarget) -> None:
-        self._items[key] = item
-        while len(self._items) > self.size:
-            self._items.popitem(last=False)
-
-
 #: This process's memo (two frames: 2 × 3 arrays of 3.7 MB at 1242×375).
-CLEAN_TARGETS = _Memo(2)
+CLEAN_TARGETS: LruMemo[CleanTarget] = LruMemo(2)

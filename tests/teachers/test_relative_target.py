@@ -26,8 +26,8 @@ def test_a_kept_clean_target_gives_the_fresh_outputs_to_the_bit(
     settings = [replace(base, outlier_model=model, outlier_rate=r) for r in (0.0, 0.2, 0.4)]
     kept = [emulate_relative(d, p, _rng(), semantics=sem) for p in settings]
     key = clean_key(d.astype(np.float64), settings[0], _rng())
-    assert key is not None and CLEAN_TARGETS.get(key) is not None  # the sweep reused it
-    monkeypatch.setattr(CLEAN_TARGETS, "get", lambda key: None)  # every call computes afresh
+    assert key is not None and key in CLEAN_TARGETS  # the sweep reused it
+    monkeypatch.setattr(CLEAN_TARGETS, "get", lambda key, compute: compute())  # every call afresh
     for p, k in zip(settings, kept, strict=True):
         fresh = emulate_relative(d, p, _rng(), semantics=sem)
         assert np.array_equal(fresh.prediction, k.prediction)
