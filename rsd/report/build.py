@@ -121,6 +121,15 @@ def assemble_report(
 
 
 def _assemble(ctx: _Ctx, *, against: Results | None, against_name: str) -> Report:
+    """The report, its figures drawn (plots in child processes while the tables are built,
+    :mod:`rsd.report.drawer`)."""
+    try:
+        return ctx.finish(_sections(ctx, against=against, against_name=against_name))
+    finally:
+        ctx.close()
+
+
+def _sections(ctx: _Ctx, *, against: Results | None, against_name: str) -> Report:
     res = ctx.res
     suites = sorted({r.suite for r in res.runs()})
     title = f"rsd report: {', '.join(suites) if suites else res.root.name}"

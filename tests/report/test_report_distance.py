@@ -29,6 +29,7 @@ def _drawn(monkeypatch: pytest.MonkeyPatch, store: Path, out: Path) -> list[dict
         return real(curves, **kw)
 
     monkeypatch.setattr(figs, "distance_figure", spy)
+    monkeypatch.setenv("RSD_REPORT_WORKERS", "1")  # drawn in this process, where the spy records
     build_report(store, out, formats="md")
     assert (out / "figures" / "error-vs-distance.png").is_file()
     return calls

@@ -20,9 +20,15 @@ from rsd.report._format import (
     space_order,
 )
 from rsd.report.document import (
+    Block,
     Cell,
+    Details,
     Figure,
+    Report,
+    Section,
+    SideBySide,
 )
+from rsd.report.drawer import Drawn, FigureDrawer, drawer_workers
 from rsd.report.paper import PAPER_METHODS
 from rsd.report.tables import (
     RowKey,
@@ -152,19 +158,31 @@ def read_once(res: Results) -> Results:
     return res if isinstance(res, _ReadOnce) else cast(Results, _ReadOnce(res))
 
 
+@dataclass(frozen=True)
+class _PendingFigure(Figure):
+    """A figure still being drawn by :attr:`_Ctx.drawer` (job ``job``; cache key ``digest``)."""
+
+    job: int = -1
+    digest: str = ""
+
+
 @dataclass
 class _Ctx:
     """What every section reads: the store, the metric columns and the figure cache.
 
     ``cache`` is a folder of drawn figures keyed by a content hash of their inputs (the data
     they plot, the artifact files' sizes and times, the drawing code): a rebuild of an unchanged
-    store draws nothing. ``None`` draws every figure.
+    store draws nothing. ``None`` draws every figure. ``workers``: children that may draw
+    figures while the sections go on (:mod:`rsd.report.drawer`; ``None``:
+    :func:`~rsd.report.drawer.drawer_workers`, 0: draw every figure in this process).
     """
 
     res: Results
     metrics: tuple[str, ...]
     cache: Path | None = None
     used: set[str] = field(default_factory=set)
+    workers: int | None = None
+    _drawer: FigureDrawer | None = field(default=None, init=False, repr=False)
 
     def figure(
         self,
@@ -174,10 +192,13 @@ class _Ctx:
         *,
         key: object,
         svg: bool = True,
+        background: bool = False,
     ) -> tuple[Figure, Any]:
         """The figure ``make()`` draws (with the JSON-able extra it returns), or its cached copy.
 
-        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels.
+        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels. With
+        ``background=True`` (for a ``make`` whose extra is ``None``) the figure may be drawn in a
+        child process: the returned figure's bytes are filled in by :meth:`finish`.
         """
         digest = hashlib.sha256(repr((_CODE, name, svg, key)).encode("utf-8")).hexdigest()[:32]
         ext = "png" if svg else "jpg"
@@ -191,19 +212,78 @@ class _Ctx:
                 return Figure(name, caption, image, svg_bytes, caption, ext), extra
             except (OSError, ValueError, KeyError, TypeError):
                 pass
+
+        def draw() -> Drawn:
+            fig, extra = make()
+            if background and extra is not None:
+                raise ValueError(f"figure {name!r}: a background figure returns no extra")
+            return drawing().save_figure(fig, svg=svg, jpeg=not svg)
+
+        if background and (drawer := self.drawer()) is not None:
+            job = drawer.submit(draw)
+            return _PendingFigure(name, caption, b"", None, caption, ext, job, digest), None
         fig, extra = make()
         image, svg_bytes = drawing().save_figure(fig, svg=svg, jpeg=not svg)
-        if self.cache is not None:
-            from rsd.io import write_bytes_atomic
-
-            with contextlib.suppress(OSError):
-                write_bytes_atomic(self.cache / f"{digest}.{ext}", image)
-                if svg_bytes is not None:
-                    write_bytes_atomic(self.cache / f"{digest}.svg", svg_bytes)
-                write_bytes_atomic(
-                    self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode()
-                )
+        self._keep(digest, ext, image, svg_bytes, extra)
         return Figure(name, caption, image, svg_bytes, caption, ext), extra
+
+    def drawer(self) -> FigureDrawer | None:
+        """The drawer of background figures (started on first use), or None to draw here."""
+        if self._drawer is None:
+            workers = drawer_workers() if self.workers is None else self.workers
+            if workers < 1:
+                return None
+            drawing()  # matplotlib imported once, here, not in every child
+            self._drawer = FigureDrawer(workers)
+        return self._drawer
+
+    def _keep(
+        self, digest: str, ext: str, image: bytes, svg_bytes: bytes | None, extra: Any
+    ) -> None:
+        """Store a drawn figure in the cache (best effort: a full disk only costs a redraw)."""
+        if self.cache is None:
+            return
+        from rsd.io import write_bytes_atomic
+
+        with contextlib.suppress(OSError):
+            write_bytes_atomic(self.cache / f"{digest}.{ext}", image)
+            if svg_bytes is not None:
+                write_bytes_atomic(self.cache / f"{digest}.svg", svg_bytes)
+            write_bytes_atomic(self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode())
+
+    def finish(self, report: Report) -> Report:
+        """``report`` with every background figure's bytes in place (waiting for them)."""
+        if self._drawer is None:
+            return report
+        drawer = self._drawer
+
+        def resolved(block: Block) -> Block:
+            if isinstance(block, _PendingFigure):
+                image, svg_bytes = drawer.result(block.job)
+                self._keep(block.digest, block.ext, image, svg_bytes, None)
+                return Figure(block.name, block.caption, image, svg_bytes, block.alt, block.ext)
+            if isinstance(block, (SideBySide, Details)):
+                block.blocks[:] = [resolved(b) for b in block.blocks]
+            return block
+
+        def walk(section: Section) -> None:
+            section.blocks[:] = [resolved(b) for b in section.blocks]
+            for sub in section.subsections:
+                walk(sub)
+
+        try:
+            report.intro[:] = [resolved(b) for b in report.intro]
+            for section in report.sections:
+                walk(section)
+        finally:
+            self.close()
+        return report
+
+    def close(self) -> None:
+        """Stop the drawer's children (if any are left) and forget it."""
+        if self._drawer is not None:
+            self._drawer.close()
+            self._drawer = None
 
 
 def _table_rows(rows: Sequence[RowKey]) -> tuple[list[RowKey], list[RowKey]]:

@@ -118,6 +118,7 @@ def _distance_figure(
         lambda: (drawing().distance_figure(curves, metric=metric, space=space), None),
         caption,
         key=(curves, metric, space, gt),
+        background=True,
     )
     return [figure]
 

@@ -226,6 +226,7 @@ def scatter_section(ctx: _Ctx, *, setting: Setting | None) -> Section:
             lambda: (drawing().scatter_figure(rows), None),
             caption,
             key=(caption, [t for t, _ in rows], _file_key(keyed)),
+            background=True,
         )
         blocks.append(figure)
     if problems:

@@ -132,6 +132,7 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
                 lambda: (drawing().stress_figure(curves, metric=metric), None),
                 f"{metric_label(metric)} vs outlier rate; rings mark breakdown points.",
                 key=(curves, metric),
+                background=True,
             )[0]
         )
         table_rows: list[list[Cell]] = []
@@ -209,6 +210,7 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
                 "fit space because the shift has the space's unit (m for depth fits, 1/m for "
                 "disparity fits).",
                 key=swept,
+                background=True,
             )[0]
         )
     if errors:
