@@ -274,13 +274,37 @@ def _fit_theil_sen(
         i, j = np.triu_indices(n, k=1)
     else:
         i = rng.integers(0, n, size=cfg.theil_sen_pairs)
-        j = (i + rng.integers(1, n, size=cfg.theil_sen_pairs)) % n
-    dx = xd[j] - xd[i]
-    keep = ~np.asarray(is_degenerate_spread(dx * dx, 1, 0.5 * (xd[i] + xd[j])))
-    if not keep.any():
+        j = i + rng.integers(1, n, size=cfg.theil_sen_pairs)
+        np.subtract(j, n, out=j, where=j >= n)  # (i + k) % n, as 0 <= i + k < 2n
+    slopes = _pair_slopes(xd, yd, i, j)
+    if slopes is None:
         return ScaleShift.failure(
             "x is constant: the scale is undetermined", estimator="theil_sen", n_points=n
         )
-    scale = _median((yd[j][keep] - yd[i][keep]) / dx[keep])
+    scale = _median(slopes)
     shift = _median(yd - scale * xd)
     return ScaleShift(scale, shift, estimator="theil_sen", n_points=n)
+
+
+def _pair_slopes(
+    xd: NDArray[np.float64], yd: NDArray[np.float64], i: NDArray[np.intp], j: NDArray[np.intp]
+) -> NDArray[np.float64] | None:
+    """``(y_j - y_i) / (x_j - x_i)`` over the pairs whose x differ by more than rounding noise
+    (:func:`~rsd.calib._linear.is_degenerate_spread` of the pair), or None when none does.
+
+    The values of ``(yd[j] - yd[i]) / dx`` masked by ``~is_degenerate_spread(dx², 1, x̄_pair)``,
+    from each point gathered once and the temporaries reused: the same floating-point operations
+    on the same operands, so the same slopes to the bit, in about half the time.
+    """
+    xi, xj = xd.take(i), xd.take(j)
+    dx = np.subtract(xj, xi)
+    pair_mean = np.multiply(np.add(xi, xj, out=xj), 0.5, out=xj)
+    keep = np.logical_not(
+        is_degenerate_spread(np.multiply(dx, dx, out=xi), 1, pair_mean, in_place=True)
+    )
+    dy = np.subtract(yd.take(j), yd.take(i))
+    if keep.all():
+        return np.divide(dy, dx, out=dy)
+    if not keep.any():
+        return None
+    return np.divide(dy[keep], dx[keep])

@@ -25,15 +25,31 @@ def _sum(a: NDArray[np.floating]) -> float:
 
 
 def is_degenerate_spread(
-    sxx: NDArray[np.float64] | float, n: int, mean: NDArray[np.float64] | float
+    sxx: NDArray[np.float64] | float,
+    n: int,
+    mean: NDArray[np.float64] | float,
+    *,
+    in_place: bool = False,
 ) -> NDArray[np.bool_] | bool:
     """Whether a centred sum of squares ``sxx`` of ``n`` values with mean ``mean`` is rounding noise.
 
     Values that are all equal can leave ``sxx`` a few ulps above zero after centring; any spread
     below ``64·eps·|mean|`` per value is treated as none, so the slope is undetermined.
+    ``in_place=True`` (``mean`` a float64 array the caller no longer needs) computes the floor in
+    ``mean``'s memory instead of four temporaries: the same operations, the same answer.
     """
-    floor = n * (64.0 * _EPS * np.maximum(np.abs(mean), np.finfo(np.float64).tiny)) ** 2
-    return sxx <= floor  # type: ignore[no-any-return]
+    tiny = np.finfo(np.float64).tiny
+    if not in_place:
+        floor = n * (64.0 * _EPS * np.maximum(np.abs(mean), tiny)) ** 2
+        return sxx <= floor  # type: ignore[no-any-return]
+    assert isinstance(mean, np.ndarray) and mean.dtype == np.float64
+    np.abs(mean, out=mean)
+    np.maximum(mean, tiny, out=mean)
+    np.multiply(mean, 64.0 * _EPS, out=mean)
+    np.square(mean, out=mean)
+    if n != 1:
+        np.multiply(mean, n, out=mean)
+    return np.less_equal(sxx, mean)
 
 
 def lsq_fit(x: NDArray[np.floating], y: NDArray[np.floating]) -> tuple[float, float] | None:

@@ -343,3 +343,55 @@ def test_huber_and_theil_sen_equal_their_plain_numpy_forms_to_the_bit(
     monkeypatch.setattr(_fits, "_median", lambda a: float(np.median(a)))
     slow = fit_scale_shift(x, y, estimator="theil_sen", seed=1)
     assert (fast.scale, fast.shift) == (slow.scale, slow.shift)
+
+
+def _theil_sen_reference(x: np.ndarray, y: np.ndarray, pairs: int, seed: int):  # type: ignore[no-untyped-def]
+    """The plain Theil-Sen the fast one must equal: fancy indexing, ``% n``, fresh temporaries."""
+    from rsd.calib._linear import is_degenerate_spread
+
+    n = len(x)
+    rng = np.random.default_rng(seed)
+    xd, yd = x.astype(np.float64), y.astype(np.float64)
+    if n * (n - 1) // 2 <= pairs:
+        i, j = np.triu_indices(n, k=1)
+    else:
+        i = rng.integers(0, n, size=pairs)
+        j = (i + rng.integers(1, n, size=pairs)) % n
+    dx = xd[j] - xd[i]
+    keep = ~np.asarray(is_degenerate_spread(dx * dx, 1, 0.5 * (xd[i] + xd[j])))
+    if not keep.any():
+        return None
+    scale = float(np.median((yd[j][keep] - yd[i][keep]) / dx[keep]))
+    return scale, float(np.median(yd - scale * xd))
+
+
+@pytest.mark.parametrize(
+    ("n", "ties"),
+    [(30_000, False), (30_000, True), (40, False), (40, True), (3, True)],
+)
+def test_theil_sen_equals_its_plain_form_to_the_bit(n: int, ties: bool) -> None:
+    """Sampled pairs and all pairs, with repeated x values (degenerate pairs dropped) or without."""
+    from rsd.calib._fits import _fit_theil_sen
+    from rsd.calib.estimators import FitConfig
+
+    x, y, _ = make_affine_points(n, scale=1.3, shift=0.5, noise=0.1, seed=11)
+    y[::5] -= 25.0
+    if ties:
+        x = np.round(x, 1)  # many pairs with equal x
+        x[: min(n, 3)] = 7.0
+    for dtype in (np.float32, np.float64):
+        xs, ys = x.astype(dtype), y.astype(dtype)
+        cfg = FitConfig(theil_sen_pairs=20_000)
+        fast = _fit_theil_sen(xs, ys, cfg, np.random.default_rng(4))
+        want = _theil_sen_reference(xs, ys, 20_000, 4)
+        if want is None:
+            assert not fast
+        else:
+            assert (fast.scale, fast.shift) == want
+
+
+def test_theil_sen_of_constant_x_fails_as_before() -> None:
+    from rsd.calib import fit_scale_shift
+
+    fit = fit_scale_shift(np.full(500, 3.0), np.arange(500.0), estimator="theil_sen")
+    assert not fit and "x is constant" in fit.reason
