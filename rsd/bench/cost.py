@@ -31,7 +31,10 @@ measured CPU seconds and cache bytes beside what the constants predicted for the
 and, for a run that computed everything (cold), its wall time beside the model's wall time from
 the measured CPU. An estimate then multiplies each stage's constant by the measured/predicted ratio
 of the last runs on *this* machine (:data:`HISTORY` of them; stages no run measured keep their
-constant) and the wall time by the measured/modelled ratio of the last cold runs. The file also
+constant) and the wall time by the measured/modelled ratio of the last cold runs, taking the
+suite's own runs when this machine ran it (a stage's ratio differs between suites: the sweep's
+pseudo-labels ran at 0.44 of the constants, quick's at 0.65, on 2026-12-16) and every suite's
+otherwise. The file also
 caches each planned suite's shape (by suite hash and stage versions), so ``rsd bench list --count``
 need not plan the suites again.
 
@@ -273,22 +276,34 @@ class Measurements:
         default_factory=list
     )  # other machines' runs (kept, unused)
 
-    def rate(self, stage: str, kind: str = "cpu") -> float | None:
-        """Measured/predicted ratio of ``stage`` over the last runs that computed it, or None."""
+    def _runs_of(self, suite: str | None, keep: Any) -> list[dict[str, Any]]:
+        """The runs ``keep`` accepts: of ``suite`` when this machine ran it, else of any suite."""
+        got = [r for r in self.runs if keep(r)]
+        same = [r for r in got if suite is not None and r.get("suite") == suite]
+        return (same or got)[-HISTORY:]
+
+    def rate(self, stage: str, kind: str = "cpu", *, suite: str | None = None) -> float | None:
+        """Measured/predicted ratio of ``stage`` over the last runs that computed it, or None.
+
+        With ``suite``: over that suite's own runs when there are any (a stage's ratio differs
+        between suites, e.g. with their scoring regions and methods), else over every suite's.
+        """
         key = f"model_{kind}"
         floor = MIN_MODEL_CPU_S if kind == "cpu" else 0.0
-        got = [
-            s
-            for r in self.runs
-            if (s := r.get("stages", {}).get(stage)) and s.get(key, 0.0) >= floor
-        ][-HISTORY:]
+
+        def computed(r: dict[str, Any]) -> bool:
+            s = r.get("stages", {}).get(stage)
+            return bool(s) and s.get(key, 0.0) >= floor
+
+        got = [r["stages"][stage] for r in self._runs_of(suite, computed)]
         measured = sum(s.get(kind, 0.0) for s in got)
         model = sum(s.get(key, 0.0) for s in got)
         return measured / model if got and model > 0 and measured > 0 else None
 
-    def wall_factor(self) -> float | None:
-        """Measured/modelled wall time of the last cold runs, or None."""
-        cold = [r for r in self.runs if r.get("model_wall_s", 0.0) >= MIN_MODEL_WALL_S][-HISTORY:]
+    def wall_factor(self, *, suite: str | None = None) -> float | None:
+        """Measured/modelled wall time of the last cold runs (of ``suite`` when there are any),
+        or None."""
+        cold = self._runs_of(suite, lambda r: r.get("model_wall_s", 0.0) >= MIN_MODEL_WALL_S)
         if not cold:
             return None
         return sum(r["wall_s"] for r in cold) / sum(r["model_wall_s"] for r in cold)
@@ -473,15 +488,15 @@ def estimate_cost(
     factor = 1.0
     if measurements is not None:
         for name in list(cpu):
-            rate = measurements.rate(name)
+            rate = measurements.rate(name, suite=shape.suite)
             if rate is not None:
                 cpu[name] *= rate
                 measured.append(name)
         for name in list(disk):
-            disk_rate = measurements.rate(name, "disk")
+            disk_rate = measurements.rate(name, "disk", suite=shape.suite)
             if disk_rate is not None:
                 disk[name] *= disk_rate
-        factor = measurements.wall_factor() or 1.0
+        factor = measurements.wall_factor(suite=shape.suite) or 1.0
     order = {s: i for i, s in enumerate(_STAGE_ORDER)}
     return CostEstimate(cpu, workers, shape.n_tasks, disk, shape.n_frames,
                         tuple(sorted(measured, key=lambda s: order.get(s, len(order)))), factor)  # fmt: skip

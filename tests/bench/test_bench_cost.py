@@ -99,3 +99,33 @@ def test_a_cold_run_calibrates_the_wall_time(
     scaled = {k: 2.0 * v if v >= cost.MIN_MODEL_CPU_S else v for k, v in model.cpu_s.items()}
     assert set(est.measured) == {k for k, v in model.cpu_s.items() if v >= cost.MIN_MODEL_CPU_S}
     assert est.wall_s == pytest.approx(1.5 * cost._wall(scaled, model.n_tasks, 2))
+
+
+def test_a_suite_is_estimated_from_its_own_runs_when_there_are_any(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A stage's measured/predicted ratio differs between suites (their scoring regions and
+    methods): a suite this machine ran is calibrated by its own runs, another by every suite's."""
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
+    measurements = load_measurements()
+
+    def run(suite: str, ratio: float, wall_ratio: float) -> dict[str, object]:
+        return {
+            "machine": cost.machine(), "suite": suite, "finished": "-",
+            "wall_s": wall_ratio * 100.0, "model_wall_s": 100.0,
+            "stages": {"pseudo_labels": {"tasks": 1.0, "cpu": ratio * 50.0, "model_cpu": 50.0}},
+        }  # fmt: skip
+
+    measurements.runs += [run("outlier-sweep", 0.4, 0.9), run("quick", 0.7, 1.2)]
+    measurements.runs += [run("quick", 0.7, 1.2) for _ in range(cost.HISTORY)]
+    assert measurements.rate("pseudo_labels", suite="outlier-sweep") == pytest.approx(0.4)
+    assert measurements.wall_factor(suite="outlier-sweep") == pytest.approx(0.9)
+    assert measurements.rate("pseudo_labels", suite="quick") == pytest.approx(0.7)
+    # a suite never run here: the last HISTORY runs of any suite (the sweep's is older than those)
+    assert measurements.rate("pseudo_labels", suite="paper") == pytest.approx(0.7)
+    assert measurements.rate("pseudo_labels") == pytest.approx(0.7)
+    sweep = build_plan(load_suite("outlier-sweep"))
+    plain = estimate_cost(sweep, workers=2).cpu_s["pseudo_labels"]
+    est = estimate_cost(sweep, workers=2, measurements=measurements)
+    assert est.cpu_s["pseudo_labels"] == pytest.approx(0.4 * plain)
+    assert est.wall_factor == pytest.approx(0.9)
