@@ -25,11 +25,9 @@ import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-__all__ = ["Drawn", "FigureDrawer", "drawer_workers"]
-
-Drawn = tuple[bytes, bytes | None]
-"""A drawn figure: raster bytes and SVG bytes (``None`` for raster-only panels)."""
+__all__ = ["FigureDrawer", "drawer_workers"]
 
 WORKERS_ENV = "RSD_REPORT_WORKERS"
 
@@ -66,7 +64,7 @@ class FigureDrawer:
             raise ValueError(f"workers: expected >= 1, got {workers}")
         self.workers = workers
         self._dir: Path | None = None
-        self._draws: list[Callable[[], Drawn]] = []
+        self._draws: list[Callable[[], Any]] = []
         self._running: dict[int, int] = {}  # job -> pid, in submission order
         self._status: dict[int, bool] = {}  # job -> the child exited cleanly
 
@@ -81,8 +79,9 @@ class FigureDrawer:
             self._dir = Path(tempfile.mkdtemp(prefix="rsd-figures-"))
         return self._dir / f"{job}.pickle"
 
-    def submit(self, draw: Callable[[], Drawn]) -> int:
-        """Start drawing ``draw()`` in a child (after waiting for a free one); its job number."""
+    def submit(self, draw: Callable[[], Any]) -> int:
+        """Start ``draw()`` in a child (after waiting for a free one); its job number. What it
+        returns (a figure's bytes and what the section needs to know) must be picklable."""
         job = len(self._draws)
         self._draws.append(draw)
         path = self._path(job)
@@ -110,14 +109,15 @@ class FigureDrawer:
         _, status = os.waitpid(pid, 0)
         self._status[job] = os.waitstatus_to_exitcode(status) == 0
 
-    def result(self, job: int) -> Drawn:
-        """The bytes of job ``job`` (waiting for its child; drawn here if the child failed)."""
+    def result(self, job: int) -> Any:
+        """What job ``job``'s ``draw()`` returned (waiting for its child; called here if the
+        child failed)."""
         if job in self._running:
             self._reap(job)
         path = self._path(job)
         if self._status.get(job):
             with contextlib.suppress(OSError, pickle.UnpicklingError, EOFError):
-                drawn: Drawn = pickle.loads(path.read_bytes())
+                drawn = pickle.loads(path.read_bytes())
                 path.unlink(missing_ok=True)
                 return drawn
         return self._draws[job]()

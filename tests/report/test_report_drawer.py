@@ -112,3 +112,22 @@ def test_workers_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     assert drawer_workers() == (cpus if cpus > 1 else 0)
     monkeypatch.setitem(sys.modules, "ray", object())  # gRPC threads: no fork in a Ray process
     assert drawer_workers() == 0
+
+
+def test_a_panel_drawn_in_a_child_still_names_its_missing_files(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tests.factories import make_results_store
+
+    store = make_results_store(
+        tmp_path / "r", outlier_models=(), artifact_frames=1, students=(),
+        methods=("baseline", "masked_ransac"), spaces=("depth",),
+    )  # fmt: skip
+    (store / "artifacts" / "f000000" / "lidar_raw.npy").unlink()
+    monkeypatch.setenv("RSD_REPORT_WORKERS", "2")
+    out = build_report(store, tmp_path / "out")
+    text = (out / "report.md").read_text(encoding="utf-8") + (out / "details.md").read_text(
+        encoding="utf-8"
+    )
+    assert "`urban/s7/f000000`: lidar_raw: file missing" in text
+    assert (out / "figures" / "panel-0.jpg").stat().st_size > 0

@@ -24,11 +24,12 @@ from rsd.report.document import (
     Cell,
     Details,
     Figure,
+    Note,
     Report,
     Section,
     SideBySide,
 )
-from rsd.report.drawer import Drawn, FigureDrawer, drawer_workers
+from rsd.report.drawer import FigureDrawer, drawer_workers
 from rsd.report.paper import PAPER_METHODS
 from rsd.report.tables import (
     RowKey,
@@ -158,12 +159,23 @@ def read_once(res: Results) -> Results:
     return res if isinstance(res, _ReadOnce) else cast(Results, _ReadOnce(res))
 
 
+def _no_notes(extra: Any) -> list[Block]:
+    return []
+
+
+def problem_notes(frame_id: str, problems: list[str] | None) -> list[Block]:
+    """What a panel's drawing could not show (missing or unreadable artifacts), as a note."""
+    return [Note(f"`{frame_id}`: " + "; ".join(problems) + ".")] if problems else []
+
+
 @dataclass(frozen=True)
 class _PendingFigure(Figure):
-    """A figure still being drawn by :attr:`_Ctx.drawer` (job ``job``; cache key ``digest``)."""
+    """A figure still being drawn by :attr:`_Ctx.drawer` (job ``job``; cache key ``digest``);
+    ``notes(extra)`` gives the blocks that follow it once drawn."""
 
     job: int = -1
     digest: str = ""
+    notes: Callable[[Any], list[Block]] = field(default=_no_notes, compare=False)
 
 
 @dataclass
@@ -192,39 +204,66 @@ class _Ctx:
         *,
         key: object,
         svg: bool = True,
-        background: bool = False,
     ) -> tuple[Figure, Any]:
-        """The figure ``make()`` draws (with the JSON-able extra it returns), or its cached copy.
+        """The figure ``make()`` draws (with the JSON-able extra it returns), or its cached copy,
+        drawn in this process.
 
-        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels. With
-        ``background=True`` (for a ``make`` whose extra is ``None``) the figure may be drawn in a
-        child process: the returned figure's bytes are filled in by :meth:`finish`.
+        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels.
         """
-        digest = hashlib.sha256(repr((_CODE, name, svg, key)).encode("utf-8")).hexdigest()[:32]
-        ext = "png" if svg else "jpg"
-        self.used.add(digest)
-        if self.cache is not None:
-            meta = self.cache / f"{digest}.json"
-            try:
-                extra = json.loads(meta.read_text(encoding="utf-8"))["extra"]
-                image = (self.cache / f"{digest}.{ext}").read_bytes()
-                svg_bytes = (self.cache / f"{digest}.svg").read_bytes() if svg else None
-                return Figure(name, caption, image, svg_bytes, caption, ext), extra
-            except (OSError, ValueError, KeyError, TypeError):
-                pass
-
-        def draw() -> Drawn:
-            fig, extra = make()
-            if background and extra is not None:
-                raise ValueError(f"figure {name!r}: a background figure returns no extra")
-            return drawing().save_figure(fig, svg=svg, jpeg=not svg)
-
-        if background and (drawer := self.drawer()) is not None:
-            job = drawer.submit(draw)
-            return _PendingFigure(name, caption, b"", None, caption, ext, job, digest), None
+        digest, ext = self._digest(name, svg, key)
+        cached = self._cached(name, caption, digest, ext, svg)
+        if cached is not None:
+            return cached
         fig, extra = make()
         image, svg_bytes = drawing().save_figure(fig, svg=svg, jpeg=not svg)
         self._keep(digest, ext, image, svg_bytes, extra)
+        return Figure(name, caption, image, svg_bytes, caption, ext), extra
+
+    def figure_blocks(
+        self,
+        name: str,
+        make: Callable[[], tuple[Any, Any]],
+        caption: str,
+        *,
+        key: object,
+        svg: bool = True,
+        notes: Callable[[Any], list[Block]] = _no_notes,
+    ) -> list[Block]:
+        """:meth:`figure` as blocks: the figure, then ``notes(extra)``. Drawn in a child process
+        when :meth:`drawer` has one (the figure's bytes and notes are put in place by
+        :meth:`finish`), else here."""
+        digest, ext = self._digest(name, svg, key)
+        drawer = self.drawer() if self._cached(name, caption, digest, ext, svg) is None else None
+        if drawer is None:
+            fig, extra = self.figure(name, make, caption, key=key, svg=svg)
+            return [fig, *notes(extra)]
+
+        def draw() -> tuple[bytes, bytes | None, Any]:
+            fig, extra = make()
+            return (*drawing().save_figure(fig, svg=svg, jpeg=not svg), extra)
+
+        job = drawer.submit(draw)
+        return [_PendingFigure(name, caption, b"", None, caption, ext, job, digest, notes)]
+
+    def _digest(self, name: str, svg: bool, key: object) -> tuple[str, str]:
+        """The figure's cache key (marked used by this build) and its raster extension."""
+        digest = hashlib.sha256(repr((_CODE, name, svg, key)).encode("utf-8")).hexdigest()[:32]
+        self.used.add(digest)
+        return digest, "png" if svg else "jpg"
+
+    def _cached(
+        self, name: str, caption: str, digest: str, ext: str, svg: bool
+    ) -> tuple[Figure, Any] | None:
+        """The cached figure and extra under ``digest``, or None."""
+        if self.cache is None:
+            return None
+        try:
+            meta = self.cache / f"{digest}.json"
+            extra = json.loads(meta.read_text(encoding="utf-8"))["extra"]
+            image = (self.cache / f"{digest}.{ext}").read_bytes()
+            svg_bytes = (self.cache / f"{digest}.svg").read_bytes() if svg else None
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
         return Figure(name, caption, image, svg_bytes, caption, ext), extra
 
     def drawer(self) -> FigureDrawer | None:
@@ -252,27 +291,31 @@ class _Ctx:
             write_bytes_atomic(self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode())
 
     def finish(self, report: Report) -> Report:
-        """``report`` with every background figure's bytes in place (waiting for them)."""
+        """``report`` with every background figure's bytes and notes in place (waiting for them)."""
         if self._drawer is None:
             return report
         drawer = self._drawer
 
-        def resolved(block: Block) -> Block:
+        def resolved(block: Block) -> list[Block]:
             if isinstance(block, _PendingFigure):
-                image, svg_bytes = drawer.result(block.job)
-                self._keep(block.digest, block.ext, image, svg_bytes, None)
-                return Figure(block.name, block.caption, image, svg_bytes, block.alt, block.ext)
+                image, svg_bytes, extra = drawer.result(block.job)
+                self._keep(block.digest, block.ext, image, svg_bytes, extra)
+                fig = Figure(block.name, block.caption, image, svg_bytes, block.alt, block.ext)
+                return [fig, *block.notes(extra)]
             if isinstance(block, (SideBySide, Details)):
-                block.blocks[:] = [resolved(b) for b in block.blocks]
-            return block
+                block.blocks[:] = expand(block.blocks)
+            return [block]
+
+        def expand(blocks: list[Block]) -> list[Block]:
+            return [out for b in blocks for out in resolved(b)]
 
         def walk(section: Section) -> None:
-            section.blocks[:] = [resolved(b) for b in section.blocks]
+            section.blocks[:] = expand(section.blocks)
             for sub in section.subsections:
                 walk(sub)
 
         try:
-            report.intro[:] = [resolved(b) for b in report.intro]
+            report.intro[:] = expand(report.intro)
             for section in report.sections:
                 walk(section)
         finally:

@@ -113,14 +113,12 @@ def _distance_figure(
         f"{metric_label(metric)} against {gt_label(gt)} {what} in {space}-space fits, "
         f"{_setting_label(setting)}; shaded: 95 % bootstrap intervals over frames (the paper's five)."
     )
-    figure, _ = ctx.figure(
+    return ctx.figure_blocks(
         "error-vs-distance",
         lambda: (drawing().distance_figure(curves, metric=metric, space=space), None),
         caption,
         key=(curves, metric, space, gt),
-        background=True,
     )
-    return [figure]
 
 
 def breakdown_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Section:

@@ -29,6 +29,7 @@ from rsd.report.sections._common import (
     _file_key,
     _setting_label,
     drawing,
+    problem_notes,
 )
 from rsd.report.tables import (
     RowKey,
@@ -108,7 +109,7 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
     space = method[1] if method is not None and len(method) > 1 else None
     for i, (frame_id, title) in enumerate(chosen):
         artifacts = ctx.res.artifacts(frame_id)
-        figure, problems = ctx.figure(
+        section.blocks += ctx.figure_blocks(
             f"panel-{i}",
             lambda a=artifacts, t=title: panel_figure(  # type: ignore[misc]
                 a, title=t, setting=setting, methods=PAPER_METHODS, space=space
@@ -116,10 +117,8 @@ def panel_section(ctx: _Ctx, *, dataset: str, setting: Setting | None) -> Sectio
             title,
             key=(title, setting, PAPER_METHODS, space, _file_key(artifacts)),
             svg=False,
+            notes=lambda problems, f=frame_id: problem_notes(f, problems),  # type: ignore[misc]
         )
-        section.blocks.append(figure)
-        if problems:
-            section.blocks.append(Note(f"`{frame_id}`: " + "; ".join(problems) + "."))
     return section
 
 
@@ -221,14 +220,12 @@ def scatter_section(ctx: _Ctx, *, setting: Setting | None) -> Section:
         )
         files = [(k, p) for *_, paths in per_recipe.values() for k, p in paths]
         keyed = {(str(p), sp, 0.0): p for sp, p in files}
-        figure, _ = ctx.figure(
+        blocks += ctx.figure_blocks(
             "scatter",
             lambda: (drawing().scatter_figure(rows), None),
             caption,
             key=(caption, [t for t, _ in rows], _file_key(keyed)),
-            background=True,
         )
-        blocks.append(figure)
     if problems:
         blocks.append(Note("; ".join(problems) + "."))
     section.blocks += blocks

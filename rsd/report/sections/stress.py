@@ -126,14 +126,13 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
             )
         )
     else:
-        section.blocks.append(
-            ctx.figure(
+        section.blocks.extend(
+            ctx.figure_blocks(
                 "outlier-stress",
                 lambda: (drawing().stress_figure(curves, metric=metric), None),
                 f"{metric_label(metric)} vs outlier rate; rings mark breakdown points.",
                 key=(curves, metric),
-                background=True,
-            )[0]
+            )
         )
         table_rows: list[list[Cell]] = []
         for c in curves:
@@ -201,8 +200,8 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
         replace(e, outlier_model=m) for e in errors if e.outlier_model == "none" for m in models
     ]
     if swept:
-        section.blocks.append(
-            ctx.figure(
+        section.blocks.extend(
+            ctx.figure_blocks(
                 "fit-error",
                 lambda: (drawing().calibration_error_figure(swept), None),
                 "Fitted (s, t) against the relative teacher's true map, median over frames: the "
@@ -210,8 +209,7 @@ def stress_section(ctx: _Ctx, *, dataset: str) -> Section:
                 "fit space because the shift has the space's unit (m for depth fits, 1/m for "
                 "disparity fits).",
                 key=swept,
-                background=True,
-            )[0]
+            )
         )
     if errors:
         fit_rows = [

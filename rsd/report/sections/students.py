@@ -21,6 +21,7 @@ from rsd.report.sections._common import (
     _error_line,
     _file_key,
     headline_setting,
+    problem_notes,
 )
 from rsd.report.sections.quality import _quality_blocks
 from rsd.report.verdict import (
@@ -131,18 +132,15 @@ def _student_panel(ctx: _Ctx, *, setting: Setting) -> list[Block]:
     frame_id = frames[0]
     artifacts = ctx.res.artifacts(frame_id)
     title = f"students on test frame {frame_id}"
-    figure, problems = ctx.figure(
+    return ctx.figure_blocks(
         "student-panel",
         lambda: panel_figure(artifacts, title=title, setting=setting, label_kind="student"),
         f"Students (the paper's Fig. 3) on test frame `{frame_id}`: RGB, ground truths and teachers, "
         "then each student's prediction per label source with its error map against exact depth.",
         key=(title, setting, _file_key(artifacts)),
         svg=False,
+        notes=lambda problems: problem_notes(frame_id, problems),
     )
-    blocks: list[Block] = [figure]
-    if problems:
-        blocks.append(Note(f"`{frame_id}`: " + "; ".join(problems) + "."))
-    return blocks
 
 
 def _student_verdict(series: Mapping[SeriesKey, Sequence[tuple[str, float | None]]]) -> list[Block]:
