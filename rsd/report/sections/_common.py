@@ -126,7 +126,7 @@ _DRAWING_MODULES = ("rsd.report.figures", "rsd.report.panels", "rsd.report.style
 
 def drawing() -> Any:
     """:mod:`rsd.report.figures`, imported on first use (with matplotlib): for ``make`` callables
-    of :meth:`_Ctx.figure`, which run only when the figure is not cached."""
+    of :meth:`_Ctx.figure_blocks`, which run only when the figure is not cached."""
     return importlib.import_module("rsd.report.figures")
 
 
@@ -196,29 +196,6 @@ class _Ctx:
     workers: int | None = None
     _drawer: FigureDrawer | None = field(default=None, init=False, repr=False)
 
-    def figure(
-        self,
-        name: str,
-        make: Callable[[], tuple[Any, Any]],
-        caption: str,
-        *,
-        key: object,
-        svg: bool = True,
-    ) -> tuple[Figure, Any]:
-        """The figure ``make()`` draws (with the JSON-able extra it returns), or its cached copy,
-        drawn in this process.
-
-        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels.
-        """
-        digest, ext = self._digest(name, svg, key)
-        cached = self._cached(name, caption, digest, ext, svg)
-        if cached is not None:
-            return cached
-        fig, extra = make()
-        image, svg_bytes = drawing().save_figure(fig, svg=svg, jpeg=not svg)
-        self._keep(digest, ext, image, svg_bytes, extra)
-        return Figure(name, caption, image, svg_bytes, caption, ext), extra
-
     def figure_blocks(
         self,
         name: str,
@@ -229,14 +206,23 @@ class _Ctx:
         svg: bool = True,
         notes: Callable[[Any], list[Block]] = _no_notes,
     ) -> list[Block]:
-        """:meth:`figure` as blocks: the figure, then ``notes(extra)``. Drawn in a child process
-        when :meth:`drawer` has one (the figure's bytes and notes are put in place by
-        :meth:`finish`), else here."""
+        """The figure ``make()`` draws, or its cached copy, then the blocks ``notes(extra)`` of the
+        JSON-able extra ``make()`` returns with it (e.g. a panel's missing files).
+
+        Raster panels (``svg=False``) are JPEG: an SVG would only wrap the same pixels. A figure
+        not in the cache is drawn in a child process when :meth:`drawer` has one (its bytes and
+        notes are put in place by :meth:`finish`), else here.
+        """
         digest, ext = self._digest(name, svg, key)
-        drawer = self.drawer() if self._cached(name, caption, digest, ext, svg) is None else None
+        cached = self._cached(name, caption, digest, ext, svg)
+        if cached is not None:
+            return [cached[0], *notes(cached[1])]
+        drawer = self.drawer()
         if drawer is None:
-            fig, extra = self.figure(name, make, caption, key=key, svg=svg)
-            return [fig, *notes(extra)]
+            fig, extra = make()
+            image, svg_bytes = drawing().save_figure(fig, svg=svg, jpeg=not svg)
+            self._keep(digest, ext, image, svg_bytes, extra)
+            return [Figure(name, caption, image, svg_bytes, caption, ext), *notes(extra)]
 
         def draw() -> tuple[bytes, bytes | None, Any]:
             fig, extra = make()
