@@ -20,7 +20,8 @@ report         per run
 :data:`COST_CONSTANTS` holds the documented rates (CPU seconds on the 2-core reference machine,
 ``bench/perf_bench.py``); :data:`DISK_CONSTANTS` the bytes each stage's cache entries take. The
 wall time on ``workers`` cores is the parallel stages' CPU over the workers, plus the students
-(at most two at once), the report and the runner's per-task overhead.
+(at most two at once), the report (its process and its figure-drawing children, counted as two at
+once) and the runner's per-task overhead.
 
 Measurements
 ------------
@@ -245,7 +246,8 @@ def _wall(cpu: Mapping[str, float], n_tasks: int, workers: int) -> float:
     serial = ("student", "report")
     parallel = sum(v for k, v in cpu.items() if k not in serial)
     return (
-        parallel / workers + cpu.get("student", 0.0) / min(workers, 2) + cpu.get("report", 0.0)
+        parallel / workers + cpu.get("student", 0.0) / min(workers, 2)
+        + cpu.get("report", 0.0) / min(workers, 2)  # its figures drawn in child processes
         + n_tasks * COST_CONSTANTS["overhead"]
     )  # fmt: skip
 

@@ -43,7 +43,7 @@ from rsd.bench.scheduler import (
 )
 from rsd.bench.status import StageStatus, suite_status
 from rsd.bench.suite import Suite
-from rsd.bench.tasks import STAGES, TaskResult, _error_summary, task_key
+from rsd.bench.tasks import STAGES, TaskResult, _error_summary, cpu_seconds, task_key
 from rsd.results.lock import RunLock
 from rsd.results.writer import ResultsStore, utc_now
 
@@ -104,14 +104,14 @@ def run_report(
     """Build the report (in this process) and record it as the suite's ``report`` task."""
     key = report_key(suite_hash, out_dir)
     start = time.perf_counter()
-    cpu = time.process_time()
+    cpu = cpu_seconds()
     error = None
     try:
         build(results_dir, out_dir)
     except Exception as exc:
         error = _error_summary(exc)
     wall = time.perf_counter() - start
-    cpu_s = time.process_time() - cpu
+    cpu_s = cpu_seconds() - cpu
     status = "failed" if error else "done"
     worker = f"{platform.node()}:{os.getpid()}"
     store.write_task(

@@ -37,6 +37,7 @@ __all__ = [
     "Task",
     "TaskResult",
     "TaskSpec",
+    "cpu_seconds",
     "derive_seed",
     "execute_task",
     "input_dirs",
@@ -125,7 +126,7 @@ class TaskResult:
     wall_s: float
     worker: str
     computed: bool  # False when a valid cache entry already held the outputs
-    cpu_s: float = 0.0  # CPU time of the process (all its threads) during the task
+    cpu_s: float = 0.0  # CPU time of the process (all its threads) and of the children it reaped, during the task
 
 
 class StageContext:
@@ -188,6 +189,19 @@ def _set_threads(threads: int) -> None:
             torch.set_num_threads(threads)
 
 
+def cpu_seconds() -> float:
+    """CPU seconds of this process (all its threads) plus those of its child processes that have
+    ended and been waited for (``RUSAGE_CHILDREN``): a task's drawing children (the report's
+    figures, :mod:`rsd.report.drawer`) count as the task's own CPU."""
+    total = time.process_time()
+    try:
+        import resource
+    except ImportError:  # no getrusage (Windows): the process alone
+        return total
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return total + children.ru_utime + children.ru_stime
+
+
 def execute_task(spec: TaskSpec) -> TaskResult:
     """Run one task where it lands (any process): compute or reuse its cache entry.
 
@@ -196,7 +210,7 @@ def execute_task(spec: TaskSpec) -> TaskResult:
     """
     task = spec.task
     start = time.perf_counter()
-    cpu = time.process_time()
+    cpu = cpu_seconds()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
         fn = _resolve(task.fn)
@@ -213,7 +227,7 @@ def execute_task(spec: TaskSpec) -> TaskResult:
         else:
             rows, computed = _call(fn, spec, Path(spec.results_dir)), True
         return TaskResult(task.key, "done", rows, None, time.perf_counter() - start, worker, computed,
-                          time.process_time() - cpu)  # fmt: skip
+                          cpu_seconds() - cpu)  # fmt: skip
     except Exception as exc:
         return TaskResult(
             task.key,
@@ -223,7 +237,7 @@ def execute_task(spec: TaskSpec) -> TaskResult:
             time.perf_counter() - start,
             worker,
             True,
-            time.process_time() - cpu,
+            cpu_seconds() - cpu,
         )
 
 

@@ -129,3 +129,16 @@ def test_a_suite_is_estimated_from_its_own_runs_when_there_are_any(
     est = estimate_cost(sweep, workers=2, measurements=measurements)
     assert est.cpu_s["pseudo_labels"] == pytest.approx(0.4 * plain)
     assert est.wall_factor == pytest.approx(0.9)
+
+
+def test_a_tasks_cpu_counts_the_children_it_waited_for() -> None:
+    """The report draws its figures in child processes: their CPU is the task's."""
+    import subprocess
+    import sys
+
+    from rsd.bench.tasks import cpu_seconds
+
+    before = cpu_seconds()
+    code = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.4: pass"
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert cpu_seconds() - before >= 0.35
