@@ -27,14 +27,13 @@ from rsd.bench import cost  # noqa: E402
 
 
 def _estimate(run: dict, prior: cost.Measurements, suite: str | None) -> float:
-    cpu = {}
-    for name, stage in run["stages"].items():
-        if name == "store" or "model_cpu" not in stage:
-            continue
-        rate = prior.rate(name, suite=suite)
-        cpu[name] = stage["model_cpu"] * (rate if rate is not None else 1.0)
+    """The wall time ``rsd bench list --count`` would have given ``run`` from ``prior``."""
+    model = {
+        k: v["model_cpu"] for k, v in run["stages"].items() if k != "store" and "model_cpu" in v
+    }
+    cpu, _ = prior.calibrated(model, suite=suite)
     factor = prior.wall_factor(suite=suite) or 1.0
-    return cost._wall(cpu, run["tasks"], run["workers"]) * factor
+    return cost.CostEstimate(cpu, run["workers"], run["tasks"], wall_factor=factor).wall_s
 
 
 def main() -> int:

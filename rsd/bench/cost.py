@@ -51,7 +51,7 @@ import json
 import os
 import socket
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -243,11 +243,13 @@ def _model_disk(shape: PlanShape) -> dict[str, float]:
 
 
 def _wall(cpu: Mapping[str, float], n_tasks: int, workers: int) -> float:
-    serial = ("student", "report")
-    parallel = sum(v for k, v in cpu.items() if k not in serial)
+    # The students train at most two at once; the report's process and its figure-drawing
+    # children count as two at once too. Every other stage spreads over all workers.
+    paired = ("student", "report")
+    parallel = sum(v for k, v in cpu.items() if k not in paired)
     return (
         parallel / workers + cpu.get("student", 0.0) / min(workers, 2)
-        + cpu.get("report", 0.0) / min(workers, 2)  # its figures drawn in child processes
+        + cpu.get("report", 0.0) / min(workers, 2)
         + n_tasks * COST_CONSTANTS["overhead"]
     )  # fmt: skip
 
@@ -278,7 +280,9 @@ class Measurements:
         default_factory=list
     )  # other machines' runs (kept, unused)
 
-    def _runs_of(self, suite: str | None, keep: Any) -> list[dict[str, Any]]:
+    def _runs_of(
+        self, suite: str | None, keep: Callable[[dict[str, Any]], bool]
+    ) -> list[dict[str, Any]]:
         """The runs ``keep`` accepts: of ``suite`` when this machine ran it, else of any suite."""
         got = [r for r in self.runs if keep(r)]
         same = [r for r in got if suite is not None and r.get("suite") == suite]
@@ -301,6 +305,19 @@ class Measurements:
         measured = sum(s.get(kind, 0.0) for s in got)
         model = sum(s.get(key, 0.0) for s in got)
         return measured / model if got and model > 0 and measured > 0 else None
+
+    def calibrated(
+        self, model: Mapping[str, float], kind: str = "cpu", *, suite: str | None = None
+    ) -> tuple[dict[str, float], list[str]]:
+        """``model``'s per-stage values (CPU seconds or bytes) times each stage's :meth:`rate`,
+        and the stages that had one (the others keep the constants' value)."""
+        out, measured = dict(model), []
+        for name in out:
+            rate = self.rate(name, kind, suite=suite)
+            if rate is not None:
+                out[name] *= rate
+                measured.append(name)
+        return out, measured
 
     def wall_factor(self, *, suite: str | None = None) -> float | None:
         """Measured/modelled wall time of the last cold runs (of ``suite`` when there are any),
@@ -489,15 +506,8 @@ def estimate_cost(
     measured: list[str] = []
     factor = 1.0
     if measurements is not None:
-        for name in list(cpu):
-            rate = measurements.rate(name, suite=shape.suite)
-            if rate is not None:
-                cpu[name] *= rate
-                measured.append(name)
-        for name in list(disk):
-            disk_rate = measurements.rate(name, "disk", suite=shape.suite)
-            if disk_rate is not None:
-                disk[name] *= disk_rate
+        cpu, measured = measurements.calibrated(cpu, suite=shape.suite)
+        disk, _ = measurements.calibrated(disk, "disk", suite=shape.suite)
         factor = measurements.wall_factor(suite=shape.suite) or 1.0
     order = {s: i for i, s in enumerate(_STAGE_ORDER)}
     return CostEstimate(cpu, workers, shape.n_tasks, disk, shape.n_frames,

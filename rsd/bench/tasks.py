@@ -30,6 +30,11 @@ from typing import Any, Protocol
 from rsd.bench.cache import StageCache
 from rsd.results.names import STAGES  # the stage order of the results store
 
+try:
+    import resource
+except ImportError:  # Windows: no getrusage
+    resource = None  # type: ignore[assignment]
+
 __all__ = [
     "STAGES",
     "StageContext",
@@ -193,13 +198,10 @@ def cpu_seconds() -> float:
     """CPU seconds of this process (all its threads) plus those of its child processes that have
     ended and been waited for (``RUSAGE_CHILDREN``): a task's drawing children (the report's
     figures, :mod:`rsd.report.drawer`) count as the task's own CPU."""
-    total = time.process_time()
-    try:
-        import resource
-    except ImportError:  # no getrusage (Windows): the process alone
-        return total
+    if resource is None:  # no getrusage (Windows): the process alone
+        return time.process_time()
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return total + children.ru_utime + children.ru_stime
+    return time.process_time() + children.ru_utime + children.ru_stime
 
 
 def execute_task(spec: TaskSpec) -> TaskResult:

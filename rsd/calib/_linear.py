@@ -36,20 +36,18 @@ def is_degenerate_spread(
     Values that are all equal can leave ``sxx`` a few ulps above zero after centring; any spread
     below ``64·eps·|mean|`` per value is treated as none, so the slope is undetermined.
     ``in_place=True`` (``mean`` a float64 array the caller no longer needs) computes the floor in
-    ``mean``'s memory instead of four temporaries: the same operations, the same answer.
+    ``mean``'s memory instead of a copy of it: the same operations, the same answer.
     """
-    tiny = np.finfo(np.float64).tiny
-    if not in_place:
-        floor = n * (64.0 * _EPS * np.maximum(np.abs(mean), tiny)) ** 2
-        return sxx <= floor  # type: ignore[no-any-return]
-    assert isinstance(mean, np.ndarray) and mean.dtype == np.float64
-    np.abs(mean, out=mean)
-    np.maximum(mean, tiny, out=mean)
-    np.multiply(mean, 64.0 * _EPS, out=mean)
-    np.square(mean, out=mean)
+    # n·(64·eps·max(|mean|, tiny))², computed in one buffer: ``mean`` itself when in place
+    floor = mean if in_place else np.array(mean, dtype=np.float64)
+    assert isinstance(floor, np.ndarray) and floor.dtype == np.float64
+    np.abs(floor, out=floor)
+    np.maximum(floor, np.finfo(np.float64).tiny, out=floor)
+    np.multiply(floor, 64.0 * _EPS, out=floor)
+    np.square(floor, out=floor)
     if n != 1:
-        np.multiply(mean, n, out=mean)
-    return np.less_equal(sxx, mean)
+        np.multiply(floor, n, out=floor)
+    return np.less_equal(sxx, floor)  # type: ignore[no-any-return]
 
 
 def lsq_fit(x: NDArray[np.floating], y: NDArray[np.floating]) -> tuple[float, float] | None:

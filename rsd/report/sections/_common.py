@@ -184,16 +184,14 @@ class _Ctx:
 
     ``cache`` is a folder of drawn figures keyed by a content hash of their inputs (the data
     they plot, the artifact files' sizes and times, the drawing code): a rebuild of an unchanged
-    store draws nothing. ``None`` draws every figure. ``workers``: children that may draw
-    figures while the sections go on (:mod:`rsd.report.drawer`; ``None``:
-    :func:`~rsd.report.drawer.drawer_workers`, 0: draw every figure in this process).
+    store draws nothing. ``None`` draws every figure. Figures not cached are drawn in child
+    processes while the sections go on when :func:`~rsd.report.drawer.drawer_workers` allows.
     """
 
     res: Results
     metrics: tuple[str, ...]
     cache: Path | None = None
     used: set[str] = field(default_factory=set)
-    workers: int | None = None
     _drawer: FigureDrawer | None = field(default=None, init=False, repr=False)
 
     def figure_blocks(
@@ -255,7 +253,7 @@ class _Ctx:
     def drawer(self) -> FigureDrawer | None:
         """The drawer of background figures (started on first use), or None to draw here."""
         if self._drawer is None:
-            workers = drawer_workers() if self.workers is None else self.workers
+            workers = drawer_workers()
             if workers < 1:
                 return None
             drawing()  # matplotlib imported once, here, not in every child
@@ -277,7 +275,8 @@ class _Ctx:
             write_bytes_atomic(self.cache / f"{digest}.json", json.dumps({"extra": extra}).encode())
 
     def finish(self, report: Report) -> Report:
-        """``report`` with every background figure's bytes and notes in place (waiting for them)."""
+        """``report`` with every background figure's bytes and notes in place, waiting for them
+        (:meth:`close` then stops the drawer)."""
         if self._drawer is None:
             return report
         drawer = self._drawer
@@ -300,12 +299,9 @@ class _Ctx:
             for sub in section.subsections:
                 walk(sub)
 
-        try:
-            report.intro[:] = expand(report.intro)
-            for section in report.sections:
-                walk(section)
-        finally:
-            self.close()
+        report.intro[:] = expand(report.intro)
+        for section in report.sections:
+            walk(section)
         return report
 
     def close(self) -> None:
