@@ -8,7 +8,17 @@ import numpy as np
 import pytest
 
 from rsd._validate import RsdInputError
-from rsd.metrics import CROPS, EmptyFrameWarning, compute, compute_at, valid_pixels
+from rsd.metrics import (
+    CROPS,
+    EmptyFrameWarning,
+    compute,
+    compute_at,
+    compute_by_label,
+    compute_within,
+    pixel_errors,
+    region_index,
+    valid_pixels,
+)
 
 
 def _frame(seed: int, h: int = 64, w: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -58,3 +68,53 @@ def test_bad_predictions_are_refused_with_compute_s_errors() -> None:
         compute_at(bad, pixels)
     with pytest.raises(ValueError):
         pixels.gt[0] = 1.0  # the found pixels are shared by every prediction: read-only
+
+
+@pytest.mark.parametrize("crop", sorted(CROPS))
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_region_within_the_valid_pixels_is_scored_from_their_errors_to_the_bit(
+    crop: str, seed: int
+) -> None:
+    pred, gt, mask = _frame(seed)
+    everything = valid_pixels(gt, crop=crop)
+    inside = everything.within(mask)
+    alone = valid_pixels(gt, crop=crop, mask=mask)
+    np.testing.assert_array_equal(inside.index, alone.index)
+    np.testing.assert_array_equal(inside.gt, alone.gt)
+    errors = pixel_errors(pred, everything)
+    assert errors.metrics() == compute_at(pred, everything)
+    assert compute_within(errors, inside) == compute(pred, gt, crop=crop, mask=mask)
+
+
+def test_labels_scored_from_the_errors_equal_compute_by_label_to_the_bit() -> None:
+    pred, gt, _ = _frame(5)
+    rng = np.random.default_rng(5)
+    classes = rng.integers(-1, 8, gt.shape)  # -1 and 7: in no region
+    bins = rng.integers(0, 4, gt.shape)
+    everything = valid_pixels(gt)
+    errors = pixel_errors(pred, everything)
+    at = [region_index(a.ravel().take(everything.index), n) for a, n in ((classes, 7), (bins, 4))]
+    assert errors.by_label(at, [7, 4]) == compute_by_label(pred, gt, [classes, bins], [7, 4])
+
+
+def test_an_empty_region_within_warns_and_gives_nan() -> None:
+    pred, gt, _ = _frame(6)
+    everything = valid_pixels(gt)
+    inside = everything.within(np.zeros(gt.shape, bool))
+    with pytest.warns(EmptyFrameWarning, match="extra mask"):
+        out = compute_within(pixel_errors(pred, everything), inside)
+    assert out["n_valid"] == 0 and np.isnan(out["abs_rel"])
+    with pytest.raises(ValueError, match="within"):
+        compute_within(pixel_errors(pred, everything), everything)
+
+
+def test_by_label_computes_only_the_metrics_asked_and_the_same_values() -> None:
+    pred, gt, _ = _frame(7)
+    bins = region_index(np.random.default_rng(7).integers(0, 5, gt.shape).ravel(), 5)
+    everything = valid_pixels(gt)
+    errors = pixel_errors(pred, everything)
+    at = [bins.take(everything.index)] * 2
+    full, only = errors.by_label(at, [5, 5], metrics=[None, {"abs_rel", "silog"}])
+    for whole, part in zip(full, only, strict=True):
+        assert set(part) == {"abs_rel", "silog", "n_valid"}
+        assert all(part[k] == whole[k] for k in part)

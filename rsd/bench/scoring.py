@@ -2,19 +2,22 @@
 
 A prediction (pseudo-label, metric teacher, relative-teacher oracle or student) is scored
 against each ground truth of the suite (:func:`ground_truths`) over its regions
-(:func:`region_masks`): ``all`` and ``clean`` with :func:`rsd.metrics.compute`, and for the
-ground truths of ``breakdown_gt`` the classes (``class:<name>``), the distance bands
-(``band:<lo>-<hi>``) and, when the suite sets ``evaluation.curve_bin_m``, AbsRel per bin of
-ground-truth depth (``bin:<lo>-<hi>``), all three families in one
-:func:`rsd.metrics.compute_by_label` pass (overlapping bands fall back to one mask each). Every
-value is an ordinary ``metrics`` row; an undefined value (no valid pixel in the region) is NULL.
+(:func:`region_masks`): ``all`` and ``clean``, and for the ground truths of ``breakdown_gt`` the
+classes (``class:<name>``), the distance bands (``band:<lo>-<hi>``) and, when the suite sets
+``evaluation.curve_bin_m``, AbsRel per bin of ground-truth depth (``bin:<lo>-<hi>``), all three
+families in one pass (overlapping bands fall back to one mask each). Every value is an ordinary
+``metrics`` row; an undefined value (no valid pixel in the region) is NULL.
 
-Cost per prediction against 3 ground truths (10 metrics, 6 classes, 4 bands, 40 bins; a 2-CPU VM
-at load 1, 2026-12-16): 32 ms at 416×128 and 169 ms at 1242×375, against 36 / 245 ms with one
-:func:`rsd.metrics.compute` per class, band and bin, and 24 / 162 ms before the bins existed.
-``all`` and ``clean`` are scored on valid pixels found once per frame
-(:func:`rsd.metrics.valid_pixels`): 19.6 ms for the two against 39.5 ms with two
-:func:`rsd.metrics.compute` calls, per prediction and ground truth at 1242×375 (same VM, load 1).
+A prediction's per-pixel error terms (:class:`rsd.metrics.PixelErrors`: the ratio, the relative
+and squared errors, the log error) are computed once per ground truth on its ``all`` pixels,
+which are found once per frame (:func:`rsd.metrics.valid_pixels`); ``clean`` takes its terms from
+them (:meth:`~rsd.metrics.ValidPixels.within`), and the families sum them per region
+(:meth:`~rsd.metrics.PixelErrors.by_label`, only the sums of the metrics a family keeps: the
+curve's bins AbsRel alone), each value equal to its own :func:`rsd.metrics.compute` call to the
+bit (the families: to :func:`rsd.metrics.compute_by_label`). Cost per prediction against 3 ground
+truths (9 metrics, 8 classes, 4 bands, 40 bins, a ``clean`` region; ``bench/perf_scoring.py``,
+2-CPU VM, 2026-12-16, the C allocator's defaults in both): 84 → 43 ms at 1242×375 and 32 → 17 ms
+at 621×188 against recomputing the terms for ``clean`` and for the families.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,7 +60,10 @@ __all__ = [
 class RegionFamily:
     """Disjoint regions of one frame as one label map: pixel ``labels == k`` is in ``names[k]``
     (a label outside ``0 … len(names) − 1``: in none); scored in one
-    :func:`rsd.metrics.compute_by_label` pass. ``metrics``: the metrics kept (None: all)."""
+    :meth:`rsd.metrics.PixelErrors.by_label` pass. ``labels`` has a value per pixel of the frame
+    (shape (H, W)) as built, then, in :class:`GtRegions`, a region index per valid pixel of the
+    ground truth (:func:`rsd.metrics.region_index`).
+    ``metrics``: the metrics kept (None: all)."""
 
     names: tuple[str, ...]
     labels: NDArray[np.int64]
@@ -66,11 +72,13 @@ class RegionFamily:
 
 @dataclass(frozen=True)
 class GtRegions:
-    """The scored regions of one ground truth: ``masks`` scored one
-    :func:`rsd.metrics.compute_at` call each (``all``, ``clean``, any region that overlaps another
-    of its family), on their valid pixels found once per frame (:func:`rsd.metrics.valid_pixels`;
-    equal to :func:`rsd.metrics.compute` with the mask, bit for bit), then the ``families`` in one
-    :func:`rsd.metrics.compute_by_label` pass."""
+    """The scored regions of one ground truth, found once per frame: ``masks`` (``all`` first, then
+    ``clean`` and any region that overlaps another of its family) as valid pixels
+    (:func:`rsd.metrics.valid_pixels` for ``all``, :meth:`~rsd.metrics.ValidPixels.within` it for
+    the others), and the ``families`` with their labels per valid pixel of ``all``. A prediction's
+    per-pixel error terms are computed once on ``all`` (:func:`rsd.metrics.pixel_errors`) and every
+    region is scored from them: each equal to :func:`rsd.metrics.compute` with its mask bit for
+    bit, the families to :func:`rsd.metrics.compute_by_label`."""
 
     masks: tuple[tuple[str, ValidPixels], ...]
     families: tuple[RegionFamily, ...] = ()
@@ -157,10 +165,21 @@ def region_masks(
             _family_or_masks(_band_family(gt, list(params["bands"])), masks, families)
             if curve:
                 families.append(_curve_family(gt, curve))
-        from rsd.metrics import valid_pixels
+        from rsd.metrics import region_index, valid_pixels
 
-        found = tuple((name, valid_pixels(gt, crop=params["crop"], mask=m)) for name, m in masks)
-        out[gt_name] = GtRegions(found, tuple(families))
+        everything = valid_pixels(gt, crop=params["crop"])
+        found = tuple(
+            (name, everything if m is None else everything.within(m)) for name, m in masks
+        )
+        at_valid = tuple(
+            RegionFamily(
+                f.names,
+                region_index(f.labels.ravel().take(everything.index), len(f.names)),
+                f.metrics,
+            )
+            for f in families
+        )
+        out[gt_name] = GtRegions(found, at_valid)
     return out
 
 
@@ -183,14 +202,15 @@ def score_regions(
     """Metric rows of one prediction against the ground truths ``gts`` over their ``regions``
     (:func:`region_masks`, built once per frame). Undefined metrics (no valid pixel) are NULL.
 
-    ``all`` and ``clean`` are one :func:`rsd.metrics.compute_at` each, on the pixels
-    :func:`region_masks` found (the values of :func:`rsd.metrics.compute` with their masks); a
-    ground truth's families of disjoint regions (classes, bands, the curve's bins) are one
-    :func:`rsd.metrics.compute_by_label` pass that shares the per-pixel terms (equal to
-    :func:`rsd.metrics.compute` on each region's mask up to float64 summation order, below 1e-12
-    relative).
+    The prediction's per-pixel error terms are computed once per ground truth, on its ``all``
+    pixels (:func:`rsd.metrics.pixel_errors`); ``all`` and ``clean`` (and any overlapping region)
+    are reduced from them (the values of :func:`rsd.metrics.compute` with their masks, to the
+    bit), and a ground truth's families of disjoint regions (classes, bands, the curve's bins) are
+    one :meth:`~rsd.metrics.PixelErrors.by_label` pass over the same terms (the values of
+    :func:`rsd.metrics.compute_by_label`, to the bit; equal to :func:`rsd.metrics.compute` on each
+    region's mask up to float64 summation order, below 1e-12 relative).
     """
-    from rsd.metrics import EmptyFrameWarning, compute_at, compute_by_label
+    from rsd.metrics import EmptyFrameWarning, compute_within, pixel_errors
 
     keep = set(params["metrics"])
     rows: list[dict[str, Any]] = []
@@ -204,17 +224,18 @@ def score_regions(
                          "value": None if math.isnan(v) else v})  # fmt: skip
 
     for gt_name, gt_regions in regions.items():
-        gt = gts[gt_name]
-        for region, pixels in gt_regions.masks:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", EmptyFrameWarning)
-                add(gt_name, region, compute_at(pred, pixels), None)
+        (first, everything), *others = gt_regions.masks
+        errors = pixel_errors(pred, everything)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", EmptyFrameWarning)
+            add(gt_name, first, errors.metrics(), None)
+            for region, pixels in others:
+                add(gt_name, region, compute_within(errors, pixels), None)
         if gt_regions.families:
             fams = gt_regions.families
-            per_family = cast(
-                list[list[dict[str, float | int]]],
-                compute_by_label(pred, gt, [f.labels for f in fams], [len(f.names) for f in fams],
-                                 crop=params["crop"]),
+            per_family = errors.by_label(
+                [f.labels for f in fams], [len(f.names) for f in fams],
+                metrics=[keep if f.metrics is None else keep & f.metrics for f in fams],
             )  # fmt: skip
             for family, values in zip(fams, per_family, strict=True):
                 for region, region_values in zip(family.names, values, strict=True):

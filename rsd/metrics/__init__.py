@@ -34,7 +34,8 @@ scale and shift in depth) or ``lsq-disparity`` (least-squares scale and shift in
 MiDaS and Depth Anything evaluate affine-invariant disparity; the aligned disparity is capped
 below at 1/max_depth before inversion).
 
-The package: :mod:`rsd.metrics.frame` (valid mask, :func:`compute`), :mod:`rsd.metrics.pixels`
+The package: :mod:`rsd.metrics.errors` (the per-pixel error terms and the metrics made of them,
+:class:`PixelErrors`), :mod:`rsd.metrics.frame` (valid mask, :func:`compute`), :mod:`rsd.metrics.pixels`
 (one ground truth's valid pixels found once, :func:`valid_pixels`, and scored per prediction,
 :func:`compute_at`, equal to :func:`compute` to the bit), :mod:`rsd.metrics.stats`
 (:func:`aggregate`, :func:`paired_bootstrap`) and :mod:`rsd.metrics.protocols` (resize, space,
@@ -45,15 +46,21 @@ to use.
 from __future__ import annotations
 
 from rsd.crops import CROPS, crop_bounds, crop_mask, register_crop
+from rsd.metrics.errors import METRIC_KEYS, PixelErrors, region_index
 from rsd.metrics.frame import (
-    METRIC_KEYS,
     EmptyFrameWarning,
     compute,
     compute_by_label,
     silog_dav2,
     valid_mask,
 )
-from rsd.metrics.pixels import ValidPixels, compute_at, valid_pixels
+from rsd.metrics.pixels import (
+    ValidPixels,
+    compute_at,
+    compute_within,
+    pixel_errors,
+    valid_pixels,
+)
 from rsd.metrics.protocols import ALIGNMENTS, align, resize_bilinear, to_space
 from rsd.metrics.stats import PairedDifference, aggregate, paired_bootstrap
 
@@ -63,15 +70,19 @@ __all__ = [
     "METRIC_KEYS",
     "EmptyFrameWarning",
     "PairedDifference",
+    "PixelErrors",
     "ValidPixels",
     "aggregate",
     "align",
     "compute",
     "compute_at",
     "compute_by_label",
+    "compute_within",
     "crop_bounds",
     "crop_mask",
     "paired_bootstrap",
+    "pixel_errors",
+    "region_index",
     "register_crop",
     "resize_bilinear",
     "silog_dav2",

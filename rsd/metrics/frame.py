@@ -2,7 +2,8 @@
 
 Steps 1–3 of the protocol in :mod:`rsd.metrics` (crop, valid, clip) and the per-frame metrics of
 step 4: the threshold accuracies, abs/sq rel, RMSE, log RMSE, log10 and SILog
-(:data:`METRIC_KEYS`), and Depth Anything V2's SILog variant (:func:`silog_dav2`).
+(:data:`~rsd.metrics.errors.METRIC_KEYS`, computed by :class:`~rsd.metrics.errors.PixelErrors`),
+and Depth Anything V2's SILog variant (:func:`silog_dav2`).
 """
 
 from __future__ import annotations
@@ -17,21 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rsd._validate import RsdInputError, check_array, check_choice, check_range
 from rsd.crops import CROPS, crop_bounds
-
-#: The metrics :func:`compute` returns, in table order (``n_valid`` comes with them).
-METRIC_KEYS: tuple[str, ...] = (
-    "d1",
-    "d2",
-    "d3",
-    "abs_rel",
-    "sq_rel",
-    "rmse",
-    "rmse_log",
-    "log10",
-    "silog",
-)
-
-_LN10 = math.log(10.0)
+from rsd.metrics.errors import PixelErrors, _empty_result, region_index
 
 
 class EmptyFrameWarning(RuntimeWarning):
@@ -140,12 +127,6 @@ def _check_finite_and_clip(p: NDArray[np.float64], min_depth: float, max_depth: 
     np.clip(p, min_depth, max_depth, out=p)
 
 
-def _empty_result() -> dict[str, float | int]:
-    out: dict[str, float | int] = {key: math.nan for key in METRIC_KEYS}
-    out["n_valid"] = 0
-    return out
-
-
 def compute(
     pred: ArrayLike,
     gt: ArrayLike,
@@ -216,27 +197,7 @@ def _empty_message(crop: str, min_depth: float, max_depth: float, masked: bool) 
 
 def _metrics_of(p: NDArray[np.float64], g: NDArray[np.float64]) -> dict[str, float | int]:
     """:func:`compute`'s values of the clipped float64 pairs ``(p, g)`` (at least one)."""
-    n = p.size
-    p_over_g = p / g
-    ratio = np.maximum(p_over_g, g / p)
-    diff = g - p
-    sq = diff * diff
-    log_err = np.log(p_over_g)  # e_i = ln p - ln g, one log instead of two
-    mean_log = float(log_err.mean())
-    mean_sq_log = float(np.dot(log_err, log_err) / n)
-    return {
-        "d1": float(np.count_nonzero(ratio < 1.25) / n),
-        "d2": float(np.count_nonzero(ratio < 1.25**2) / n),
-        "d3": float(np.count_nonzero(ratio < 1.25**3) / n),
-        "abs_rel": float(np.mean(np.abs(diff) / g)),
-        "sq_rel": float(np.mean(sq / g)),
-        "rmse": math.sqrt(float(sq.mean())),
-        "rmse_log": math.sqrt(mean_sq_log),
-        "log10": float(np.abs(log_err).mean()) / _LN10,
-        # max(0, .) guards against a tiny negative variance from rounding when all e_i are equal.
-        "silog": 100.0 * math.sqrt(max(mean_sq_log - mean_log * mean_log, 0.0)),
-        "n_valid": int(n),
-    }
+    return PixelErrors.of(p, g).metrics()
 
 
 def compute_by_label(
@@ -297,46 +258,10 @@ def compute_by_label(
     p = pred_w[valid].astype(np.float64)
     g = gt_w[valid].astype(np.float64)
     _check_finite_and_clip(p, min_depth, max_depth)
-    p_over_g = p / g
-    ratio = np.maximum(p_over_g, g / p)
-    diff = g - p
-    sq = diff * diff
-    log_err = np.log(p_over_g)
-    weights = {
-        "abs_rel": np.abs(diff) / g, "sq_rel": sq / g, "sq": sq, "log": log_err,
-        "log_sq": log_err * log_err, "log_abs": np.abs(log_err),
-    }  # fmt: skip
-    hits = {"d1": ratio < 1.25, "d2": ratio < 1.25**2, "d3": ratio < 1.25**3}
-    families = []
-    for arr, n_regions in zip(label_arrs, counts):
-        lab = arr[top:bottom, left:right][valid].astype(np.int64)
-        lab = np.where((lab >= 0) & (lab < n_regions), lab, n_regions)  # n_regions: no region
-
-        def total(w: NDArray[Any] | None, lab: NDArray[np.int64] = lab, n: int = n_regions) -> Any:
-            return np.bincount(lab, weights=w, minlength=n + 1)[:n]
-
-        n_px = total(None)
-        sums = {name: total(w) for name, w in weights.items()}
-        sums.update({name: np.bincount(lab[h], minlength=n_regions + 1)[:n_regions]
-                     for name, h in hits.items()})  # fmt: skip
-        out: list[dict[str, float | int]] = []
-        for k in range(n_regions):
-            count = int(n_px[k])
-            if count == 0:
-                out.append(_empty_result())
-                continue
-            m = {name: float(t[k]) / count for name, t in sums.items()}
-            out.append(
-                {
-                    "d1": m["d1"], "d2": m["d2"], "d3": m["d3"],
-                    "abs_rel": m["abs_rel"], "sq_rel": m["sq_rel"],
-                    "rmse": math.sqrt(m["sq"]), "rmse_log": math.sqrt(m["log_sq"]),
-                    "log10": m["log_abs"] / _LN10,
-                    "silog": 100.0 * math.sqrt(max(m["log_sq"] - m["log"] * m["log"], 0.0)),
-                    "n_valid": count,
-                }
-            )  # fmt: skip
-        families.append(out)
+    index = [
+        region_index(arr[top:bottom, left:right][valid], n) for arr, n in zip(label_arrs, counts)
+    ]
+    families = PixelErrors.of(p, g).by_label(index, counts)
     return families if several else families[0]
 
 

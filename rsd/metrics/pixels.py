@@ -8,6 +8,13 @@ window, the depth range and the region mask, the gather of the ground-truth valu
 float64 arithmetic, so ``compute_at(pred, valid_pixels(gt, crop=c, mask=m))`` equals
 ``compute(pred, gt, crop=c, mask=m)`` to the bit (tested), including the
 :class:`~rsd.metrics.EmptyFrameWarning` of an empty region.
+
+Several regions of one ground truth share a prediction's per-pixel error terms
+(:class:`~rsd.metrics.errors.PixelErrors`, :func:`pixel_errors`): a region within the valid pixels
+(:meth:`ValidPixels.within`, e.g. the pixels a teacher did not corrupt) takes its terms from them
+(:func:`compute_within`), and a partition of them into classes or distance bins is one
+:meth:`~rsd.metrics.errors.PixelErrors.by_label` pass, each equal to its own :func:`compute_at` /
+:func:`~rsd.metrics.compute_by_label` to the bit (tested) without a logarithm or a division more.
 """
 
 from __future__ import annotations
@@ -20,17 +27,23 @@ from numpy.typing import ArrayLike, NDArray
 
 from rsd._validate import check_array
 from rsd.crops import crop_bounds
+from rsd.metrics.errors import PixelErrors, _empty_result
 from rsd.metrics.frame import (
     EmptyFrameWarning,
     _check_finite_and_clip,
     _check_inputs,
     _empty_message,
-    _empty_result,
-    _metrics_of,
     _window,
 )
 
-__all__ = ["ValidPixels", "compute_at", "valid_pixels"]
+__all__ = [
+    "PixelErrors",
+    "ValidPixels",
+    "compute_at",
+    "compute_within",
+    "pixel_errors",
+    "valid_pixels",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +60,8 @@ class ValidPixels:
         The ground truth at those pixels (metres).
     crop, min_depth, max_depth, masked
         How they were chosen (``masked``: an extra mask was given), for the empty-region warning.
+    positions : ndarray of shape (N,), intp, or None
+        For pixels made by :meth:`within`: their positions among the pixels they were taken from.
     """
 
     shape: tuple[int, int]
@@ -56,6 +71,23 @@ class ValidPixels:
     min_depth: float
     max_depth: float
     masked: bool
+    positions: NDArray[np.intp] | None = None
+
+    def within(self, mask: ArrayLike) -> ValidPixels:
+        """These pixels restricted to ``mask`` (shape (H, W), bool): the pixels
+        ``valid_pixels(gt, crop=..., mask=mask)`` finds when these were found without a mask,
+        in the same order, with their :attr:`positions` among these."""
+        keep = (
+            check_array(mask, name="mask", shape=self.shape, dtype_kind="b")
+            .ravel()
+            .take(self.index)
+        )
+        positions = np.flatnonzero(keep)
+        index, values = self.index.take(positions), self.gt.take(positions)
+        for a in (positions, index, values):
+            a.flags.writeable = False
+        return ValidPixels(self.shape, index, values, self.crop, self.min_depth, self.max_depth,
+                           True, positions)  # fmt: skip
 
 
 def valid_pixels(
@@ -81,13 +113,33 @@ def valid_pixels(
     )  # fmt: skip
 
 
+def pixel_errors(pred: ArrayLike, pixels: ValidPixels) -> PixelErrors:
+    """The per-pixel error terms of ``pred`` on ``pixels`` (clipped as :func:`compute_at` clips)."""
+    pred_arr = check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu")
+    p = np.ravel(pred_arr).take(pixels.index).astype(np.float64)
+    _check_finite_and_clip(p, pixels.min_depth, pixels.max_depth)
+    return PixelErrors.of(p, pixels.gt)
+
+
+def _warn_empty(pixels: ValidPixels) -> dict[str, float | int]:
+    message = _empty_message(pixels.crop, pixels.min_depth, pixels.max_depth, pixels.masked)
+    warnings.warn(message, EmptyFrameWarning, stacklevel=3)
+    return _empty_result()
+
+
 def compute_at(pred: ArrayLike, pixels: ValidPixels) -> dict[str, float | int]:
     """:func:`~rsd.metrics.compute` of ``pred`` on ``pixels`` (:func:`valid_pixels`), to the bit."""
     pred_arr = check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu")
     if pixels.index.size == 0:
-        message = _empty_message(pixels.crop, pixels.min_depth, pixels.max_depth, pixels.masked)
-        warnings.warn(message, EmptyFrameWarning, stacklevel=2)
-        return _empty_result()
-    p = np.ravel(pred_arr).take(pixels.index).astype(np.float64)
-    _check_finite_and_clip(p, pixels.min_depth, pixels.max_depth)
-    return _metrics_of(p, pixels.gt)
+        return _warn_empty(pixels)
+    return pixel_errors(pred_arr, pixels).metrics()
+
+
+def compute_within(errors: PixelErrors, pixels: ValidPixels) -> dict[str, float | int]:
+    """:func:`compute_at` of the prediction whose ``errors`` (:func:`pixel_errors`) were taken on
+    the pixels that ``pixels`` was restricted from (:meth:`ValidPixels.within`), to the bit."""
+    if pixels.positions is None:
+        raise ValueError("compute_within: pixels were not made by ValidPixels.within")
+    if pixels.index.size == 0:
+        return _warn_empty(pixels)
+    return errors.take(pixels.positions).metrics()

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rsd._validate import RsdInputError, check_range
-from rsd.metrics.frame import METRIC_KEYS
+from rsd.metrics.errors import METRIC_KEYS
 
 
 def aggregate(

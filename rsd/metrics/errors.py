@@ -1,0 +1,176 @@
+"""The per-pixel error terms of a prediction and the KITTI metrics made of them.
+
+Every metric of :func:`rsd.metrics.compute` (:data:`METRIC_KEYS`) is a mean of a per-pixel term,
+or the root of one: :class:`PixelErrors` holds those terms for one prediction on its valid pixels,
+reduces them over all of them (:meth:`PixelErrors.metrics`), over a subset
+(:meth:`PixelErrors.take`) or per region of a partition (:meth:`PixelErrors.by_label`, with
+:func:`region_index`), so regions of one ground truth share one logarithm and one division per
+pixel. :mod:`rsd.metrics.frame` and :mod:`rsd.metrics.pixels` score through it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Collection, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["METRIC_KEYS", "PixelErrors", "region_index"]
+
+#: The metrics :func:`compute` returns, in table order (``n_valid`` comes with them).
+METRIC_KEYS: tuple[str, ...] = (
+    "d1",
+    "d2",
+    "d3",
+    "abs_rel",
+    "sq_rel",
+    "rmse",
+    "rmse_log",
+    "log10",
+    "silog",
+)
+
+_LN10 = math.log(10.0)
+
+
+def _empty_result() -> dict[str, float | int]:
+    out: dict[str, float | int] = {key: math.nan for key in METRIC_KEYS}
+    out["n_valid"] = 0
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class PixelErrors:
+    """The per-pixel error terms of one prediction on its valid pixels (float64, shape (N,)).
+
+    Every metric of :func:`compute` is a mean (or the root of one) of these terms, so a subset of
+    the pixels (:meth:`take`) or a partition of them into regions (:meth:`by_label`) is scored
+    from them without computing a logarithm or a division again: the same values in the same
+    order, so the same sums to the bit.
+
+    Attributes
+    ----------
+    ratio : ``max(p/g, g/p)`` (the threshold accuracies)
+    abs_rel : ``|g - p| / g``
+    sq_rel : ``(g - p)² / g``
+    sq : ``(g - p)²``
+    log : ``ln p - ln g``, computed as ``ln(p/g)``
+    """
+
+    ratio: NDArray[np.float64]
+    abs_rel: NDArray[np.float64]
+    sq_rel: NDArray[np.float64]
+    sq: NDArray[np.float64]
+    log: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, p: NDArray[np.float64], g: NDArray[np.float64]) -> PixelErrors:
+        """The terms of the clipped float64 pairs ``(p, g)``."""
+        p_over_g = p / g
+        diff = g - p
+        sq = diff * diff
+        return cls(np.maximum(p_over_g, g / p), np.abs(diff) / g, sq / g, sq, np.log(p_over_g))
+
+    @property
+    def size(self) -> int:
+        return int(self.ratio.size)
+
+    def take(self, positions: NDArray[np.intp]) -> PixelErrors:
+        """The terms at ``positions`` (indices into these pixels, increasing)."""
+        return PixelErrors(*(a.take(positions) for a in
+                             (self.ratio, self.abs_rel, self.sq_rel, self.sq, self.log)))  # fmt: skip
+
+    def metrics(self) -> dict[str, float | int]:
+        """:func:`compute`'s values over these pixels (an empty set: NaN, ``n_valid = 0``)."""
+        n = self.size
+        if n == 0:
+            return _empty_result()
+        log_err = self.log
+        mean_log = float(log_err.mean())
+        mean_sq_log = float(np.dot(log_err, log_err) / n)
+        return {
+            "d1": float(np.count_nonzero(self.ratio < 1.25) / n),
+            "d2": float(np.count_nonzero(self.ratio < 1.25**2) / n),
+            "d3": float(np.count_nonzero(self.ratio < 1.25**3) / n),
+            "abs_rel": float(np.mean(self.abs_rel)),
+            "sq_rel": float(np.mean(self.sq_rel)),
+            "rmse": math.sqrt(float(self.sq.mean())),
+            "rmse_log": math.sqrt(mean_sq_log),
+            "log10": float(np.abs(log_err).mean()) / _LN10,
+            # max(0, .) guards against a tiny negative variance from rounding when all e_i are equal.
+            "silog": 100.0 * math.sqrt(max(mean_sq_log - mean_log * mean_log, 0.0)),
+            "n_valid": int(n),
+        }
+
+    def by_label(
+        self,
+        index: Sequence[NDArray[np.int64]],
+        counts: Sequence[int],
+        *,
+        metrics: Sequence[Collection[str] | None] | None = None,
+    ) -> list[list[dict[str, float | int]]]:
+        """:func:`compute_by_label`'s values: for each family, region ``k`` holds the pixels with
+        ``index == k`` (:func:`region_index` of the labels per pixel of these terms; ``count``: in
+        no region). ``metrics``: per family, compute only these (and ``n_valid``; None: all)."""
+        per_family = [
+            set(METRIC_KEYS if m is None else m) for m in (metrics or [None] * len(counts))
+        ]
+        needed = set().union(*(_SUMS_OF[m] for w in per_family for m in w if m in _SUMS_OF))
+        log_err = self.log
+        weights = {
+            "abs_rel": lambda: self.abs_rel, "sq_rel": lambda: self.sq_rel, "sq": lambda: self.sq,
+            "log": lambda: log_err, "log_sq": lambda: log_err * log_err,
+            "log_abs": lambda: np.abs(log_err),
+        }  # fmt: skip
+        limits = {"d1": 1.25, "d2": 1.25**2, "d3": 1.25**3}
+        terms = {name: make() for name, make in weights.items() if name in needed}
+        hits = {name: self.ratio < lim for name, lim in limits.items() if name in needed}
+        families = []
+        for lab, n_regions, wanted in zip(index, counts, per_family, strict=True):
+            sums_of = set().union(*(_SUMS_OF[m] for m in wanted if m in _SUMS_OF))
+
+            def total(
+                w: NDArray[Any] | None, lab: NDArray[np.int64] = lab, n: int = n_regions
+            ) -> Any:
+                return np.bincount(lab, weights=w, minlength=n + 1)[:n]
+
+            n_px = total(None)
+            sums = {name: total(w) for name, w in terms.items() if name in sums_of}
+            sums.update({name: np.bincount(lab[h], minlength=n_regions + 1)[:n_regions]
+                         for name, h in hits.items() if name in sums_of})  # fmt: skip
+            out: list[dict[str, float | int]] = []
+            for k in range(n_regions):
+                count = int(n_px[k])
+                if count == 0:
+                    out.append(_empty_result())
+                    continue
+                m = {name: float(t[k]) / count for name, t in sums.items()}
+                values = {key: _FROM_MEANS[key](m) for key in METRIC_KEYS if key in wanted}
+                values["n_valid"] = count
+                out.append(values)
+            families.append(out)
+        return families
+
+
+#: The per-region means each metric is made of (:meth:`PixelErrors.by_label`), and how.
+_SUMS_OF: dict[str, tuple[str, ...]] = {
+    "d1": ("d1",), "d2": ("d2",), "d3": ("d3",), "abs_rel": ("abs_rel",), "sq_rel": ("sq_rel",),
+    "rmse": ("sq",), "rmse_log": ("log_sq",), "log10": ("log_abs",), "silog": ("log_sq", "log"),
+}  # fmt: skip
+_FROM_MEANS: dict[str, Callable[[dict[str, float]], float]] = {
+    "d1": lambda m: m["d1"], "d2": lambda m: m["d2"], "d3": lambda m: m["d3"],
+    "abs_rel": lambda m: m["abs_rel"], "sq_rel": lambda m: m["sq_rel"],
+    "rmse": lambda m: math.sqrt(m["sq"]), "rmse_log": lambda m: math.sqrt(m["log_sq"]),
+    "log10": lambda m: m["log_abs"] / _LN10,
+    "silog": lambda m: 100.0 * math.sqrt(max(m["log_sq"] - m["log"] * m["log"], 0.0)),
+}  # fmt: skip
+
+
+def region_index(labels: NDArray[np.integer], n_regions: int) -> NDArray[np.int64]:
+    """Labels as region indices for :meth:`PixelErrors.by_label`: ``0 … n_regions − 1`` kept,
+    any other value ``n_regions`` (in no region)."""
+    lab = labels.astype(np.int64)
+    return np.where((lab >= 0) & (lab < n_regions), lab, n_regions)
