@@ -1,5 +1,5 @@
 """One calibration fit of the pseudo-label stage and what is recorded of it: the fit itself
-(:func:`calibrate_fit`, :func:`rsd.calib.calibrate`), its ``calibrations`` row with the error
+(:func:`calibrate_fit`, :class:`rsd.calib.FrameCalibrator`), its ``calibrations`` row with the error
 against the relative teacher's true map (:func:`calibration_row`), and the calibration-scatter
 sample of a preview fit (:func:`scatter_sample`)."""
 
@@ -30,25 +30,21 @@ def true_map(truth: Mapping[str, Any], space: str) -> tuple[float | None, float 
 
 
 def calibrate_fit(
-    metric: NDArray[np.float32],
-    relative: NDArray[np.float32],
+    frame: Any,
     *,
     method: str,
     space: str,
     region: str,
     seed: int,
     calib: Mapping[str, Any],
-    extra: Mapping[str, Any],
 ) -> Any:
-    """One :func:`rsd.calib.calibrate` fit of ``relative`` to ``metric`` (a
-    :class:`~rsd.calib.CalibrationResult`); its warnings are silenced, a fallback is recorded in
-    the fit's row instead. ``calib`` are the suite's options, ``extra`` the eval region's mask."""
-    from rsd.calib import calibrate
-
+    """One fit of a frame's relative map to its metric map (``frame``: a
+    :class:`~rsd.calib.FrameCalibrator`, the frame's maps and, for the ``eval`` fit region, its
+    mask; the result a :class:`~rsd.calib.CalibrationResult`); its warnings are silenced, a
+    fallback is recorded in the fit's row instead. ``calib`` are the suite's options."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # fallbacks are recorded in the row instead
-        return calibrate(metric, relative, method=method, space=space, fit_region=region, seed=seed,
-                         **extra, **calib)  # fmt: skip
+        return frame.calibrate(method=method, space=space, fit_region=region, seed=seed, **calib)
 
 
 def calibration_row(

@@ -276,16 +276,11 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
         extra["region"] = valid_mask(
             np.asarray(drive.read_depth(p["index"]), np.float32), crop=p.get("crop", "garg")
         )
-    result = _calibrate(
-        metric,
-        relative,
-        method=p["method"],
-        space=p["space"],
-        region=region,
-        seed=p["seed"],
-        calib=p["calib"],
-        extra=extra,
-    )
+    from rsd.calib import FrameCalibrator
+
+    frame = FrameCalibrator(metric, relative, region=extra.get("region"))
+    result = _calibrate(frame, method=p["method"], space=p["space"], region=region, seed=p["seed"],
+                        calib=p["calib"])  # fmt: skip
     _save(ctx.out / "label.npy", result.depth.astype(np.float32))
     row = _calibration_row(p, result, truth, method=p["method"], space=p["space"], region=region)
     rows: Rows = {"calibrations": [row]}
@@ -353,18 +348,21 @@ def calibrate_frame(ctx: StageContext) -> Rows:
         metrics += score_regions(_oracle(relative, truth), gts, regions, identity=oracle, params=p)
     keep = {tuple(k) for k in p["keep"]}
     previews = {tuple(k) for k in p["previews"]}
-    extra: dict[str, Any] = {}
+    eval_region = None  # the oracle fit region: crop and valid exact depth
+    if any(region == "eval" for _, _, region, _ in p["fits"]):
+        from rsd.metrics import valid_mask
+
+        exact = np.asarray(drive.read_depth(p["index"]), np.float32)
+        eval_region = valid_mask(exact, crop=p["crop"])
+    from rsd.calib import FrameCalibrator
+
+    # The frame's maps checked once; each fit region's pixels, each support and its points
+    # computed once and shared by every method and space that fits on them.
+    frame = FrameCalibrator(metric, relative, region=eval_region)
     calibrations = []
     for method, space, region, seed in p["fits"]:
-        if (
-            region == "eval" and "region" not in extra
-        ):  # the oracle region: crop and valid exact depth
-            from rsd.metrics import valid_mask
-
-            exact = np.asarray(drive.read_depth(p["index"]), np.float32)
-            extra["region"] = valid_mask(exact, crop=p["crop"])
-        result = _calibrate(metric, relative, method=method, space=space, region=region, seed=seed,
-                            calib=p["calib"], extra=extra if region == "eval" else {})  # fmt: skip
+        result = _calibrate(frame, method=method, space=space, region=region, seed=seed,
+                            calib=p["calib"])  # fmt: skip
         calibrations.append(
             _calibration_row(p, result, truth, method=method, space=space, region=region)
         )

@@ -26,7 +26,7 @@ from rsd.calib._warnings import (
 from rsd.calib.estimators import ESTIMATORS, Estimator, FitConfig, fit_scale_shift
 from rsd.calib.methods import METHODS, Method
 from rsd.calib.options import CalibrationOptions
-from rsd.calib.pseudo import CalibrationResult, calibrate, pseudo_label
+from rsd.calib.pseudo import CalibrationResult, FrameCalibrator, calibrate, pseudo_label
 from rsd.calib.regions import DEFAULT_FIT_REGION, FIT_REGIONS, FitRegion, fit_region_mask
 from rsd.calib.spaces import DEFAULT_SPACE, SPACES, FitSpace
 from rsd.calib.support import SUPPORTS, SupportStrategy, percentiles, select_support
@@ -48,6 +48,7 @@ __all__ = [
     "FitConfig",
     "FitRegion",
     "FitSpace",
+    "FrameCalibrator",
     "Method",
     "NonFiniteInputWarning",
     "Registry",

@@ -43,7 +43,7 @@ from rsd.calib.regions import FIT_REGIONS
 from rsd.calib.spaces import SPACES
 from rsd.calib.support import SUPPORTS
 
-__all__ = ["CalibrationResult", "calibrate", "pseudo_label"]
+__all__ = ["CalibrationResult", "FrameCalibrator", "calibrate", "pseudo_label"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -273,115 +273,199 @@ def calibrate(
         The fit failed; the metric teacher's map is returned.
     """
     t_start = time.perf_counter()
-    opts = CalibrationOptions.resolve(options, overrides)
-    method, space, fit_region = opts.method, opts.space, opts.fit_region
-    meth = METHODS[method]
-    fit_space = SPACES[space]
-    metric = check_array(metric_depth, name="metric_depth", ndim=2, dtype_kind="fiu")
-    rel = check_array(relative, name="relative", shape=metric.shape, dtype_kind="fiu")
-    metric = np.ascontiguousarray(metric, dtype=np.float32)
-    rel = np.ascontiguousarray(rel, dtype=np.float32)
-    user_valid = None
-    if valid is not None:
-        user_valid = check_array(valid, name="valid", shape=metric.shape, dtype_kind="b")
-    region_def = FIT_REGIONS[fit_region]
-    region_mask = None
-    if region is not None and fit_region == "eval":
-        region_mask = check_array(region, name="region", shape=metric.shape, dtype_kind="b")
-    metric_cap, low, high = opts.metric_cap, opts.low, opts.high
-    thr = opts.inlier_threshold
-    cfg = opts.fit_config
-    rng = make_rng(opts.seed)
+    opts = CalibrationOptions.resolve(options, overrides)  # bad options first, as always
+    frame = FrameCalibrator(metric_depth, relative, valid=valid, region=region)
+    result = frame.calibrate(opts)
+    result.timings["total"] = time.perf_counter() - t_start  # the input checks included
+    return result
 
-    n_pixels = metric.size
-    finite_m = np.isfinite(metric)
-    finite_r = np.isfinite(rel)
-    all_finite = bool(finite_m.all()) and bool(finite_r.all())
-    finite = None if all_finite else finite_m & finite_r
-    n_nonfinite = 0 if finite is None else n_pixels - int(np.count_nonzero(finite))
-    if n_nonfinite:
-        warnings.warn(
-            f"{n_nonfinite} pixel(s) with NaN/inf in metric_depth or relative are treated as invalid",
-            NonFiniteInputWarning,
-            stacklevel=2,
+
+class FrameCalibrator:
+    """One frame's teacher maps, checked once and calibrated with any number of options.
+
+    ``FrameCalibrator(metric, relative, valid=..., region=...).calibrate(options, **overrides)``
+    is :func:`calibrate` (same arguments, same result to the bit), and the parts every fit of the
+    frame shares are computed once: the input checks and conversions, the non-finite pixels, each
+    fit region's valid pixels, each support (the p10/p90 percentiles of the metric teacher over
+    the region) with its gathered points, and their targets in each fit space. A benchmark's
+    fused task fits tens of methods × spaces on one frame through one of these; the shared arrays
+    are read-only. A support's time is counted in the ``support`` timing of the first fit that
+    needed it (0 for the others).
+    """
+
+    def __init__(
+        self,
+        metric_depth: ArrayLike,
+        relative: ArrayLike,
+        *,
+        valid: ArrayLike | None = None,
+        region: ArrayLike | None = None,
+    ) -> None:
+        metric = check_array(metric_depth, name="metric_depth", ndim=2, dtype_kind="fiu")
+        rel = check_array(relative, name="relative", shape=metric.shape, dtype_kind="fiu")
+        # read-only views: the caller's own float32 arrays stay writable
+        self.metric = _read_only(np.ascontiguousarray(metric, dtype=np.float32).view())
+        self.relative = _read_only(np.ascontiguousarray(rel, dtype=np.float32).view())
+        self._user_valid = None
+        if valid is not None:
+            self._user_valid = check_array(valid, name="valid", shape=metric.shape, dtype_kind="b")
+        self._region_arg = region
+        self._region_mask: NDArray[np.bool_] | None = None
+        finite_m = np.isfinite(self.metric)
+        finite_r = np.isfinite(self.relative)
+        all_finite = bool(finite_m.all()) and bool(finite_r.all())
+        self._finite = None if all_finite else finite_m & finite_r
+        self.n_nonfinite = (
+            0 if self._finite is None else metric.size - int(np.count_nonzero(self._finite))
         )
+        self._base_valid: NDArray[np.bool_] | None = None
+        self._valid: dict[tuple[str, float], tuple[NDArray[np.bool_], int]] = {}
+        self._support: dict[tuple[Any, ...], tuple[NDArray[np.bool_], int, Any, Any]] = {}
+        self._targets: dict[tuple[Any, ...], NDArray[np.floating]] = {}
 
-    if meth.estimator is None:  # baseline: the metric teacher unchanged
-        depth = _teacher_map(metric, finite)
-        total = time.perf_counter() - t_start
-        return CalibrationResult(
-            depth, method, space, fit_region, None, None, None, n_pixels, int(np.count_nonzero(depth)), 0,
-            n_nonfinite=n_nonfinite, timings={"support": 0.0, "fit": 0.0, "apply": total, "total": total},
-        )  # fmt: skip
-
-    t0 = time.perf_counter()
-    with np.errstate(invalid="ignore"):
-        valid_mask = metric > 0
-    if finite is not None:
-        valid_mask &= finite
-    if user_valid is not None:
-        valid_mask &= user_valid
-    any_valid = bool(valid_mask.any())
-    valid_mask = region_def.select(metric, valid_mask, float(metric_cap), region_mask)
-    n_valid = int(np.count_nonzero(valid_mask))
-    assert meth.support is not None
-    support = SUPPORTS[meth.support].select(metric, valid_mask, float(low), float(high))
-    n_support = int(np.count_nonzero(support))
-    if n_support == n_pixels:
-        x, target = rel.ravel(), metric.ravel()
-    else:
-        # One scan of the mask for the indices, then two cheap gathers: ~2× faster than
-        # compressing both arrays (each np.compress re-scans the mask, missing a branch per run).
-        index = np.flatnonzero(support)
-        x, target = rel.ravel().take(index), metric.ravel().take(index)
-    y = fit_space.to_target(target)
-    t1 = time.perf_counter()
-    if n_support == 0:
-        if n_valid:
-            reason = "no support pixels"
-        else:
-            reason = (
-                "no valid pixels"
-                if not any_valid
-                else f"no valid pixels in fit region {fit_region!r}"
+    def _region(self, fit_region: str) -> NDArray[np.bool_] | None:
+        if self._region_arg is None or fit_region != "eval":
+            return None
+        if self._region_mask is None:
+            self._region_mask = check_array(
+                self._region_arg, name="region", shape=self.metric.shape, dtype_kind="b"
             )
-        fit = ScaleShift.failure(reason, estimator=meth.estimator, n_points=0)
-    else:
-        fit = _fit_checked(x, y, meth.estimator, cfg, rng)
-    t2 = time.perf_counter()
+        return self._region_mask
 
-    if not fit:
-        warnings.warn(
-            f"{method}: fit failed ({fit.reason}); returning the metric teacher's map",
-            CalibrationFallbackWarning,
-            stacklevel=2,
+    def _valid_pixels(
+        self, fit_region: str, metric_cap: float
+    ) -> tuple[NDArray[np.bool_], int, bool]:
+        """``(valid mask of the fit region, its count, whether any pixel was valid before it)``."""
+        if self._base_valid is None:
+            with np.errstate(invalid="ignore"):
+                base = self.metric > 0
+            if self._finite is not None:
+                base &= self._finite
+            if self._user_valid is not None:
+                base &= self._user_valid
+            self._base_valid = _read_only(base)
+        key = (fit_region, metric_cap)
+        if key not in self._valid:
+            mask = FIT_REGIONS[fit_region].select(
+                self.metric, self._base_valid, metric_cap, self._region(fit_region)
+            )
+            self._valid[key] = (_read_only(mask), int(np.count_nonzero(mask)))
+        mask, n_valid = self._valid[key]
+        return mask, n_valid, bool(self._base_valid.any())
+
+    def _points(
+        self, fit_region: str, metric_cap: float, support_name: str, low: float, high: float
+    ) -> tuple[NDArray[np.bool_], int, Any, Any]:
+        """``(support mask, its count, relative values, metric depths)`` at the support pixels."""
+        key = (fit_region, metric_cap, support_name, low, high)
+        if key not in self._support:
+            valid_mask, _, _ = self._valid_pixels(fit_region, metric_cap)
+            support = SUPPORTS[support_name].select(self.metric, valid_mask, low, high)
+            n_support = int(np.count_nonzero(support))
+            if n_support == support.size:
+                x, target = self.relative.ravel(), self.metric.ravel()
+            else:
+                # One scan of the mask for the indices, then two cheap gathers: ~2× faster than
+                # compressing both arrays (each np.compress re-scans the mask, missing a branch per run).
+                index = np.flatnonzero(support)
+                x, target = self.relative.ravel().take(index), self.metric.ravel().take(index)
+            self._support[key] = (_read_only(support), n_support, _read_only(x), _read_only(target))
+        return self._support[key]
+
+    def calibrate(
+        self, options: CalibrationOptions | None = None, **overrides: Any
+    ) -> CalibrationResult:
+        """:func:`calibrate` of this frame's maps with ``options`` and ``overrides``."""
+        t_start = time.perf_counter()
+        opts = CalibrationOptions.resolve(options, overrides)
+        method, space, fit_region = opts.method, opts.space, opts.fit_region
+        meth = METHODS[method]
+        fit_space = SPACES[space]
+        FIT_REGIONS[fit_region]  # an unknown name raises, listing the known ones
+        metric, rel, finite = self.metric, self.relative, self._finite
+        metric_cap, low, high = float(opts.metric_cap), float(opts.low), float(opts.high)
+        thr = opts.inlier_threshold
+        cfg = opts.fit_config
+        rng = make_rng(opts.seed)
+        n_pixels, n_nonfinite = metric.size, self.n_nonfinite
+        if n_nonfinite:
+            warnings.warn(
+                f"{n_nonfinite} pixel(s) with NaN/inf in metric_depth or relative are treated as invalid",
+                NonFiniteInputWarning,
+                stacklevel=3,
+            )
+
+        if meth.estimator is None:  # baseline: the metric teacher unchanged
+            depth = _teacher_map(metric, finite)
+            total = time.perf_counter() - t_start
+            return CalibrationResult(
+                depth, method, space, fit_region, None, None, None, n_pixels, int(np.count_nonzero(depth)), 0,
+                n_nonfinite=n_nonfinite, timings={"support": 0.0, "fit": 0.0, "apply": total, "total": total},
+            )  # fmt: skip
+
+        t0 = time.perf_counter()
+        valid_mask, n_valid, any_valid = self._valid_pixels(fit_region, metric_cap)
+        assert meth.support is not None
+        support, n_support, x, target = self._points(
+            fit_region, metric_cap, meth.support, low, high
         )
-        depth = _teacher_map(metric, finite)
+        y_key = (fit_region, metric_cap, meth.support, low, high, space)
+        if y_key not in self._targets:
+            self._targets[y_key] = _read_only(fit_space.to_target(target))
+        y = self._targets[y_key]
+        t1 = time.perf_counter()
+        if n_support == 0:
+            if n_valid:
+                reason = "no support pixels"
+            else:
+                reason = (
+                    "no valid pixels"
+                    if not any_valid
+                    else f"no valid pixels in fit region {fit_region!r}"
+                )
+            fit = ScaleShift.failure(reason, estimator=meth.estimator, n_points=0)
+        else:
+            fit = _fit_checked(x, y, meth.estimator, cfg, rng)
+        t2 = time.perf_counter()
+
+        if not fit:
+            warnings.warn(
+                f"{method}: fit failed ({fit.reason}); returning the metric teacher's map",
+                CalibrationFallbackWarning,
+                stacklevel=3,
+            )
+            depth = _teacher_map(metric, finite)
+            t3 = time.perf_counter()
+            return CalibrationResult(
+                depth, method, space, fit_region, fit, support, thr, n_pixels, n_valid, n_support,
+                n_nonfinite=n_nonfinite, fallback=True, reason=fit.reason,
+                timings={"support": t1 - t0, "fit": t2 - t1, "apply": t3 - t2, "total": t3 - t_start},
+            )  # fmt: skip
+
+        depth, n_nonpositive, n_overflow = _apply(fit, rel, fit_space.inverse)
+        n_clipped = 0
+        if (
+            opts.clip_to_cap
+        ):  # nothing above the metric teacher's range (disparity fits of sky give 1e5 m)
+            above = depth > np.float32(metric_cap)
+            n_clipped = int(np.count_nonzero(above))
+            if n_clipped:
+                np.putmask(depth, above, np.float32(metric_cap))
+        if opts.restrict_to_valid:
+            np.putmask(depth, ~valid_mask, 0.0)
         t3 = time.perf_counter()
         return CalibrationResult(
             depth, method, space, fit_region, fit, support, thr, n_pixels, n_valid, n_support,
-            n_nonfinite=n_nonfinite, fallback=True, reason=fit.reason,
-            timings={"support": t1 - t0, "fit": t2 - t1, "apply": t3 - t2, "total": t3 - t_start},
+            n_nonfinite=n_nonfinite, n_nonpositive=n_nonpositive, n_overflow=n_overflow, n_clipped=n_clipped,
+            _points=(x, y),
+            timings={"support": t1 - t0, "fit": t2 - t1, "apply": t3 - t2, "total": time.perf_counter() - t_start},
         )  # fmt: skip
 
-    depth, n_nonpositive, n_overflow = _apply(fit, rel, fit_space.inverse)
-    n_clipped = 0
-    if (
-        opts.clip_to_cap
-    ):  # nothing above the metric teacher's range (disparity fits of sky give 1e5 m)
-        above = depth > np.float32(metric_cap)
-        n_clipped = int(np.count_nonzero(above))
-        if n_clipped:
-            np.putmask(depth, above, np.float32(metric_cap))
-    if opts.restrict_to_valid:
-        np.putmask(depth, ~valid_mask, 0.0)
-    t3 = time.perf_counter()
-    return CalibrationResult(
-        depth, method, space, fit_region, fit, support, thr, n_pixels, n_valid, n_support,
-        n_nonfinite=n_nonfinite, n_nonpositive=n_nonpositive, n_overflow=n_overflow, n_clipped=n_clipped,
-        _points=(x, y),
-        timings={"support": t1 - t0, "fit": t2 - t1, "apply": t3 - t2, "total": time.perf_counter() - t_start},
-    )  # fmt: skip
+
+def _read_only(a: NDArray[Any]) -> NDArray[Any]:
+    """``a`` marked read-only: shared by every fit of a :class:`FrameCalibrator`."""
+    a.flags.writeable = False
+    return a
 
 
 def pseudo_label(

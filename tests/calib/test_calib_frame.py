@@ -1,0 +1,70 @@
+"""FrameCalibrator: one frame checked once, fitted many times, each fit equal to calibrate()."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from rsd.calib import METHODS, FrameCalibrator, calibrate
+from rsd.testing import make_calibration_frame
+
+
+def _same(a, b) -> None:  # type: ignore[no-untyped-def]
+    np.testing.assert_array_equal(a.depth, b.depth)
+    assert (a.scale, a.shift, a.n_valid, a.n_support, a.fallback, a.reason) == (
+        b.scale, b.shift, b.n_valid, b.n_support, b.fallback, b.reason,
+    )  # fmt: skip
+    assert (a.n_nonfinite, a.n_nonpositive, a.n_clipped, a.inlier_fraction) == (
+        b.n_nonfinite, b.n_nonpositive, b.n_clipped, b.inlier_fraction,
+    )  # fmt: skip
+    if a.support is None:
+        assert b.support is None
+    else:
+        np.testing.assert_array_equal(a.support, b.support)
+
+
+@pytest.mark.parametrize("nonfinite", [False, True])
+def test_every_method_space_and_region_equals_calibrate_to_the_bit(nonfinite: bool) -> None:
+    f = make_calibration_frame(height=48, width=160, seed=3)
+    metric, relative = f.metric.copy(), f.relative.copy()
+    if nonfinite:
+        metric[0, :7] = np.nan
+        relative[5, 3:9] = np.inf
+    region = np.zeros(metric.shape, bool)
+    region[20:, 10:150] = True
+    valid = np.ones(metric.shape, bool)
+    valid[:, :4] = False
+    frame = FrameCalibrator(metric, relative, valid=valid, region=region)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for fit_region in ("uncapped", "all", "eval"):
+            for method in METHODS:
+                for space in ("disparity", "depth"):
+                    opts = {"method": method, "space": space, "fit_region": fit_region, "seed": 7,
+                            "iterations": 50, "sample_size": 10}  # fmt: skip
+                    alone = calibrate(metric, relative, valid=valid, region=region, **opts)
+                    _same(frame.calibrate(**opts), alone)
+
+
+def test_the_caller_s_arrays_stay_writable_and_the_shared_ones_are_read_only() -> None:
+    f = make_calibration_frame(height=32, width=96, seed=1)
+    metric, relative = f.metric.astype(np.float32), f.relative.astype(np.float32)
+    frame = FrameCalibrator(metric, relative)
+    first = frame.calibrate(method="masked_mse")
+    second = frame.calibrate(method="masked_ransac", iterations=20, sample_size=5)
+    assert metric.flags.writeable and relative.flags.writeable
+    assert first.support is second.support  # the same support, selected once
+    with pytest.raises(ValueError):
+        first.support[0, 0] = True
+    first.depth[0, 0] = 1.0  # each label is its own array
+
+
+def test_bad_inputs_are_refused_by_the_constructor_as_calibrate_refuses_them() -> None:
+    f = make_calibration_frame(height=16, width=32, seed=0)
+    with pytest.raises(Exception, match="relative"):
+        FrameCalibrator(f.metric, f.relative[:, :-1])
+    frame = FrameCalibrator(f.metric, f.relative)
+    with pytest.raises(Exception, match="region"):
+        frame.calibrate(method="masked_mse", fit_region="eval")
