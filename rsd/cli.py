@@ -269,6 +269,9 @@ def _error_text(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``rsd`` command line; returns the process exit code."""
+    from rsd._alloc import tune_allocator
+
+    tune_allocator()  # numpy's arrays reused from the heap, not mapped anew (rsd._alloc)
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

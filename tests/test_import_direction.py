@@ -47,7 +47,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "rsd"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("rsd", "_validate", "data"),
-    ("_registry", "_options", "_lazy", "_memo"),
+    ("_registry", "_options", "_lazy", "_memo", "_alloc"),
     ("_limits", "_progress", "io", "camera", "classes", "crops"),
     ("scene",),
     ("render",),

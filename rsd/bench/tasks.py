@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from rsd._alloc import tune_allocator
 from rsd.bench.cache import StageCache
 from rsd.results.names import STAGES  # the stage order of the results store
 
@@ -211,6 +212,7 @@ def execute_task(spec: TaskSpec) -> TaskResult:
     so one bad frame never takes a worker (or the suite) down.
     """
     task = spec.task
+    tune_allocator()  # freed arrays reused, not unmapped: the same results, faster (rsd._alloc)
     start = time.perf_counter()
     cpu = cpu_seconds()
     worker = f"{socket.gethostname()}:{os.getpid()}"
