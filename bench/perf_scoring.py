@@ -10,9 +10,10 @@ and on ``exact`` 8 classes, 4 distance bands and the 40 bins of the error-vs-dis
 
 Usage::
 
-    .venv/bin/python bench/perf_scoring.py [--size 1242x375 --size 621x188] [--repeats 3]
+    .venv/bin/python bench/perf_scoring.py [--size 1242x375 --size 621x188] [--repeats 3] [--out PATH]
 
-Prints one line per size; the regions are built once per frame (:func:`region_masks`), as the
+Prints one line per size and writes JSON (default ``bench/results/perf_scoring.json``) with the
+environment (:func:`rsd.provenance.environment`) and the load after; the regions are built once per frame (:func:`region_masks`), as the
 pseudo-label task builds them. To compare two versions of rsd, run the script with
 ``PYTHONPATH`` pointing at each (``git archive COMMIT rsd | tar -x -C DIR``), interleaved, with
 ``RSD_MALLOC_TUNING=0`` to leave the allocator settings (:mod:`rsd._alloc`) out of the comparison.
@@ -21,7 +22,9 @@ pseudo-label task builds them. To compare two versions of rsd, run the script wi
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -74,17 +77,33 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--size", action="append", help="WIDTHxHEIGHT (repeatable)")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--out", default=str(Path(__file__).parent / "results" / "perf_scoring.json")
+    )
     args = parser.parse_args()
+    from rsd.provenance import environment, load_average
+
+    env = environment()  # before the timings: the load they ran under
     try:
         from rsd._alloc import tune_allocator
     except ImportError:  # an rsd older than the allocator settings
         pass
     else:
         tune_allocator()  # as every rsd process does (RSD_MALLOC_TUNING=0: the C library's defaults)
+    rows = []
     for size in args.size or ["1242x375", "621x188"]:
         width, height = (int(v) for v in size.split("x"))
         seconds, n_rows = measure(width, height, args.repeats)
         print(f"{size}: {seconds * 1e3:.1f} ms per prediction ({n_rows} metric rows)")
+        rows.append({"size": size, "ms_per_prediction": seconds * 1e3, "metric_rows": n_rows})
+    out = {
+        "environment": env,
+        "repeats": args.repeats,
+        "results": rows,
+        "load_after": load_average(),
+    }
+    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":

@@ -39,3 +39,34 @@ def test_every_task_applies_them(monkeypatch: pytest.MonkeyPatch, tmp_path: Path
     task = tasks.Task("k", "report", "a task", "rsd.no_such_module:fn", {}, {}, cached=False)
     result = tasks.execute_task(tasks.TaskSpec(task, str(tmp_path), str(tmp_path), {}))
     assert calls == [1] and result.status == "failed"  # applied before anything else ran
+
+
+_WORK = """
+import hashlib, numpy as np, rsd._alloc as a
+a.tune_allocator()
+from rsd.calib import FrameCalibrator, METHODS
+from rsd.metrics import compute
+from rsd.testing import make_calibration_frame
+f = make_calibration_frame(height=60, width=200, seed=2)
+frame = FrameCalibrator(f.metric, f.relative)
+h = hashlib.sha256()
+for method in METHODS:
+    for space in ("disparity", "depth"):
+        r = frame.calibrate(method=method, space=space, iterations=100, sample_size=10)
+        h.update(r.depth.tobytes())
+        h.update(repr(sorted(compute(r.depth, f.metric, crop="none").items())).encode())
+print(h.hexdigest())
+"""
+
+
+def test_the_settings_change_no_result() -> None:
+    """Fits and metrics with and without the settings: the same bytes (an array reused from the
+    heap holds old values; nothing may read them)."""
+    runs = {
+        flag: subprocess.run(
+            [sys.executable, "-c", _WORK], env={**os.environ, "RSD_MALLOC_TUNING": flag},
+            capture_output=True, text=True, check=True,
+        ).stdout.strip()
+        for flag in ("0", "1")
+    }  # fmt: skip
+    assert runs["0"] == runs["1"] and len(runs["0"]) == 64

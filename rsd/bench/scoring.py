@@ -16,8 +16,8 @@ them (:meth:`~rsd.metrics.ValidPixels.within`), and the families sum them per re
 curve's bins AbsRel alone), each value equal to its own :func:`rsd.metrics.compute` call to the
 bit (the families: to :func:`rsd.metrics.compute_by_label`). Cost per prediction against 3 ground
 truths (9 metrics, 8 classes, 4 bands, 40 bins, a ``clean`` region; ``bench/perf_scoring.py``,
-2-CPU VM, 2026-12-16, the C allocator's defaults in both): 84 → 43 ms at 1242×375 and 32 → 17 ms
-at 621×188 against recomputing the terms for ``clean`` and for the families.
+2-CPU VM, 2026-12-16, the C allocator's defaults in both): 84–96 → 43–47 ms at 1242×375 and
+15–32 → 8–17 ms at 621×188 against recomputing the terms for ``clean`` and the families.
 """
 
 from __future__ import annotations
