@@ -234,7 +234,8 @@ class ResultsStore:
             f"INSERT OR REPLACE INTO {table} ({', '.join(cols)}) "
             f"VALUES ({', '.join('?' * len(cols))})"
         )
-        self.conn.executemany(sql, [tuple(r.get(c) for c in cols) for r in rows])
+        # map(r.get, cols): a missing column is NULL, as r.get(c) per column, without a generator
+        self.conn.executemany(sql, [tuple(map(r.get, cols)) for r in rows])
 
     # -- writes -----------------------------------------------------------------------------
     def write_task(
