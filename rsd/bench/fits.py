@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from rsd.calib import FrameCalibrator
 
 __all__ = [
     "SCATTER_METHOD",
@@ -30,7 +33,7 @@ def true_map(truth: Mapping[str, Any], space: str) -> tuple[float | None, float 
 
 
 def calibrate_fit(
-    frame: Any,
+    frame: FrameCalibrator,
     *,
     method: str,
     space: str,

@@ -268,17 +268,12 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
     relative = read_teacher_output(rel_dir, "relative")
     truth = json.loads((rel_dir / "truth.json").read_text(encoding="utf-8"))
     region = p.get("fit_region", "uncapped")
-    extra: dict[str, Any] = {}
-    if region == "eval":  # the oracle region: crop and valid ground truth (exact depth)
-        from rsd.metrics import valid_mask
-
-        drive = _drive(ctx.input("render"))
-        extra["region"] = valid_mask(
-            np.asarray(drive.read_depth(p["index"]), np.float32), crop=p.get("crop", "garg")
-        )
+    eval_region = None
+    if region == "eval":
+        eval_region = _eval_region(_drive(ctx.input("render")), p["index"], p.get("crop", "garg"))
     from rsd.calib import FrameCalibrator
 
-    frame = FrameCalibrator(metric, relative, region=extra.get("region"))
+    frame = FrameCalibrator(metric, relative, region=eval_region)
     result = _calibrate(frame, method=p["method"], space=p["space"], region=region, seed=p["seed"],
                         calib=p["calib"])  # fmt: skip
     _save(ctx.out / "label.npy", result.depth.astype(np.float32))
@@ -292,6 +287,13 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
             )
         ]
     return rows
+
+
+def _eval_region(drive: Any, index: int, crop: str) -> NDArray[np.bool_]:
+    """The mask of the oracle fit region ``eval``: the crop and the valid exact depth."""
+    from rsd.metrics import valid_mask
+
+    return valid_mask(np.asarray(drive.read_depth(index), np.float32), crop=crop)
 
 
 def label_file(method: str, space: str, region: str) -> str:
@@ -348,12 +350,9 @@ def calibrate_frame(ctx: StageContext) -> Rows:
         metrics += score_regions(_oracle(relative, truth), gts, regions, identity=oracle, params=p)
     keep = {tuple(k) for k in p["keep"]}
     previews = {tuple(k) for k in p["previews"]}
-    eval_region = None  # the oracle fit region: crop and valid exact depth
+    eval_region = None
     if any(region == "eval" for _, _, region, _ in p["fits"]):
-        from rsd.metrics import valid_mask
-
-        exact = np.asarray(drive.read_depth(p["index"]), np.float32)
-        eval_region = valid_mask(exact, crop=p["crop"])
+        eval_region = _eval_region(drive, p["index"], p["crop"])
     from rsd.calib import FrameCalibrator
 
     # The frame's maps checked once; each fit region's pixels, each support and its points

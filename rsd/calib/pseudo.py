@@ -321,7 +321,7 @@ class FrameCalibrator:
         self._base_valid: NDArray[np.bool_] | None = None
         self._valid: dict[tuple[str, float], tuple[NDArray[np.bool_], int]] = {}
         self._support: dict[tuple[Any, ...], tuple[NDArray[np.bool_], int, Any, Any]] = {}
-        self._targets: dict[tuple[Any, ...], NDArray[np.floating]] = {}
+        self._targets: dict[tuple[Any, ...], NDArray[np.floating]] = {}  # by support key + space
 
     def _region(self, fit_region: str) -> NDArray[np.bool_] | None:
         if self._region_arg is None or fit_region != "eval":
@@ -354,9 +354,15 @@ class FrameCalibrator:
         return mask, n_valid, bool(self._base_valid.any())
 
     def _points(
-        self, fit_region: str, metric_cap: float, support_name: str, low: float, high: float
+        self,
+        fit_region: str,
+        metric_cap: float,
+        support_name: str,
+        low: float,
+        high: float,
+        space: str,
     ) -> tuple[NDArray[np.bool_], int, Any, Any]:
-        """``(support mask, its count, relative values, metric depths)`` at the support pixels."""
+        """``(support mask, its count, relative values, targets in space)`` at the support pixels."""
         key = (fit_region, metric_cap, support_name, low, high)
         if key not in self._support:
             valid_mask, _, _ = self._valid_pixels(fit_region, metric_cap)
@@ -370,7 +376,10 @@ class FrameCalibrator:
                 index = np.flatnonzero(support)
                 x, target = self.relative.ravel().take(index), self.metric.ravel().take(index)
             self._support[key] = (_read_only(support), n_support, _read_only(x), _read_only(target))
-        return self._support[key]
+        support, n_support, x, target = self._support[key]
+        if (*key, space) not in self._targets:
+            self._targets[(*key, space)] = _read_only(SPACES[space].to_target(target))
+        return support, n_support, x, self._targets[(*key, space)]
 
     def calibrate(
         self, options: CalibrationOptions | None = None, **overrides: Any
@@ -406,13 +415,9 @@ class FrameCalibrator:
         t0 = time.perf_counter()
         valid_mask, n_valid, any_valid = self._valid_pixels(fit_region, metric_cap)
         assert meth.support is not None
-        support, n_support, x, target = self._points(
-            fit_region, metric_cap, meth.support, low, high
+        support, n_support, x, y = self._points(
+            fit_region, metric_cap, meth.support, low, high, space
         )
-        y_key = (fit_region, metric_cap, meth.support, low, high, space)
-        if y_key not in self._targets:
-            self._targets[y_key] = _read_only(fit_space.to_target(target))
-        y = self._targets[y_key]
         t1 = time.perf_counter()
         if n_support == 0:
             if n_valid:

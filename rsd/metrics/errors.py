@@ -89,21 +89,15 @@ class PixelErrors:
         if n == 0:
             return _empty_result()
         log_err = self.log
-        mean_log = float(log_err.mean())
-        mean_sq_log = float(np.dot(log_err, log_err) / n)
-        return {
+        means = {
             "d1": float(np.count_nonzero(self.ratio < 1.25) / n),
             "d2": float(np.count_nonzero(self.ratio < 1.25**2) / n),
             "d3": float(np.count_nonzero(self.ratio < 1.25**3) / n),
-            "abs_rel": float(np.mean(self.abs_rel)),
-            "sq_rel": float(np.mean(self.sq_rel)),
-            "rmse": math.sqrt(float(self.sq.mean())),
-            "rmse_log": math.sqrt(mean_sq_log),
-            "log10": float(np.abs(log_err).mean()) / _LN10,
-            # max(0, .) guards against a tiny negative variance from rounding when all e_i are equal.
-            "silog": 100.0 * math.sqrt(max(mean_sq_log - mean_log * mean_log, 0.0)),
-            "n_valid": int(n),
-        }
+            "abs_rel": float(np.mean(self.abs_rel)), "sq_rel": float(np.mean(self.sq_rel)),
+            "sq": float(self.sq.mean()), "log": float(log_err.mean()),
+            "log_sq": float(np.dot(log_err, log_err) / n), "log_abs": float(np.abs(log_err).mean()),
+        }  # fmt: skip
+        return _from_means(means, METRIC_KEYS, n)
 
     def by_label(
         self,
@@ -148,14 +142,12 @@ class PixelErrors:
                     out.append(_empty_result())
                     continue
                 m = {name: float(t[k]) / count for name, t in sums.items()}
-                values = {key: _FROM_MEANS[key](m) for key in METRIC_KEYS if key in wanted}
-                values["n_valid"] = count
-                out.append(values)
+                out.append(_from_means(m, [key for key in METRIC_KEYS if key in wanted], count))
             families.append(out)
         return families
 
 
-#: The per-region means each metric is made of (:meth:`PixelErrors.by_label`), and how.
+#: The means of per-pixel terms each metric is made of, and how (:func:`_from_means`).
 _SUMS_OF: dict[str, tuple[str, ...]] = {
     "d1": ("d1",), "d2": ("d2",), "d3": ("d3",), "abs_rel": ("abs_rel",), "sq_rel": ("sq_rel",),
     "rmse": ("sq",), "rmse_log": ("log_sq",), "log10": ("log_abs",), "silog": ("log_sq", "log"),
@@ -165,8 +157,16 @@ _FROM_MEANS: dict[str, Callable[[dict[str, float]], float]] = {
     "abs_rel": lambda m: m["abs_rel"], "sq_rel": lambda m: m["sq_rel"],
     "rmse": lambda m: math.sqrt(m["sq"]), "rmse_log": lambda m: math.sqrt(m["log_sq"]),
     "log10": lambda m: m["log_abs"] / _LN10,
+    # max(0, .) guards against a tiny negative variance from rounding when all e_i are equal.
     "silog": lambda m: 100.0 * math.sqrt(max(m["log_sq"] - m["log"] * m["log"], 0.0)),
 }  # fmt: skip
+
+
+def _from_means(means: dict[str, float], keys: Sequence[str], n: int) -> dict[str, float | int]:
+    """The metrics ``keys`` from the means of their terms (:data:`_SUMS_OF`), with ``n_valid``."""
+    out: dict[str, float | int] = {key: _FROM_MEANS[key](means) for key in keys}
+    out["n_valid"] = int(n)
+    return out
 
 
 def region_index(labels: NDArray[np.integer], n_regions: int) -> NDArray[np.int64]:

@@ -185,7 +185,7 @@ def compute(
             stacklevel=2,
         )
         return _empty_result()
-    return _metrics_of(p, g)
+    return PixelErrors.of(p, g).metrics()
 
 
 def _empty_message(crop: str, min_depth: float, max_depth: float, masked: bool) -> str:
@@ -193,11 +193,6 @@ def _empty_message(crop: str, min_depth: float, max_depth: float, masked: bool) 
         f"no valid ground-truth pixel (crop={crop!r}, {min_depth:g} < gt < {max_depth:g}"
         f"{', extra mask' if masked else ''}); metrics are NaN"
     )
-
-
-def _metrics_of(p: NDArray[np.float64], g: NDArray[np.float64]) -> dict[str, float | int]:
-    """:func:`compute`'s values of the clipped float64 pairs ``(p, g)`` (at least one)."""
-    return PixelErrors.of(p, g).metrics()
 
 
 def compute_by_label(

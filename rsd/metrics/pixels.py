@@ -115,7 +115,10 @@ def valid_pixels(
 
 def pixel_errors(pred: ArrayLike, pixels: ValidPixels) -> PixelErrors:
     """The per-pixel error terms of ``pred`` on ``pixels`` (clipped as :func:`compute_at` clips)."""
-    pred_arr = check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu")
+    return _errors(check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu"), pixels)
+
+
+def _errors(pred_arr: NDArray[np.generic], pixels: ValidPixels) -> PixelErrors:
     p = np.ravel(pred_arr).take(pixels.index).astype(np.float64)
     _check_finite_and_clip(p, pixels.min_depth, pixels.max_depth)
     return PixelErrors.of(p, pixels.gt)
@@ -132,7 +135,7 @@ def compute_at(pred: ArrayLike, pixels: ValidPixels) -> dict[str, float | int]:
     pred_arr = check_array(pred, name="pred", shape=pixels.shape, dtype_kind="fiu")
     if pixels.index.size == 0:
         return _warn_empty(pixels)
-    return pixel_errors(pred_arr, pixels).metrics()
+    return _errors(pred_arr, pixels).metrics()
 
 
 def compute_within(errors: PixelErrors, pixels: ValidPixels) -> dict[str, float | int]:
