@@ -8,8 +8,9 @@ registry, are in :mod:`rsd.calib.estimators`.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -92,60 +93,46 @@ def _consensus(
     name: str,
     loss: str,
     local: bool,
+    shared: dict[Any, Any] | None = None,
 ) -> ScaleShift:
+    """The consensus family's fit: hypotheses, preemptive selection, least-squares refit, and
+    (``local``) LO-RANSAC's rounds.
+
+    ``shared``: a dict owned by the caller for fits of the *same points* with generators of the
+    *same starting state* (a :class:`~rsd.calib.pseudo.FrameCalibrator` keeps one per support,
+    space and seed). The hypotheses drawn, and everything up to the refit for a given loss, are
+    kept there for the next fit, which then skips them: ``msac`` reuses ``ransac``'s hypotheses,
+    and ``lo_ransac`` (the same loss) ransac's whole selection and refit. Each is what the fit
+    would compute itself, so the result is the same to the bit.
+    """
     n = x.shape[0]
     if n < cfg.sample_size:
         return ScaleShift.failure(
             f"fewer points ({n}) than sample_size ({cfg.sample_size})", estimator=name, n_points=n
         )
-    hyp = draw_hypotheses(x, y, iterations=cfg.iterations, sample_size=cfg.sample_size, rng=rng)
-    x32, y32 = _f32(x), _f32(y)
-    design = _design(x32, y32)
-    chosen = select_hypothesis(
-        hyp,
-        x32,
-        y32,
-        threshold=cfg.threshold,
-        loss=loss,
-        rng=rng,
-        schedule=cfg.schedule,
-        design=design,
-    )
-    if chosen is None:
-        return ScaleShift.failure(
-            "every sample has constant x: the scale is undetermined", estimator=name, n_points=n
-        )
-    index, _ = chosen
-    scale, shift = float(hyp.scale[index]), float(hyp.shift[index])
-    inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
-    consensus = int(np.count_nonzero(inliers))
-    if consensus < 2:
-        return ScaleShift.failure(
-            f"no hypothesis has 2 or more inliers at threshold {cfg.threshold:g}",
-            estimator=name,
-            n_points=n,
-        )
-    # Final least-squares refit on the consensus set (the paper's last step). A consensus set
-    # with constant x cannot be refitted; the hypothesis itself is then returned.
-    members = np.flatnonzero(inliers)  # one mask scan for both gathers
-    refit = lsq_fit(x.take(members), y.take(members))
+    core_key = ("core", loss, cfg.iterations, cfg.sample_size, cfg.threshold, cfg.schedule)
+    core = shared.get(core_key) if shared is not None else None
+    if core is None:
+        core = _consensus_core(x, y, cfg, rng, loss=loss, shared=shared)
+        if shared is not None:
+            shared[core_key] = core
+    if isinstance(core, str):
+        return ScaleShift.failure(core, estimator=name, n_points=n)
+    index, scale, shift, inliers, consensus, refitted, (x32, y32) = core
     rounds = 0
-    if refit is not None:
-        scale, shift = refit
-        inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
-        if local:
-            # Local optimisation: refit on the current inliers while the consensus grows.
-            best = int(np.count_nonzero(inliers))
-            while rounds < cfg.local_iterations:
-                step = lsq_fit(np.compress(inliers, x), np.compress(inliers, y))
-                if step is None:
-                    break
-                step_inliers = count_inliers(step[0], step[1], x32, y32, cfg.threshold)
-                size = int(np.count_nonzero(step_inliers))
-                rounds += 1
-                if size <= best:
-                    break
-                scale, shift, inliers, best = step[0], step[1], step_inliers, size
+    if refitted and local:
+        # Local optimisation: refit on the current inliers while the consensus grows.
+        best = int(np.count_nonzero(inliers))
+        while rounds < cfg.local_iterations:
+            step = lsq_fit(np.compress(inliers, x), np.compress(inliers, y))
+            if step is None:
+                break
+            step_inliers = count_inliers(step[0], step[1], x32, y32, cfg.threshold)
+            size = int(np.count_nonzero(step_inliers))
+            rounds += 1
+            if size <= best:
+                break
+            scale, shift, inliers, best = step[0], step[1], step_inliers, size
     extra = {"local_rounds": rounds} if local else {}
     return ScaleShift(
         scale,
@@ -160,22 +147,89 @@ def _consensus(
     )
 
 
+def _consensus_core(
+    x: NDArray[np.floating],
+    y: NDArray[np.floating],
+    cfg: FitConfig,
+    rng: np.random.Generator,
+    *,
+    loss: str,
+    shared: dict[Any, Any] | None,
+) -> tuple[Any, ...] | str:
+    """Hypotheses, selection and refit: ``(hypothesis, scale, shift, inliers, consensus of the
+    hypothesis, whether refitted, (x32, y32))``, or the failure's reason."""
+    draw_key = ("draw", cfg.iterations, cfg.sample_size)
+    drawn = shared.get(draw_key) if shared is not None else None
+    if drawn is None:
+        hyp = draw_hypotheses(x, y, iterations=cfg.iterations, sample_size=cfg.sample_size, rng=rng)
+        x32, y32 = _f32(x), _f32(y)
+        drawn = (hyp, None, x32, y32, _design(x32, y32))
+        if shared is not None:
+            drawn = (hyp, copy.deepcopy(rng.bit_generator.state), *drawn[2:])
+            shared[draw_key] = drawn
+    else:  # the generator as the draw left it
+        rng.bit_generator.state = copy.deepcopy(drawn[1])
+    hyp, _, x32, y32, design = drawn
+    chosen = select_hypothesis(
+        hyp,
+        x32,
+        y32,
+        threshold=cfg.threshold,
+        loss=loss,
+        rng=rng,
+        schedule=cfg.schedule,
+        design=design,
+    )
+    if chosen is None:
+        return "every sample has constant x: the scale is undetermined"
+    index, _ = chosen
+    scale, shift = float(hyp.scale[index]), float(hyp.shift[index])
+    inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
+    consensus = int(np.count_nonzero(inliers))
+    if consensus < 2:
+        return f"no hypothesis has 2 or more inliers at threshold {cfg.threshold:g}"
+    # Final least-squares refit on the consensus set (the paper's last step). A consensus set
+    # with constant x cannot be refitted; the hypothesis itself is then returned.
+    members = np.flatnonzero(inliers)  # one mask scan for both gathers
+    refit = lsq_fit(x.take(members), y.take(members))
+    if refit is not None:
+        scale, shift = refit
+        inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
+    inliers.flags.writeable = False  # shared by the results of every fit that reuses it
+    return index, scale, shift, inliers, consensus, refit is not None, (x32, y32)
+
+
 def _fit_ransac(
-    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+    x: NDArray[np.floating],
+    y: NDArray[np.floating],
+    cfg: FitConfig,
+    rng: np.random.Generator,
+    *,
+    shared: dict[Any, Any] | None = None,
 ) -> ScaleShift:
-    return _consensus(x, y, cfg, rng, name="ransac", loss="ransac", local=False)
+    return _consensus(x, y, cfg, rng, name="ransac", loss="ransac", local=False, shared=shared)
 
 
 def _fit_msac(
-    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+    x: NDArray[np.floating],
+    y: NDArray[np.floating],
+    cfg: FitConfig,
+    rng: np.random.Generator,
+    *,
+    shared: dict[Any, Any] | None = None,
 ) -> ScaleShift:
-    return _consensus(x, y, cfg, rng, name="msac", loss="msac", local=False)
+    return _consensus(x, y, cfg, rng, name="msac", loss="msac", local=False, shared=shared)
 
 
 def _fit_lo_ransac(
-    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
+    x: NDArray[np.floating],
+    y: NDArray[np.floating],
+    cfg: FitConfig,
+    rng: np.random.Generator,
+    *,
+    shared: dict[Any, Any] | None = None,
 ) -> ScaleShift:
-    return _consensus(x, y, cfg, rng, name="lo_ransac", loss="ransac", local=True)
+    return _consensus(x, y, cfg, rng, name="lo_ransac", loss="ransac", local=True, shared=shared)
 
 
 # --------------------------------------------------------------------------- M-estimator

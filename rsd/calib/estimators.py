@@ -242,9 +242,18 @@ def _fit_checked(
     estimator: str,
     cfg: FitConfig,
     rng: np.random.Generator,
+    *,
+    shared: dict[Any, Any] | None = None,
 ) -> ScaleShift:
-    """Fit with already validated, finite, 1-D float inputs (the core used by ``calibrate``)."""
-    return ESTIMATORS[estimator].fit(x, y, cfg, rng)
+    """Fit with already validated, finite, 1-D float inputs (the core used by ``calibrate``).
+
+    ``shared``: see :func:`rsd.calib._fits._consensus` (consensus estimators only; the others
+    ignore it).
+    """
+    est = ESTIMATORS[estimator]
+    if est.consensus and shared is not None:
+        return est.fit(x, y, cfg, rng, shared=shared)  # type: ignore[call-arg]
+    return est.fit(x, y, cfg, rng)
 
 
 def fit_scale_shift(

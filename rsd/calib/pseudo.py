@@ -287,7 +287,9 @@ class FrameCalibrator:
     is :func:`calibrate` (same arguments, same result to the bit), and the parts every fit of the
     frame shares are computed once: the input checks and conversions, the non-finite pixels, each
     fit region's valid pixels, each support (the p10/p90 percentiles of the metric teacher over
-    the region) with its gathered points, and their targets in each fit space. A benchmark's
+    the region) with its gathered points, their targets in each fit space, and what consensus
+    fits of the same points and seed have in common (``msac`` reuses ``ransac``'s hypotheses,
+    ``lo_ransac`` its selection and refit; see :func:`rsd.calib._fits._consensus`). A benchmark's
     fused task fits tens of methods × spaces on one frame through one of these; the shared arrays
     are read-only. A support's time is counted in the ``support`` timing of the first fit that
     needed it (0 for the others).
@@ -322,6 +324,8 @@ class FrameCalibrator:
         self._valid: dict[tuple[str, float], tuple[NDArray[np.bool_], int]] = {}
         self._support: dict[tuple[Any, ...], tuple[NDArray[np.bool_], int, Any, Any]] = {}
         self._targets: dict[tuple[Any, ...], NDArray[np.floating]] = {}  # by support key + space
+        # By support key + space + seed: what consensus fits of the same points share
+        self._shared: dict[tuple[Any, ...], dict[Any, Any]] = {}
 
     def _region(self, fit_region: str) -> NDArray[np.bool_] | None:
         if self._region_arg is None or fit_region != "eval":
@@ -430,7 +434,11 @@ class FrameCalibrator:
                 )
             fit = ScaleShift.failure(reason, estimator=meth.estimator, n_points=0)
         else:
-            fit = _fit_checked(x, y, meth.estimator, cfg, rng)
+            shared = None
+            if not isinstance(opts.seed, np.random.Generator):  # an int seed: a known start
+                points = (fit_region, metric_cap, meth.support, low, high, space, opts.seed)
+                shared = self._shared.setdefault(points, {})
+            fit = _fit_checked(x, y, meth.estimator, cfg, rng, shared=shared)
         t2 = time.perf_counter()
 
         if not fit:

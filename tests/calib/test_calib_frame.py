@@ -68,3 +68,62 @@ def test_bad_inputs_are_refused_by_the_constructor_as_calibrate_refuses_them() -
     frame = FrameCalibrator(f.metric, f.relative)
     with pytest.raises(Exception, match="region"):
         frame.calibrate(method="masked_mse", fit_region="eval")
+
+
+def _fit_fields(r):  # type: ignore[no-untyped-def]
+    f = r.fit
+    inl = None if f.inliers is None else f.inliers.tobytes()
+    return (f.scale, f.shift, inl, f.consensus, f.hypothesis, f.iterations, f.extra, f.n_points)
+
+
+@pytest.mark.parametrize(
+    "order",
+    [
+        ("ransac", "msac", "lo_ransac"),
+        ("lo_ransac", "msac", "ransac"),
+        ("msac", "lo_ransac", "ransac"),
+    ],
+)
+def test_consensus_fits_sharing_hypotheses_equal_their_own_fits_in_any_order(order) -> None:  # type: ignore[no-untyped-def]
+    f = make_calibration_frame(height=60, width=200, seed=5)
+    frame = FrameCalibrator(f.metric, f.relative)
+    for threshold in (0.1, 0.01, 0.002):  # a different threshold shares the draws only
+        for prefix in ("", "masked_"):
+            for space in ("disparity", "depth"):
+                for method in order:
+                    opts = {"method": prefix + method, "space": space, "seed": 11,
+                            "iterations": 80, "sample_size": 12, "threshold": threshold}  # fmt: skip
+                    alone = calibrate(f.metric, f.relative, **opts)
+                    shared = frame.calibrate(**opts)
+                    _same(shared, alone)
+                    assert _fit_fields(shared) == _fit_fields(alone)
+
+
+def test_consensus_fits_of_one_support_draw_their_hypotheses_once(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from rsd.calib import _fits
+
+    calls = {"draw": 0, "select": 0}
+    draw, select = _fits.draw_hypotheses, _fits.select_hypothesis
+
+    def counting_draw(*a, **k):  # type: ignore[no-untyped-def]
+        calls["draw"] += 1
+        return draw(*a, **k)
+
+    def counting_select(*a, **k):  # type: ignore[no-untyped-def]
+        calls["select"] += 1
+        return select(*a, **k)
+
+    monkeypatch.setattr(_fits, "draw_hypotheses", counting_draw)
+    monkeypatch.setattr(_fits, "select_hypothesis", counting_select)
+    f = make_calibration_frame(height=40, width=120, seed=2)
+    frame = FrameCalibrator(f.metric, f.relative)
+    for method in ("masked_ransac", "masked_msac", "masked_lo_ransac"):
+        frame.calibrate(method=method, iterations=40, sample_size=8)
+    # lo_ransac reuses ransac's selection; msac its hypotheses with a selection of its own
+    assert calls == {"draw": 1, "select": 2}
+    frame.calibrate(method="masked_ransac", iterations=40, sample_size=8, seed=1)  # another seed
+    assert calls == {"draw": 2, "select": 3}
+    rng = np.random.default_rng(0)  # a generator: its state is the caller's, nothing is shared
+    frame.calibrate(method="masked_ransac", iterations=40, sample_size=8, seed=rng)
+    frame.calibrate(method="masked_lo_ransac", iterations=40, sample_size=8, seed=rng)
+    assert calls == {"draw": 4, "select": 5}
