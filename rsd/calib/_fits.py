@@ -329,7 +329,10 @@ def _fit_theil_sen(
     else:
         i = rng.integers(0, n, size=cfg.theil_sen_pairs)
         j = i + rng.integers(1, n, size=cfg.theil_sen_pairs)
-        np.subtract(j, n, out=j, where=j >= n)  # (i + k) % n, as 0 <= i + k < 2n
+        # (i + k) % n, as 0 < i + k < 2n: as unsigned, j - n wraps above j where j < n, so the
+        # smaller of j and j - n is the remainder (6x faster than a masked subtraction)
+        u = j.view(np.uint64)
+        j = np.minimum(u, np.subtract(u, np.uint64(n)), out=u).view(np.int64)
     slopes = _pair_slopes(xd, yd, i, j)
     if slopes is None:
         return ScaleShift.failure(

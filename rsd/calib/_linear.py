@@ -115,7 +115,11 @@ def weighted_lsq_fit(
     np.subtract(y, my, out=c, dtype=np.float64)
     np.multiply(w, b, out=a)  # w·(x - x̄)
     sxx = _sum(np.multiply(a, b, out=b))
-    if is_degenerate_spread(sxx, int(np.count_nonzero(w)), mx):
+    # Degenerate with the nonzero weights' count only if with all points' (the floor grows with
+    # the count): the pass that counts them is needed only then.
+    if is_degenerate_spread(sxx, x.shape[0], mx) and is_degenerate_spread(
+        sxx, int(np.count_nonzero(w)), mx
+    ):
         return None
     scale = _sum(np.multiply(a, c, out=c)) / sxx
     return scale, my - scale * mx

@@ -395,3 +395,26 @@ def test_theil_sen_of_constant_x_fails_as_before() -> None:
 
     fit = fit_scale_shift(np.full(500, 3.0), np.arange(500.0), estimator="theil_sen")
     assert not fit and "x is constant" in fit.reason
+
+
+def test_weighted_lsq_degeneracy_is_judged_on_the_points_with_weight() -> None:
+    """x constant to rounding among the weighted points: the floor is that of the nonzero
+    weights' count (the fit skips counting them when even all points' floor is exceeded)."""
+    from rsd.calib._linear import _sum, is_degenerate_spread, weighted_lsq_fit
+
+    rng = np.random.default_rng(3)
+    decided = {True: 0, False: 0}
+    for trial in range(400):
+        n = int(rng.integers(2, 3000))
+        x = np.full(n, 1e3) * (1 + rng.standard_normal(n) * 10.0 ** rng.uniform(-17, -12))
+        y = rng.standard_normal(n)
+        w = np.where(rng.random(n) < rng.uniform(0.0, 1.0), 0.0, rng.random(n))
+        if not w.any():
+            w[0] = 1.0
+        wsum = float(w.sum())
+        mx = _sum(w * x) / wsum
+        sxx = _sum((w * (x - mx)) * (x - mx))
+        degenerate = bool(is_degenerate_spread(sxx, int(np.count_nonzero(w)), mx))
+        decided[degenerate] += 1
+        assert (weighted_lsq_fit(x, y, w) is None) == degenerate, trial
+    assert min(decided.values()) > 20  # both outcomes were tested
