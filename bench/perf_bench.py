@@ -12,6 +12,8 @@ Each run is its own ``rsd bench run`` process (imports and worker start-up count
 * the same quick/outlier-sweep runs with the **previous runner**, from a git worktree of
   ``--baseline`` (default: the commit before the fused runner), so every ratio compares runs on
   the same machine under the same load;
+* the machine's speed: a fixed workload that is not rsd's (``bench/_speed_reference.py``), timed
+  before and after the runs, as a ratio to its time on 2026-12-13, when the targets were written;
 * the cost model: each suite's estimate (``rsd bench list --count``'s) *before* the runs, from this
   machine's earlier measurements, beside the measured wall time; and ``standard``'s estimate after
   the runs, calibrated by them (``standard`` itself is not run: it is estimated, and says so).
@@ -41,6 +43,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import _speed_reference as speed_reference
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -270,6 +274,7 @@ def main() -> int:
     runs = out["runs"]
     suites = ["quick"] + ([] if args.skip_sweep else ["outlier-sweep"])
     out["estimate_before_s"] = _estimates(suites)
+    speed_before = speed_reference.measure()
 
     def both(tag: str, suite: str) -> None:
         """The fused runner's cold and warm runs of ``suite``, then the previous runner's."""
@@ -293,6 +298,13 @@ def main() -> int:
     x2 = doubled_suite(work)
     runs["quick_x2_cold"] = run_bench(x2, work / "x2", workers=2)
     out["load_after"] = load_average()
+    speed_after = speed_reference.measure()
+    slower = (speed_before["slower_than_at_filing"] + speed_after["slower_than_at_filing"]) / 2
+    out["speed_reference"] = {
+        "before": speed_before,
+        "after": speed_after,
+        "slower_than_at_filing": slower,
+    }
     out["peak_rss_mib"] = {
         "quick": runs["quick_cold"]["peak_rss_mib"],
         "quick_x2": runs["quick_x2_cold"]["peak_rss_mib"],
@@ -355,6 +367,18 @@ def main() -> int:
         f"standard (not run): estimated {out['standard_estimate_s'] / 60:.0f} min from the measured rates"
     )
     print(f"{load} (higher than the CPU count = other work shared the machine)")
+    at_that_speed = ", ".join(
+        f"{t['target'].split(' (')[0]} ~{t['value'] / slower:.1f} {t['unit']}"
+        for t in targets
+        if t["unit"] in ("s", "min")
+    )
+    print(
+        "machine speed (scikit-learn's RANSAC, bench/_speed_reference.py): "
+        f"{speed_before['median_ms']:.0f} ms before the runs, {speed_after['median_ms']:.0f} ms after, "
+        f"{slower:.2f}x its {speed_reference.AT_FILING_MS:.0f} ms of {speed_reference.AT_FILING}; "
+        f"at that day's speed: {at_that_speed}"
+        " (approximate: one reference workload; the targets above are judged as measured)"
+    )
     args.json.write_text(json.dumps(out, indent=1, default=str))
     print(f"wrote {args.json}")
     if args.keep is None:

@@ -37,14 +37,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _speed_reference import ITERATIONS, SAMPLE_SIZE, THRESHOLD, sklearn_ransac  # noqa: E402
+
 from rsd.calib import calibrate, fit_scale_shift, select_support  # noqa: E402
 from rsd.calib._hypotheses import DEFAULT_SCHEDULE, draw_hypotheses  # noqa: E402
 from rsd.provenance import load_average  # noqa: E402
 from rsd.testing import make_calibration_frame  # noqa: E402
 
-ITERATIONS = 1000
-SAMPLE_SIZE = 50
-THRESHOLD = 0.1
 TARGET_MS = {"masked_ransac": 10.0, "ransac": 40.0, "mse": 3.0}
 TARGET_SPEEDUP = 150.0
 TARGET_CONSENSUS = 0.995
@@ -160,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "perf_calib.json")
     args = parser.parse_args(argv)
 
-    from sklearn.linear_model import LinearRegression, RANSACRegressor
+    from sklearn.linear_model import LinearRegression
 
     meta = _metadata()
     frame = make_calibration_frame(seed=args.seed)
@@ -186,16 +185,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         fit = fit_scale_shift(x, y, estimator=estimator, seed=args.seed)
         if estimator == "ransac":
-            sk = RANSACRegressor(
-                estimator=LinearRegression(),
-                min_samples=SAMPLE_SIZE,
-                residual_threshold=THRESHOLD,
-                max_trials=ITERATIONS,
-                stop_n_inliers=np.inf,
-                stop_score=np.inf,
-                stop_probability=1.0,
-                random_state=args.seed,
-            )
+            sk = sklearn_ransac(args.seed)
         else:
             sk = LinearRegression()
         xs = x.reshape(-1, 1)
