@@ -229,6 +229,8 @@ class _Planner:
         return kp.metric[f.name], kp.relative[f.name]
 
     def label(self, f: KittiFrame, shape: list[int], method: str, space: str) -> Task:
+        from rsd.calib import seed_family
+
         kp = self.kp
         if (f.name, method, space) not in kp.labels:
             metric, relative = self.teachers(f, shape)
@@ -236,7 +238,7 @@ class _Planner:
                 "frame_id": f.name, "index": f.index, "method": method, "space": space,
                 "fit_region": kitti_fit_region(self.suite),
                 "outlier_model": "none", "outlier_rate": 0.0, "calib": dict(self.suite.calibration.params),
-                "seed": derive_seed(self.suite.seed, "calib", f.name, method, space), "preview": False,
+                "seed": derive_seed(self.suite.seed, "calib", f.name, seed_family(method), space), "preview": False,
             }  # fmt: skip
             kp.labels[(f.name, method, space)] = self.plan.add(
                 _task("pseudo_labels", f"{f.name} {method} {space}", "rsd.bench.stages:make_pseudo_label", params,

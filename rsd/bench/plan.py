@@ -293,8 +293,13 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
                 {**base, "prediction": plan.metric[fid].key},
             )
         )
-        # The same calibration seed at every setting of a frame: a sweep varies the outliers only.
-        seeds = {ms: derive_seed(suite.seed, "calib", fid, *ms) for ms in pairs}
+        from rsd.calib import seed_family
+
+        # The same calibration seed at every setting of a frame: a sweep varies the outliers only;
+        # and one seed for the consensus methods of a support (rsd.calib.seed_family).
+        seeds = {
+            (m, sp): derive_seed(suite.seed, "calib", fid, seed_family(m), sp) for m, sp in pairs
+        }
         fit_list = [[m, sp, r, seeds[(m, sp)]] for m, sp, r in fits]
         # One relative map per frame and setting, same seed at every setting; every fit space
         # interprets the same map.

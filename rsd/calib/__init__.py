@@ -24,7 +24,7 @@ from rsd.calib._warnings import (
     NonFiniteInputWarning,
 )
 from rsd.calib.estimators import ESTIMATORS, Estimator, FitConfig, fit_scale_shift
-from rsd.calib.methods import METHODS, Method
+from rsd.calib.methods import METHODS, Method, seed_family
 from rsd.calib.options import CalibrationOptions
 from rsd.calib.pseudo import CalibrationResult, FrameCalibrator, calibrate, pseudo_label
 from rsd.calib.regions import DEFAULT_FIT_REGION, FIT_REGIONS, FitRegion, fit_region_mask
@@ -60,5 +60,6 @@ __all__ = [
     "fit_scale_shift",
     "percentiles",
     "pseudo_label",
+    "seed_family",
     "select_support",
 ]

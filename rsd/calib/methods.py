@@ -32,7 +32,7 @@ from rsd.calib._registry import Registry
 from rsd.calib.estimators import ESTIMATORS
 from rsd.calib.support import SUPPORTS
 
-__all__ = ["METHODS", "Method"]
+__all__ = ["METHODS", "Method", "seed_family"]
 
 
 @dataclass(frozen=True)
@@ -72,3 +72,24 @@ METHODS.register("masked_ransac", Method("masked_ransac", "ransac", "percentile"
 for _est in ("msac", "lo_ransac", "huber", "theil_sen"):
     METHODS.register(_est, Method(_est, _est, "all"))
     METHODS.register(f"masked_{_est}", Method(f"masked_{_est}", _est, "percentile"))
+
+
+def seed_family(name: str) -> str:
+    """The method whose seed a benchmark gives a fit of method ``name``: for a consensus method
+    (``ransac``, ``msac``, ``lo_ransac`` and their ``masked_`` forms) the paper RANSAC of the same
+    support, for any other method ``name`` itself.
+
+    Consensus methods of one support then draw the same hypotheses on a frame (common random
+    numbers): ``msac`` and ``lo_ransac`` differ from ``ransac`` by their scoring and their local
+    rounds only, not by another draw, so their paired differences have less variance; and a
+    :class:`~rsd.calib.FrameCalibrator` computes the shared hypotheses, and ``lo_ransac``'s
+    starting fit, once.
+    """
+    method = METHODS[name]
+    if method.estimator is None or not ESTIMATORS[method.estimator].consensus:
+        return name
+    for other in METHODS.names():
+        m = METHODS[other]
+        if m.estimator == "ransac" and m.support == method.support:
+            return other
+    return name

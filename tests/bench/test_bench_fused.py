@@ -164,3 +164,32 @@ def test_fused_rows_equal_the_unfused_path(
                 (p["frame_id"], p["outlier_model"], p["outlier_rate"]),
             )[0][0]
             assert stored == _metric_rows(p)
+
+
+def test_consensus_methods_of_a_support_share_a_seed_and_the_others_keep_their_own(
+    tiny_suite: Suite,
+) -> None:
+    """Common random numbers: msac and lo_ransac draw ransac's hypotheses (per support, space and
+    frame); every other method, space and frame has a seed of its own, the same at every setting."""
+    from rsd.calib import METHODS, seed_family
+
+    assert seed_family("msac") == seed_family("lo_ransac") == "ransac"
+    assert seed_family("masked_msac") == seed_family("masked_lo_ransac") == "masked_ransac"
+    assert {seed_family(m) for m in ("baseline", "mse", "huber", "masked_theil_sen")} == {
+        "baseline", "mse", "huber", "masked_theil_sen"
+    }  # fmt: skip
+    data = tiny_suite.to_dict()
+    data["calibration"]["methods"] = list(METHODS.names())
+    data["calibration"]["spaces"] = ["disparity", "depth"]
+    plan = build_plan(suite_from_dict(data, source="tiny, every method"))
+    fused = [t for t in plan.tasks if t.stage == "pseudo_labels" and "fits" in t.params]
+    by_frame: dict[str, dict[tuple[str, str], int]] = {}
+    for task in fused:
+        seeds = {(m, sp): seed for m, sp, _, seed in task.params["fits"]}
+        assert by_frame.setdefault(task.params["frame_id"], seeds) == seeds  # every setting
+    for seeds in by_frame.values():
+        for (method, space), seed in seeds.items():
+            assert seed == seeds[(seed_family(method), space)]
+        families = {(seed_family(m), sp) for m, sp in seeds}
+        assert len({seeds[f] for f in families}) == len(families)  # otherwise all distinct
+    assert len({tuple(sorted(s.values())) for s in by_frame.values()}) == len(by_frame)
