@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,7 +118,9 @@ def _consensus(
             shared[core_key] = core
     if isinstance(core, str):
         return ScaleShift.failure(core, estimator=name, n_points=n)
-    index, scale, shift, inliers, consensus, refitted, (x32, y32) = core
+    index, scale, shift, inliers, consensus, refitted, x32, y32 = core
+    if shared is not None:  # the mask stays the shared core's: each result gets its own
+        inliers = inliers.copy()
     rounds = 0
     if refitted and local:
         # Local optimisation: refit on the current inliers while the consensus grows.
@@ -155,9 +157,8 @@ def _consensus_core(
     *,
     loss: str,
     shared: dict[Any, Any] | None,
-) -> tuple[Any, ...] | str:
-    """Hypotheses, selection and refit: ``(hypothesis, scale, shift, inliers, consensus of the
-    hypothesis, whether refitted, (x32, y32))``, or the failure's reason."""
+) -> _Core | str:
+    """Hypotheses, selection and refit (a :class:`_Core`), or the failure's reason."""
     draw_key = ("draw", cfg.iterations, cfg.sample_size)
     drawn = shared.get(draw_key) if shared is not None else None
     if drawn is None:
@@ -195,8 +196,20 @@ def _consensus_core(
     if refit is not None:
         scale, shift = refit
         inliers = count_inliers(scale, shift, x32, y32, cfg.threshold)
-    inliers.flags.writeable = False  # shared by the results of every fit that reuses it
-    return index, scale, shift, inliers, consensus, refit is not None, (x32, y32)
+    return _Core(index, scale, shift, inliers, consensus, refit is not None, x32, y32)
+
+
+class _Core(NamedTuple):
+    """What the consensus fits of one support, seed and loss share (:func:`_consensus_core`)."""
+
+    hypothesis: int
+    scale: float
+    shift: float
+    inliers: NDArray[np.bool_]  # at (scale, shift)
+    consensus: int  # inliers of the chosen hypothesis itself
+    refitted: bool
+    x32: NDArray[np.float32]
+    y32: NDArray[np.float32]
 
 
 def _fit_ransac(

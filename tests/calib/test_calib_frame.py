@@ -127,3 +127,18 @@ def test_consensus_fits_of_one_support_draw_their_hypotheses_once(monkeypatch) -
     frame.calibrate(method="masked_ransac", iterations=40, sample_size=8, seed=rng)
     frame.calibrate(method="masked_lo_ransac", iterations=40, sample_size=8, seed=rng)
     assert calls == {"draw": 4, "select": 5}
+
+
+def test_every_result_owns_its_inlier_mask_when_consensus_fits_share_their_work() -> None:
+    f = make_calibration_frame(height=40, width=120, seed=4)
+    opts = {"iterations": 40, "sample_size": 8}
+    frame = FrameCalibrator(f.metric, f.relative)
+    first = frame.calibrate(method="masked_ransac", **opts)
+    want = first.fit.inliers.copy()
+    first.fit.inliers[:] = False  # a caller may change its result's mask...
+    again = frame.calibrate(method="masked_ransac", **opts)
+    lo = frame.calibrate(method="masked_lo_ransac", **opts)
+    np.testing.assert_array_equal(again.fit.inliers, want)  # ...without changing the next fit's
+    assert again.fit.inliers.flags.writeable and lo.fit.inliers.flags.writeable
+    alone = calibrate(f.metric, f.relative, method="masked_lo_ransac", **opts)
+    np.testing.assert_array_equal(lo.fit.inliers, alone.fit.inliers)
