@@ -267,6 +267,9 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
         {(m, sp) for m, sp, _ in fits},
         key=lambda ms: (suite.calibration.methods.index(ms[0]), ms[1]),
     )
+    from rsd.calib import seed_family
+
+    family = {m: seed_family(m) for m, _ in pairs}
     for f in frames:
         fid = f.frame_id
         render = plan.renders[(f.recipe, f.seed)]
@@ -293,13 +296,9 @@ def build_plan(suite: Suite, *, kitti_root: str | Path | None = None) -> Plan:
                 {**base, "prediction": plan.metric[fid].key},
             )
         )
-        from rsd.calib import seed_family
-
         # The same calibration seed at every setting of a frame: a sweep varies the outliers only;
         # and one seed for the consensus methods of a support (rsd.calib.seed_family).
-        seeds = {
-            (m, sp): derive_seed(suite.seed, "calib", fid, seed_family(m), sp) for m, sp in pairs
-        }
+        seeds = {(m, sp): derive_seed(suite.seed, "calib", fid, family[m], sp) for m, sp in pairs}
         fit_list = [[m, sp, r, seeds[(m, sp)]] for m, sp, r in fits]
         # One relative map per frame and setting, same seed at every setting; every fit space
         # interprets the same map.

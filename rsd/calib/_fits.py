@@ -8,7 +8,6 @@ registry, are in :mod:`rsd.calib.estimators`.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -164,12 +163,12 @@ def _consensus_core(
     if drawn is None:
         hyp = draw_hypotheses(x, y, iterations=cfg.iterations, sample_size=cfg.sample_size, rng=rng)
         x32, y32 = _f32(x), _f32(y)
-        drawn = (hyp, None, x32, y32, _design(x32, y32))
+        # the generator's state as the draw left it (a fresh dict of ints, not a view)
+        drawn = (hyp, rng.bit_generator.state, x32, y32, _design(x32, y32))
         if shared is not None:
-            drawn = (hyp, copy.deepcopy(rng.bit_generator.state), *drawn[2:])
             shared[draw_key] = drawn
-    else:  # the generator as the draw left it
-        rng.bit_generator.state = copy.deepcopy(drawn[1])
+    else:
+        rng.bit_generator.state = drawn[1]
     hyp, _, x32, y32, design = drawn
     chosen = select_hypothesis(
         hyp,

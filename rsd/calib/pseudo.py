@@ -358,16 +358,11 @@ class FrameCalibrator:
         return mask, n_valid, bool(self._base_valid.any())
 
     def _points(
-        self,
-        fit_region: str,
-        metric_cap: float,
-        support_name: str,
-        low: float,
-        high: float,
-        space: str,
+        self, key: tuple[str, float, str, float, float], space: str
     ) -> tuple[NDArray[np.bool_], int, Any, Any]:
-        """``(support mask, its count, relative values, targets in space)`` at the support pixels."""
-        key = (fit_region, metric_cap, support_name, low, high)
+        """``(support mask, its count, relative values, targets in space)`` at the support pixels
+        of ``key = (fit_region, metric_cap, support name, low, high)``."""
+        fit_region, metric_cap, support_name, low, high = key
         if key not in self._support:
             valid_mask, _, _ = self._valid_pixels(fit_region, metric_cap)
             support = SUPPORTS[support_name].select(self.metric, valid_mask, low, high)
@@ -419,9 +414,8 @@ class FrameCalibrator:
         t0 = time.perf_counter()
         valid_mask, n_valid, any_valid = self._valid_pixels(fit_region, metric_cap)
         assert meth.support is not None
-        support, n_support, x, y = self._points(
-            fit_region, metric_cap, meth.support, low, high, space
-        )
+        points = (fit_region, metric_cap, meth.support, low, high)
+        support, n_support, x, y = self._points(points, space)
         t1 = time.perf_counter()
         if n_support == 0:
             if n_valid:
@@ -436,8 +430,7 @@ class FrameCalibrator:
         else:
             shared = None
             if not isinstance(opts.seed, np.random.Generator):  # an int seed: a known start
-                points = (fit_region, metric_cap, meth.support, low, high, space, opts.seed)
-                shared = self._shared.setdefault(points, {})
+                shared = self._shared.setdefault((*points, space, opts.seed), {})
             fit = _fit_checked(x, y, meth.estimator, cfg, rng, shared=shared)
         t2 = time.perf_counter()
 
