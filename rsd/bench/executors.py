@@ -1,8 +1,8 @@
 """Executors: where tasks run. All run the same :func:`rsd.bench.tasks.execute_task`.
 
 * :class:`InlineExecutor` — in the runner's own process, one task at a time (``--workers 1``).
-* :class:`LocalExecutor` — a process pool of ``N`` workers (spawn context), the default for
-  ``--workers N`` with N > 1.
+* :class:`LocalExecutor` — ``N`` worker processes (spawn context), a drive's tasks kept on the
+  worker that holds the drive; the default for ``--workers N`` with N > 1.
 * :class:`RayExecutor` — Ray tasks, on a local Ray instance (``ray.init(num_cpus=N)``) or a cluster
   (``--address``). The stage cache and the results directory must lie on a filesystem every node
   sees (tasks read and write the cache; only the driver writes the store).
@@ -52,6 +52,7 @@ class Executor(Protocol):
     name: str
     workers: int
     threads: int  # torch threads per task (BLAS: one)
+    in_flight: int  # tasks the scheduler may hand over before one finishes
 
     def submit(self, spec: TaskSpec) -> None: ...
 
@@ -59,6 +60,10 @@ class Executor(Protocol):
 
     def results(self) -> list[TaskResult]:
         """Block until at least one submitted task finished; return the finished ones."""
+        ...
+
+    def cancel_waiting(self) -> None:
+        """Drop the submitted tasks no worker has started (``--fail-fast`` after a failure)."""
         ...
 
     def close(self, *, cancel: bool = False) -> None: ...
@@ -72,6 +77,7 @@ class InlineExecutor:
     def __init__(self, *, threads: int | None = None) -> None:
         self.workers = 1
         self.threads = threads or (os.cpu_count() or 1)
+        self.in_flight = 2
         self._queue: deque[TaskSpec] = deque()
         self._blas: Any = None
 
@@ -87,6 +93,9 @@ class InlineExecutor:
         if self._blas is None:
             self._blas = _one_blas_thread()
         return [execute_task(self._queue.popleft())]
+
+    def cancel_waiting(self) -> None:
+        self._queue.clear()
 
     def close(self, *, cancel: bool = False) -> None:
         self._queue.clear()
@@ -130,7 +139,16 @@ def _init_worker(parent: int) -> None:
 
 
 class LocalExecutor:
-    """A pool of worker processes on this machine (spawn context: no inherited state).
+    """``N`` worker processes on this machine (spawn context: no inherited state), each its own
+    one-process pool, so that a task can go to the worker that already holds its drive.
+
+    A worker keeps what a drive's tasks build in memory for the drive's next tasks (its Mitsuba
+    scene and traced LiDAR sweeps: seconds per drive, :mod:`rsd.bench._stage_io`). A shared queue
+    would hand a drive's frames to every worker in turn and each would build the drive; here a
+    free worker takes, among the tasks the scheduler has handed over (up to :attr:`in_flight`),
+    the first of the drive it ran last, else the first of a drive no other worker holds, else the
+    first (:func:`pick_task`). Results do not depend on which worker ran a task (every seed comes
+    from the task), only the order they finish in.
 
     BLAS libraries read their thread counts from the environment when they load, which in a
     spawned worker happens before any initializer could run; so one BLAS thread is set in this
@@ -142,28 +160,50 @@ class LocalExecutor:
     def __init__(self, workers: int, *, threads: int = 1) -> None:
         self.workers = workers
         self.threads = threads
+        self.in_flight = 8 * workers  # tasks held here, to choose from when a worker frees
         for var in _THREAD_VARS:
             os.environ.setdefault(var, "1")
-        self._pool = cf.ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(os.getpid(),),
-        )
-        self._futures: set[cf.Future[TaskResult]] = set()
+        context = multiprocessing.get_context("spawn")
+        self._pools = [
+            cf.ProcessPoolExecutor(
+                max_workers=1, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),)
+            )
+            for _ in range(workers)
+        ]
+        self._running: list[cf.Future[TaskResult] | None] = [None] * workers
+        self._last: list[str | None] = [None] * workers  # the drive each worker ran last
+        self._backlog: list[TaskSpec] = []
 
     def submit(self, spec: TaskSpec) -> None:
-        self._futures.add(self._pool.submit(execute_task, spec))
+        self._backlog.append(spec)  # started by results(), once the scheduler has handed all over
 
     def pending(self) -> int:
-        return len(self._futures)
+        return len(self._backlog) + sum(f is not None for f in self._running)
+
+    def _dispatch(self, *, same_drive_only: bool = False) -> None:
+        """Give every free worker a task from the backlog (:func:`pick_task`); with
+        ``same_drive_only``, only a task of the drive the worker ran last."""
+        for w, fut in enumerate(self._running):
+            if fut is not None or not self._backlog:
+                continue
+            if same_drive_only and self._last[w] not in map(task_affinity, self._backlog):
+                continue
+            others = {d for v, d in enumerate(self._last) if v != w and d is not None}
+            spec = self._backlog.pop(pick_task(self._backlog, self._last[w], others))
+            self._last[w] = task_affinity(spec) or self._last[w]
+            self._running[w] = self._pools[w].submit(execute_task, spec)
 
     def results(self) -> list[TaskResult]:
-        if not self._futures:
+        self._dispatch()
+        futures = [f for f in self._running if f is not None]
+        if not futures:
             return []
-        done, self._futures = cf.wait(self._futures, return_when=cf.FIRST_COMPLETED)
+        done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
         out = []
-        for fut in done:
+        for w, fut in enumerate(self._running):
+            if fut is None or fut not in done:
+                continue
+            self._running[w] = None
             try:
                 out.append(fut.result())
             except cf.process.BrokenProcessPool as exc:
@@ -171,11 +211,37 @@ class LocalExecutor:
                     "a worker process died (killed, or out of memory); finished tasks are kept, "
                     "rerun to resume"
                 ) from exc
+        # A freed worker with more of its drive to do starts at once, before the scheduler writes
+        # the results; the others wait for the tasks those results release (the next call).
+        self._dispatch(same_drive_only=True)
         return out
 
+    def cancel_waiting(self) -> None:
+        self._backlog.clear()
+
     def close(self, *, cancel: bool = False) -> None:
-        self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
-        self._futures.clear()
+        self._backlog.clear()
+        for pool in self._pools:
+            pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        self._running = [None] * self.workers
+
+
+def task_affinity(spec: TaskSpec) -> str | None:
+    """The drive a task works on (its ``render`` input folder), or None (students, the report)."""
+    render = spec.input_dirs.get("render")
+    return render if isinstance(render, str) else None
+
+
+def pick_task(backlog: list[TaskSpec], last: str | None, others: set[str]) -> int:
+    """Index in ``backlog`` of the task a free worker takes: a long resumable task (render,
+    student) at the front first; else the first of the drive ``last`` the worker ran last; else
+    the first of a drive not in ``others`` (held by other workers); else the first."""
+    if backlog[0].task.resumable:
+        return 0
+    drives = [task_affinity(s) for s in backlog]
+    if last is not None and last in drives:
+        return drives.index(last)
+    return next((i for i, d in enumerate(drives) if d not in others), 0)
 
 
 #: ``ray.init`` options of a local Ray instance (no ``--address``): node IP 127.0.0.1 (with
@@ -248,6 +314,7 @@ class RayExecutor:
                         "127.0.0.1; refusing to run Ray services reachable from the network"
                     )
         self.workers = workers if not address else int(ray.cluster_resources().get("CPU", workers))
+        self.in_flight = 2 * self.workers
         self._remote = ray.remote(num_cpus=1, max_retries=0)(execute_task)
         self._refs: list[Any] = []
 
@@ -271,6 +338,9 @@ class RayExecutor:
                     f"a Ray worker failed outside the task ({exc}); rerun to resume"
                 ) from exc
         return out
+
+    def cancel_waiting(self) -> None:
+        pass  # submitted Ray tasks are scheduled by Ray; they finish and are recorded
 
     def close(self, *, cancel: bool = False) -> None:
         if cancel:

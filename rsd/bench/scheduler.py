@@ -299,7 +299,7 @@ def run_tasks(
     """Execute what is left of ``tasks`` and write every result to ``store``.
 
     The caller holds the results directory's :class:`~rsd.results.writer.RunLock`. At most
-    ``2 × workers`` tasks are in flight at once.
+    ``executor.in_flight`` tasks are handed to the executor at once.
 
     Raises
     ------
@@ -330,7 +330,7 @@ def run_tasks(
         summary=summary,
         bars=bars,
     )
-    max_in_flight = max(2, 2 * executor.workers)
+    max_in_flight = max(2, executor.in_flight)
     stopping = False
     try:
         while (schedule.ready or executor.pending()) and not (stopping and not executor.pending()):
@@ -342,7 +342,9 @@ def run_tasks(
                 continue
             for result in executor.results():
                 schedule.record(schedule.by_key[result.key], result, cached=False)
-                stopping = stopping or (result.status == "failed" and fail_fast)
+                if result.status == "failed" and fail_fast and not stopping:
+                    stopping = True
+                    executor.cancel_waiting()  # finish what runs; start nothing more
         if stopping:
             stage, label, error = summary.failures[0]
             raise TaskFailedError(f"--fail-fast: {stage} task {label} failed: {error}")

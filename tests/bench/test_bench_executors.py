@@ -1,0 +1,84 @@
+"""The local executor keeps a drive's tasks on the worker that holds the drive (pick_task)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bench_toy_stages import MOD, run_toy, toy_tasks
+
+from rsd.bench.executors import LocalExecutor, pick_task, task_affinity
+from rsd.bench.runner import TaskFailedError
+from rsd.bench.tasks import Task, TaskSpec, task_key
+from rsd.results.writer import ResultsStore
+
+
+def _spec(name: str, drive: str | None, *, resumable: bool = False, sleep: float = 0.0,
+          cache: str = "/nowhere") -> TaskSpec:  # fmt: skip
+    params = {"frame": name, "rate": 0.0, "sleep": sleep}
+    inputs = {"render": f"render-{drive}"} if drive is not None else {}
+    task = Task(task_key("pseudo_labels", "1", params, inputs), "pseudo_labels", name,
+                f"{MOD}:toy_label", params, inputs, resumable=resumable)  # fmt: skip
+    dirs = {"render": drive} if drive is not None else {}
+    return TaskSpec(task=task, cache_root=cache, results_dir=cache, input_dirs=dirs)
+
+
+def test_task_affinity_is_the_render_input_folder() -> None:
+    assert task_affinity(_spec("a", "/cache/render/k1")) == "/cache/render/k1"
+    assert task_affinity(_spec("s", None)) is None
+
+
+def test_pick_task_prefers_the_workers_drive_then_a_drive_nobody_holds() -> None:
+    backlog = [_spec("a1", "A"), _spec("b1", "B"), _spec("c1", "C"), _spec("b2", "B")]
+    assert pick_task(backlog, "B", {"A"}) == 1  # its own drive, though A's task is first
+    assert pick_task(backlog, None, {"A"}) == 1  # a fresh worker: the first drive nobody holds
+    assert pick_task(backlog, "D", {"A", "B"}) == 2
+    assert pick_task(backlog, None, {"A", "B", "C"}) == 0  # every drive held: the first task
+    assert pick_task([_spec("x", None), *backlog], None, {"A"}) == 0  # no drive: anyone's
+    long_first = [_spec("student", None, resumable=True), *backlog]
+    assert pick_task(long_first, "B", {"A"}) == 0  # a long resumable task starts first
+
+
+def test_local_executor_runs_each_drives_tasks_on_one_worker(tmp_path: Path) -> None:
+    drives = {}
+    for name in ("A", "B"):
+        folder = tmp_path / "render" / name
+        folder.mkdir(parents=True)
+        np.save(folder / "depth.npy", np.ones((4, 4), np.float32))
+        drives[name] = str(folder)
+    executor = LocalExecutor(2)
+    try:
+        for name in ("A", "B"):  # in graph order, a drive's frames together
+            for i in range(4):
+                executor.submit(
+                    _spec(f"{name}{i}", drives[name], sleep=0.1, cache=str(tmp_path / "cache"))
+                )
+        results = []
+        while executor.pending():
+            results += executor.results()
+    finally:
+        executor.close()
+    assert all(r.status == "done" for r in results), [r.error for r in results]
+    workers: dict[str, list[str]] = {"A": [], "B": []}
+    for r in results:  # in the order they finished
+        workers[r.rows["calibrations"][0]["frame_id"][0]].append(r.worker)
+    # A shared queue would give A's frames to both workers in turn (A0, A1 on different ones);
+    # here each drive has a home worker, and only a worker with nothing left of its own drive
+    # takes the other's last task rather than wait.
+    home = {name: max(set(w), key=w.count) for name, w in workers.items()}
+    assert home["A"] != home["B"]
+    assert all(w.count(home[name]) >= 3 for name, w in workers.items()), workers
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_fail_fast_starts_nothing_after_the_failure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, workers: int
+) -> None:
+    monkeypatch.setenv("RSD_TOY_FAIL", "toy/s0/f000000")
+    with pytest.raises(TaskFailedError, match="toy failure"):
+        run_toy(tmp_path, workers=workers, frames=8, fail_fast=True)
+    with ResultsStore(tmp_path) as store:
+        statuses = store.task_status()
+    # at most the tasks that were running or queued when f000000 failed, not the backlog
+    assert len(statuses) <= len(toy_tasks(8)) // 2
