@@ -85,6 +85,15 @@ def _uniform(
     return mask, {}
 
 
+def _nth_free(free: NDArray[np.bool_], free_in_row: NDArray[np.intp], n: int) -> tuple[int, int]:
+    """(row, column) of the ``n``-th True pixel of ``free`` in raster order (from 0), i.e.
+    ``divmod(np.flatnonzero(free)[n], width)``, from the per-row counts and one row's scan."""
+    ends = np.cumsum(free_in_row)
+    row = int(np.searchsorted(ends, n, side="right"))
+    before = int(ends[row - 1]) if row else 0
+    return row, int(np.flatnonzero(free[row])[n - before])
+
+
 def _patches(
     pop: NDArray[np.bool_], k: int, rng: np.random.Generator, *, patch_radius: float = 8.0, **_: Any
 ) -> tuple[NDArray[np.bool_], dict[str, Any]]:
@@ -92,10 +101,10 @@ def _patches(
     h, w = pop.shape
     mask = np.zeros(pop.shape, dtype=bool)
     free = pop.copy()
+    free_in_row = free.sum(axis=1)  # kept up to date, so no pass over the image per patch
     remaining, blobs = k, 0
     while remaining > 0:
-        c = int(rng.choice(np.flatnonzero(free)))
-        cr, cc = divmod(c, w)
+        cr, cc = _nth_free(free, free_in_row, int(rng.choice(int(free_in_row.sum()))))
         r = float(patch_radius) * rng.uniform(0.5, 1.5)
         ri = int(np.ceil(r))
         r0, r1, c0, c1 = max(0, cr - ri), min(h, cr + ri + 1), max(0, cc - ri), min(w, cc + ri + 1)
@@ -105,6 +114,7 @@ def _patches(
         take = _nearest_first(rows, cols, (cr, cc), remaining, rng)
         mask[rows[take], cols[take]] = True
         free[rows[take], cols[take]] = False
+        free_in_row[r0:r1] -= np.bincount(rows[take] - r0, minlength=r1 - r0)
         remaining -= len(take)
         blobs += 1
     return mask, {"patches": blobs}
