@@ -26,12 +26,16 @@ import os
 import platform
 import subprocess
 import sys
+import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from rsd import __version__
 
-__all__ = ["FULL_KEYS", "KEYS", "PACKAGES", "environment", "git_commit", "load_average"]
+__all__ = [
+    "FULL_KEYS", "KEYS", "PACKAGES", "environment", "full_facts", "full_facts_later", "git_commit", "load_average",
+]  # fmt: skip
 
 #: Distributions whose versions are recorded (``"not installed"`` when absent).
 PACKAGES: tuple[str, ...] = (
@@ -108,7 +112,7 @@ def _installed(distribution: str) -> str:
         return _NOT_INSTALLED
 
 
-def _full_facts() -> dict[str, str]:
+def full_facts() -> dict[str, str]:
     """The :data:`FULL_KEYS` facts: imports Mitsuba (variant, LLVM) and torch (device, threads)."""
     facts = dict.fromkeys(FULL_KEYS, "unknown")
     try:
@@ -156,5 +160,28 @@ def environment(*, full: bool = False) -> dict[str, Any]:
     }
     facts.update({name: _installed(name) for name in PACKAGES})
     if full:
-        facts.update(_full_facts())
+        facts.update(full_facts())
     return facts
+
+
+def full_facts_later() -> Callable[[], dict[str, Any]]:
+    """Start collecting the Mitsuba and torch facts (:data:`rsd.provenance.FULL_KEYS`: seconds of
+    imports) in a thread, so that the first tasks do not wait for them; the returned function
+    waits for the facts and gives them. The thread ends before anything forks (the report's
+    figure children), because the run waits for it before the report."""
+    facts: dict[str, Any] = {}
+
+    def collect() -> None:
+        try:
+            facts.update(full_facts())
+        except Exception as exc:  # a fact that cannot be had is recorded as such
+            facts.update(dict.fromkeys(FULL_KEYS, f"unknown ({type(exc).__name__}: {exc})"))
+
+    thread = threading.Thread(target=collect, name="rsd-environment-facts", daemon=True)
+    thread.start()
+
+    def result() -> dict[str, Any]:
+        thread.join()
+        return dict(facts)
+
+    return result

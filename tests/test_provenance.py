@@ -48,7 +48,7 @@ def test_the_runner_records_the_same_keys(monkeypatch: pytest.MonkeyPatch) -> No
     import rsd.provenance
     from rsd.bench.runner import collect_env
 
-    monkeypatch.setattr(rsd.provenance, "_full_facts", lambda: dict.fromkeys(FULL_KEYS, "x"))
+    monkeypatch.setattr(rsd.provenance, "full_facts", lambda: dict.fromkeys(FULL_KEYS, "x"))
     env = collect_env()
     assert tuple(env) == KEYS + FULL_KEYS
     assert not any(isinstance(v, float) and math.isnan(v) for v in env["load"])

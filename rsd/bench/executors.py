@@ -212,17 +212,26 @@ class LocalExecutor:
                     "rerun to resume"
                 ) from exc
         # A freed worker with more of its drive to do starts at once, before the scheduler writes
-        # the results; the others wait for the tasks those results release (the next call).
-        self._dispatch(same_drive_only=True)
+        # the results; the others wait for the tasks those results release (the next call). After
+        # a failure nothing starts before the scheduler has seen it (--fail-fast stops there).
+        if all(r.status == "done" for r in out):
+            self._dispatch(same_drive_only=True)
         return out
 
     def cancel_waiting(self) -> None:
         self._backlog.clear()
 
     def close(self, *, cancel: bool = False) -> None:
+        """Stop the workers. Every one is told at once, and the runner does not wait for them to
+        exit (torch's teardown takes a worker about 0.8 s): they exit while it records the run and
+        builds the report, and Python waits for them when it exits. Without ``cancel``, the
+        running tasks are waited for first."""
         self._backlog.clear()
+        running = [f for f in self._running if f is not None]
         for pool in self._pools:
-            pool.shutdown(wait=not cancel, cancel_futures=cancel)
+            pool.shutdown(wait=False, cancel_futures=cancel)
+        if running and not cancel:
+            cf.wait(running)
         self._running = [None] * self.workers
 
 

@@ -29,6 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from rsd import provenance
 from rsd._validate import RsdInputError
 from rsd.bench._bars import Bars
 from rsd.bench.cache import StageCache
@@ -71,20 +72,26 @@ ReportBuilder = Callable[[Path, Path], Any]
 
 #: Recorded instead of the Mitsuba and torch facts by a run with no task to compute.
 NOT_COLLECTED = "not collected: no task to compute (Mitsuba and torch were not imported)"
+#: The Mitsuba and torch facts of a run that computes, until the run ends and records them (a
+#: killed run keeps this).
+PENDING = "pending: collected while the tasks run, recorded when the run ends"
 
 
-def collect_env(executor: Executor | None = None, *, full: bool = True) -> dict[str, Any]:
+def collect_env(
+    executor: Executor | None = None, *, full: bool = True, placeholder: str = NOT_COLLECTED
+) -> dict[str, Any]:
     """Environment facts recorded with every run: :func:`rsd.provenance.environment`, plus the
     executor, its workers and the torch threads per task.
 
-    ``full=False`` (a run with nothing to compute) skips the facts that import Mitsuba and torch
-    (5 s, most of a rerun's time) and says so in each of those keys.
+    ``full=False`` skips the facts that import Mitsuba and torch (seconds) and puts
+    ``placeholder`` in each of those keys: :data:`NOT_COLLECTED` (a run with nothing to compute),
+    or :data:`PENDING` (:func:`rsd.provenance.full_facts_later` collects them while the tasks run).
     """
     from rsd.provenance import FULL_KEYS, environment
 
     env = environment(full=full)
     if not full:
-        env.update(dict.fromkeys(FULL_KEYS, NOT_COLLECTED))
+        env.update(dict.fromkeys(FULL_KEYS, placeholder))
     if executor is not None:
         env.update(
             executor=executor.name, workers=executor.workers, threads_per_task=executor.threads
@@ -262,7 +269,9 @@ def run_suite(
         exe = create_executor(executor, workers=workers, address=address)
         run_id = new_run_id()
         summary = RunSummary(run_id, results_dir, pruned=pruned, notes=list(plan.notes))
-        env = collect_env(exe, full=bool(tasks_left(plan.tasks, store, cache)))
+        computes = bool(tasks_left(plan.tasks, store, cache))
+        env = collect_env(exe, full=False, placeholder=PENDING if computes else NOT_COLLECTED)
+        later = provenance.full_facts_later() if computes else None
         if plan.kitti is not None:
             env["kitti_root"] = str(plan.kitti.root)
         store.start_run(
@@ -284,8 +293,10 @@ def run_suite(
             exe.close(cancel=status == "interrupted")
             summary.status = status
             summary.wall_s = time.perf_counter() - started
-            # Closed before the report is built, so the report shows this run's status and times.
-            store.finish_run(run_id, status=status, stage_walls=stage_walls(summary))
+            # Closed before the report is built, so the report shows this run's status and times
+            # (and its environment: an interrupted run does not wait for the facts).
+            facts = later() if later is not None and status != "interrupted" else None
+            store.finish_run(run_id, status=status, stage_walls=stage_walls(summary), env=facts)
             if report is not None and status != "interrupted":
                 _report_stage(
                     report, summary, store, results_dir, out_dir, suite.content_hash, bars=shown

@@ -356,13 +356,24 @@ class ResultsStore:
         *,
         status: str,
         stage_walls: Mapping[str, tuple[int, float, float, float]],
+        env: Mapping[str, Any] | None = None,
     ) -> None:
-        """Close a run: status, finish time and per stage ``(n_tasks, wall_s, task_s, cpu_s)``."""
+        """Close a run: status, finish time and per stage ``(n_tasks, wall_s, task_s, cpu_s)``;
+        ``env``: environment facts collected while the run went on, merged into its ``env_json``."""
         with self.transaction():
             self.conn.execute(
                 "UPDATE runs SET status = ?, finished_at = ? WHERE run_id = ?",
                 (status, utc_now(), run_id),
             )
+            if env:
+                (text,) = self.conn.execute(
+                    "SELECT env_json FROM runs WHERE run_id = ?", (run_id,)
+                ).fetchone()
+                merged = {**json.loads(text or "{}"), **env}
+                self.conn.execute(
+                    "UPDATE runs SET env_json = ? WHERE run_id = ?",
+                    (json_text(merged, indent=None, sort_keys=True), run_id),
+                )
             self._insert(
                 "stage_timings",
                 [

@@ -6,12 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bench_toy_stages import MOD, run_toy, toy_tasks
+from bench_toy_stages import MOD
 
 from rsd.bench.executors import LocalExecutor, pick_task, task_affinity
-from rsd.bench.runner import TaskFailedError
 from rsd.bench.tasks import Task, TaskSpec, task_key
-from rsd.results.writer import ResultsStore
 
 
 def _spec(name: str, drive: str | None, *, resumable: bool = False, sleep: float = 0.0,
@@ -71,14 +69,27 @@ def test_local_executor_runs_each_drives_tasks_on_one_worker(tmp_path: Path) -> 
     assert all(w.count(home[name]) >= 3 for name, w in workers.items()), workers
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_fail_fast_starts_nothing_after_the_failure(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, workers: int
+def test_after_a_failure_cancel_waiting_starts_nothing_more(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setenv("RSD_TOY_FAIL", "toy/s0/f000000")
-    with pytest.raises(TaskFailedError, match="toy failure"):
-        run_toy(tmp_path, workers=workers, frames=8, fail_fast=True)
-    with ResultsStore(tmp_path) as store:
-        statuses = store.task_status()
-    # at most the tasks that were running or queued when f000000 failed, not the backlog
-    assert len(statuses) <= len(toy_tasks(8)) // 2
+    """--fail-fast: the scheduler cancels the waiting tasks when it sees a failure; the task that
+    was running finishes, none of those handed over but not started runs."""
+    monkeypatch.setenv("RSD_TOY_FAIL", "bad")  # before the workers start: they inherit it
+    folder = tmp_path / "render"
+    folder.mkdir()
+    np.save(folder / "depth.npy", np.ones((4, 4), np.float32))
+    cache = str(tmp_path / "cache")
+    executor = LocalExecutor(2)
+    try:
+        executor.submit(_spec("bad", str(folder), cache=cache))
+        for i in range(6):
+            executor.submit(_spec(f"slow{i}", str(folder), sleep=0.3, cache=cache))
+        results = executor.results()
+        while not any(r.status == "failed" for r in results):
+            results += executor.results()
+        executor.cancel_waiting()
+        while executor.pending():
+            results += executor.results()
+    finally:
+        executor.close()
+    assert sorted(r.status for r in results) == ["done", "failed"]  # the failure and slow0

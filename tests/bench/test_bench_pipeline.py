@@ -21,6 +21,7 @@ from rsd.bench.cache import StageCache
 from rsd.bench.plan import build_plan
 from rsd.bench.runner import (
     NOT_COLLECTED,
+    PENDING,
     ResultsOwnedError,
     TaskFailedError,
     run_suite,
@@ -189,7 +190,9 @@ def test_tiny_suite_records_every_figure(
 
     _, stages, failed = suite_status(results)
     assert all(s.left == 0 for s in stages.values()) and not failed
-    assert run["env"]["mitsuba variant"] != NOT_COLLECTED  # this run computed: full facts
+    # this run computed: full facts, collected while its tasks ran, recorded when it ended
+    assert run["env"]["mitsuba variant"] not in (NOT_COLLECTED, PENDING)
+    assert run["env"]["torch device"] in ("cpu", "cuda")
     # A rerun finds everything done, and records that it imported neither Mitsuba nor torch.
     again = run_suite(tiny_suite, results, workers=1)
     assert sum(s.computed + s.cached for s in again.stages.values()) == 0

@@ -227,3 +227,15 @@ def test_export_parquet_needs_pyarrow(tmp_path: Path) -> None:
             assert row["frame_id"] == "f0" and row["scale"] == 2.0 and row["task_key"] == "k1"
         with pytest.raises(RsdInputError, match="known: csv, parquet"):
             store.export(tmp_path / "out", format="xlsx")
+
+
+def test_finish_run_merges_the_facts_collected_while_the_run_went_on(tmp_path: Path) -> None:
+    with ResultsStore(tmp_path) as store:
+        store.start_run(
+            run_id="r1", suite="s", suite_hash="h", command="c", config={},
+            env={"python": "3.11", "torch device": "pending"},
+        )  # fmt: skip
+        store.finish_run("r1", status="done", stage_walls={}, env={"torch device": "cpu"})
+        run = store.last_run()
+    assert run is not None and run["status"] == "done"
+    assert run["env"] == {"python": "3.11", "torch device": "cpu"}
