@@ -26,6 +26,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 from collections import deque
 from typing import Any, Protocol
 
@@ -222,16 +223,20 @@ class LocalExecutor:
         self._backlog.clear()
 
     def close(self, *, cancel: bool = False) -> None:
-        """Stop the workers. Every one is told at once, and the runner does not wait for them to
-        exit (torch's teardown takes a worker about 0.8 s): they exit while it records the run and
-        builds the report, and Python waits for them when it exits. Without ``cancel``, the
-        running tasks are waited for first."""
+        """Stop the workers, all at once: each pool shuts down in its own thread, so their exits
+        (torch's teardown takes a worker about 0.8 s) overlap instead of following each other.
+        Without ``cancel``, the running tasks finish and the workers are waited for (a task's CPU
+        time counts the children reaped during it, so none may be left to a later task); with it,
+        nothing is waited for."""
         self._backlog.clear()
-        running = [f for f in self._running if f is not None]
-        for pool in self._pools:
-            pool.shutdown(wait=False, cancel_futures=cancel)
-        if running and not cancel:
-            cf.wait(running)
+        stops = [
+            threading.Thread(target=pool.shutdown, kwargs={"wait": not cancel, "cancel_futures": cancel})
+            for pool in self._pools
+        ]  # fmt: skip
+        for t in stops:
+            t.start()
+        for t in stops:
+            t.join()
         self._running = [None] * self.workers
 
 

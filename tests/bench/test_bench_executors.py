@@ -93,3 +93,23 @@ def test_after_a_failure_cancel_waiting_starts_nothing_more(
     finally:
         executor.close()
     assert sorted(r.status for r in results) == ["done", "failed"]  # the failure and slow0
+
+
+def test_close_leaves_no_worker_to_be_reaped_later(tmp_path: Path) -> None:
+    """A task's CPU time counts the child processes reaped while it runs: the runner's report
+    would be charged the workers' CPU if they were still exiting when it starts."""
+    import multiprocessing
+
+    folder = tmp_path / "render"
+    folder.mkdir()
+    np.save(folder / "depth.npy", np.ones((4, 4), np.float32))
+    executor = LocalExecutor(2)
+    for name in ("a", "b"):
+        executor.submit(_spec(name, str(folder), cache=str(tmp_path / "cache")))
+    done = []
+    while executor.pending():
+        done += executor.results()
+    assert [r.status for r in done] == ["done", "done"]
+    assert len(multiprocessing.active_children()) >= 2
+    executor.close()
+    assert multiprocessing.active_children() == []
