@@ -22,6 +22,15 @@ def _spec(name: str, drive: str | None, *, resumable: bool = False, sleep: float
     return TaskSpec(task=task, cache_root=cache, results_dir=cache, input_dirs=dirs)
 
 
+def _start_workers(executor: LocalExecutor, folder: str, cache: Path) -> None:
+    """One task per worker, waited for: both workers are up, so that neither runs ahead of the
+    other by its start-up time (a second or more on a busy machine)."""
+    for i in range(executor.workers):
+        executor.submit(_spec(f"warm{i}", folder, cache=str(cache)))
+    while executor.pending():
+        assert all(r.status == "done" for r in executor.results())
+
+
 def test_task_affinity_is_the_render_input_folder() -> None:
     assert task_affinity(_spec("a", "/cache/render/k1")) == "/cache/render/k1"
     assert task_affinity(_spec("s", None)) is None
@@ -40,17 +49,18 @@ def test_pick_task_prefers_the_workers_drive_then_a_drive_nobody_holds() -> None
 
 def test_local_executor_runs_each_drives_tasks_on_one_worker(tmp_path: Path) -> None:
     drives = {}
-    for name in ("A", "B"):
+    for name in ("A", "B", "W"):
         folder = tmp_path / "render" / name
         folder.mkdir(parents=True)
         np.save(folder / "depth.npy", np.ones((4, 4), np.float32))
         drives[name] = str(folder)
     executor = LocalExecutor(2)
     try:
+        _start_workers(executor, drives["W"], tmp_path / "warm")
         for name in ("A", "B"):  # in graph order, a drive's frames together
             for i in range(4):
                 executor.submit(
-                    _spec(f"{name}{i}", drives[name], sleep=0.1, cache=str(tmp_path / "cache"))
+                    _spec(f"{name}{i}", drives[name], sleep=0.2, cache=str(tmp_path / "cache"))
                 )
         results = []
         while executor.pending():
@@ -58,7 +68,7 @@ def test_local_executor_runs_each_drives_tasks_on_one_worker(tmp_path: Path) -> 
     finally:
         executor.close()
     assert all(r.status == "done" for r in results), [r.error for r in results]
-    workers: dict[str, list[str]] = {"A": [], "B": []}
+    workers: dict[str, list[str]] = {"A": [], "B": []}  # the warm-up's results are not here
     for r in results:  # in the order they finished
         workers[r.rows["calibrations"][0]["frame_id"][0]].append(r.worker)
     # A shared queue would give A's frames to both workers in turn (A0, A1 on different ones);
@@ -81,6 +91,7 @@ def test_after_a_failure_cancel_waiting_starts_nothing_more(
     cache = str(tmp_path / "cache")
     executor = LocalExecutor(2)
     try:
+        _start_workers(executor, str(folder), tmp_path / "warm")
         executor.submit(_spec("bad", str(folder), cache=cache))
         for i in range(6):
             executor.submit(_spec(f"slow{i}", str(folder), sleep=0.3, cache=cache))
