@@ -187,11 +187,13 @@ class LocalExecutor:
         for w, fut in enumerate(self._running):
             if fut is not None or not self._backlog:
                 continue
-            if same_drive_only and self._last[w] not in map(task_affinity, self._backlog):
-                continue
             others = {d for v, d in enumerate(self._last) if v != w and d is not None}
-            spec = self._backlog.pop(pick_task(self._backlog, self._last[w], others))
-            self._last[w] = task_affinity(spec) or self._last[w]
+            i = pick_task(self._backlog, self._last[w], others)
+            drive = task_affinity(self._backlog[i])
+            if same_drive_only and (drive is None or drive != self._last[w]):
+                continue
+            spec = self._backlog.pop(i)
+            self._last[w] = drive or self._last[w]
             self._running[w] = self._pools[w].submit(execute_task, spec)
 
     def results(self) -> list[TaskResult]:
