@@ -231,10 +231,8 @@ class LocalExecutor:
         time counts the children reaped during it, so none may be left to a later task); with it,
         nothing is waited for."""
         self._backlog.clear()
-        stops = [
-            threading.Thread(target=pool.shutdown, kwargs={"wait": not cancel, "cancel_futures": cancel})
-            for pool in self._pools
-        ]  # fmt: skip
+        options = {"wait": not cancel, "cancel_futures": cancel}
+        stops = [threading.Thread(target=pool.shutdown, kwargs=options) for pool in self._pools]
         for t in stops:
             t.start()
         for t in stops:
