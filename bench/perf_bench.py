@@ -96,7 +96,8 @@ def run_bench(
     """One ``rsd bench run`` in a subprocess: wall time, peak tree RSS, per-stage timings.
 
     ``extra_args`` go to the command line as they are (e.g. ``["--kitti", ROOT]``); ``root`` is the
-    checkout whose ``rsd`` runs (a worktree of the previous runner). Besides ``peak_rss_mib`` the
+    checkout whose ``rsd`` runs (a worktree of the previous runner, whose runs are kept out of
+    the costs file: ``RSD_BENCH_COSTS=0``). Besides ``peak_rss_mib`` the
     result has ``peak_anon_mib`` (the anonymous part), ``disk_mb`` (the results directory), ``tasks``
     and ``run_id``.
     """
@@ -117,6 +118,8 @@ def run_bench(
         cmd += ["--cache", str(cache)]
     cmd += [str(a) for a in extra_args]
     env = {**os.environ, "RSD_PROGRESS": "0", "PYTHONPATH": str(root)}
+    if root != ROOT:  # another revision's runs are not this code's costs: they would calibrate it
+        env["RSD_BENCH_COSTS"] = "0"
     start = time.perf_counter()
     proc = subprocess.Popen(
         cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True

@@ -35,7 +35,11 @@ of the last runs on *this* machine (:data:`HISTORY` of them; stages no run measu
 constant) and the wall time by the measured/modelled ratio of the last cold runs, taking the
 suite's own runs when this machine ran it (a stage's ratio differs between suites: the sweep's
 pseudo-labels ran at 0.44 of the constants, quick's at 0.65, on 2026-12-16) and every suite's
-otherwise. The file also
+otherwise; of those, the runs that had the machine to themselves when there are any. Each record
+says how many cores other processes used while it ran (``other_cpus``: the machine's CPU from
+``/proc/stat`` minus the run's own, over its wall time); above :data:`QUIET_OTHER_CPUS` the run
+shared the machine (two quick runs beside a test suite on 2026-12-17 took 161 and 181 s against 80–85 s
+alone, and set the wall factor of every quick estimate after them). The file also
 caches each planned suite's shape (by suite hash and stage versions), so ``rsd bench list --count``
 need not plan the suites again.
 
@@ -63,12 +67,15 @@ __all__ = [
     "COST_CONSTANTS",
     "DISK_CONSTANTS",
     "HISTORY",
+    "QUIET_OTHER_CPUS",
     "CostEstimate",
     "Measurements",
     "PlanShape",
     "costs_file",
+    "cpu_snapshot",
     "disk_bytes",
     "estimate_cost",
+    "is_quiet",
     "load_measurements",
     "plan_shape",
     "record_run",
@@ -125,6 +132,12 @@ MIN_MODEL_WALL_S = 10.0  # bumped when PlanShape's fields or their meaning chang
 
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
+
+#: A run *shared the machine* when other processes used more than this many cores on average
+#: while it ran (``other_cpus`` of its record, from ``/proc/stat``): its wall time and CPU rates
+#: measure the contention as much as the suite. Such runs calibrate an estimate only when no quiet
+#: run does (a run recorded before the field existed counts as shared).
+QUIET_OTHER_CPUS = 0.25
 
 _STAGE_ORDER = (*STAGES, "store")  # the stages in run order, then the store's own writes
 
@@ -269,6 +282,38 @@ def machine() -> dict[str, Any]:
     return {"host": socket.gethostname(), "cpus": os.cpu_count() or 1}
 
 
+def is_quiet(run: Mapping[str, Any]) -> bool:
+    """Whether a recorded run had the machine to itself (see :data:`QUIET_OTHER_CPUS`)."""
+    other = run.get("other_cpus")
+    return isinstance(other, (int, float)) and other <= QUIET_OTHER_CPUS
+
+
+def cpu_snapshot() -> tuple[float, float] | None:
+    """CPU seconds the whole machine has used since boot (``/proc/stat``: user, nice, system, irq,
+    softirq; not idle, iowait or a VM's steal), and this process's with its waited-for children's;
+    None where ``/proc/stat`` is not readable."""
+    try:
+        with open("/proc/stat", encoding="ascii") as f:
+            fields = f.readline().split()
+        ticks = sum(int(v) for v in fields[1:4]) + sum(int(v) for v in fields[6:8])
+        machine_s = ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+    t = os.times()
+    return machine_s, t.user + t.system + t.children_user + t.children_system
+
+
+def other_cpus(since: tuple[float, float], task_cpu_s: float, wall_s: float) -> float | None:
+    """Cores other processes used on average since the :func:`cpu_snapshot` ``since``: the
+    machine's CPU minus this run's (this process and its children, or the tasks' own CPU when
+    that is more: an executor's workers that are not this process's children), over the wall."""
+    now = cpu_snapshot()
+    if now is None or wall_s <= 0.0:
+        return None
+    own = max(now[1] - since[1], task_cpu_s)
+    return max(0.0, (now[0] - since[0] - own) / wall_s)
+
+
 @dataclass
 class Measurements:
     """The measured runs of this machine and the cached plan shapes (the costs file's content)."""
@@ -283,10 +328,12 @@ class Measurements:
     def _runs_of(
         self, suite: str | None, keep: Callable[[dict[str, Any]], bool]
     ) -> list[dict[str, Any]]:
-        """The runs ``keep`` accepts: of ``suite`` when this machine ran it, else of any suite."""
+        """The runs ``keep`` accepts: of ``suite`` when this machine ran it, else of any suite;
+        of those, the quiet ones (:data:`QUIET_OTHER_CPUS`) when there are any."""
         got = [r for r in self.runs if keep(r)]
-        same = [r for r in got if suite is not None and r.get("suite") == suite]
-        return (same or got)[-HISTORY:]
+        same = [r for r in got if suite is not None and r.get("suite") == suite] or got
+        quiet = [r for r in same if is_quiet(r)]
+        return (quiet or same)[-HISTORY:]
 
     def rate(self, stage: str, kind: str = "cpu", *, suite: str | None = None) -> float | None:
         """Measured/predicted ratio of ``stage`` over the last runs that computed it, or None.
@@ -393,8 +440,13 @@ def disk_bytes(folder: Path) -> int:
     return total
 
 
-def record_run(plan: Plan, summary: Any, cache: Any, *, workers: int) -> Path | None:
+def record_run(
+    plan: Plan, summary: Any, cache: Any, *, workers: int, since: tuple[float, float] | None = None
+) -> Path | None:
     """Append a finished run's per-stage measurements to the costs file; returns its path.
+
+    ``since``: the :func:`cpu_snapshot` taken when the run started; the record then says how many
+    cores other processes used meanwhile (``other_cpus``), and the estimates prefer quiet runs.
 
     ``summary`` is the run's :class:`~rsd.bench.runner.RunSummary`, ``cache`` its
     :class:`~rsd.bench.cache.StageCache`. Only stages with computed tasks give CPU rates; the
@@ -441,6 +493,11 @@ def record_run(plan: Plan, summary: Any, cache: Any, *, workers: int) -> Path | 
     if cold:
         measured = {k: v["cpu"] for k, v in stages.items() if "cpu" in v}
         run["model_wall_s"] = _wall(measured, shape.n_tasks, workers)
+    if since is not None:
+        task_cpu = sum(st.cpu_s for st in summary.stages.values())
+        other = other_cpus(since, task_cpu, summary.wall_s)
+        if other is not None:
+            run["other_cpus"] = round(other, 3)
     try:
         measurements = load_measurements(path)
         measurements.runs.append(run)

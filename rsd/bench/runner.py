@@ -253,6 +253,9 @@ def run_suite(
 
     results_dir = Path(results_dir)
     started = time.perf_counter()
+    from rsd.bench.cost import cpu_snapshot, record_run
+
+    cpu_at_start = cpu_snapshot()  # what other processes use meanwhile is recorded with the costs
     check_executor_args(executor, workers=workers, address=address)  # before anything is created
     check_suite_limits(suite)  # before the planner allocates per-frame tasks
     plan = build_plan(suite, kitti_root=kitti_root)
@@ -303,11 +306,8 @@ def run_suite(
                 )
                 summary.wall_s = time.perf_counter() - started
                 store.finish_run(run_id, status=summary.status, stage_walls=stage_walls(summary))
-    from rsd.bench.cost import record_run
-
-    record_run(
-        plan, summary, cache, workers=workers
-    )  # the per-stage rates of `rsd bench list --count`
+    # the per-stage rates of `rsd bench list --count`
+    record_run(plan, summary, cache, workers=workers, since=cpu_at_start)
     return summary
 
 

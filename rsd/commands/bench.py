@@ -227,7 +227,14 @@ def _list(args: argparse.Namespace) -> int:
         print("\n'rsd bench list --count' plans each suite: tasks and estimated cost.")
         return 0
 
-    from rsd.bench.cost import estimate_cost, fmt_bytes, load_measurements, suite_shape
+    from rsd.bench.cost import (
+        QUIET_OTHER_CPUS,
+        estimate_cost,
+        fmt_bytes,
+        is_quiet,
+        load_measurements,
+        suite_shape,
+    )
 
     measurements = load_measurements()
     print(
@@ -246,9 +253,11 @@ def _list(args: argparse.Namespace) -> int:
     where = measurements.path or "disabled (RSD_BENCH_COSTS=0)"
     if measurements.runs:
         last = measurements.runs[-1]
-        print(f"\nEstimates calibrated from {len(measurements.runs)} measured run(s) on this machine "
-              f"(last: {last['suite']}, {last['finished']}; {where}); measured stages: {', '.join(sorted(measured)) or '-'}, "
-              "others from the constants of rsd/bench/cost.py.")  # fmt: skip
+        quiet = sum(map(is_quiet, measurements.runs))
+        print(f"\nEstimates calibrated from {len(measurements.runs)} measured run(s) on this machine, {quiet} of them "
+              f"quiet (others' CPU <= {QUIET_OTHER_CPUS} cores; preferred) (last: {last['suite']}, {last['finished']}; "
+              f"{where}); measured stages: {', '.join(sorted(measured)) or '-'}, others from the constants of "
+              "rsd/bench/cost.py.")  # fmt: skip
     else:
         print(
             f"\nNo measured run on this machine ({where}): estimates from the documented constants of "

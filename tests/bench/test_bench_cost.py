@@ -50,6 +50,7 @@ def test_a_run_calibrates_the_estimate_of_its_own_plan(
     assert summary.status == "done"
     (run,) = json.loads(costs.read_text())["runs"]
     assert run["machine"] == cost.machine() and run["suite"] == "tiny" and run["frames"] == 4
+    assert run["other_cpus"] >= 0.0  # the cores other processes used meanwhile (/proc/stat)
     stages = run["stages"]
     assert (
         stages["render"]["tasks"] == 0 and "cpu" not in stages["render"]
@@ -142,3 +143,66 @@ def test_a_tasks_cpu_counts_the_children_it_waited_for() -> None:
     code = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.4: pass"
     subprocess.run([sys.executable, "-c", code], check=True)
     assert cpu_seconds() - before >= 0.35
+
+
+def _quick_run(wall_ratio: float, other: float | None) -> dict[str, object]:
+    run: dict[str, object] = {
+        "machine": cost.machine(), "suite": "quick", "finished": "-",
+        "wall_s": wall_ratio * 100.0, "model_wall_s": 100.0,
+        "stages": {"sensors": {"tasks": 1.0, "cpu": wall_ratio * 50.0, "model_cpu": 50.0}},
+    }  # fmt: skip
+    if other is not None:
+        run["other_cpus"] = other
+    return run
+
+
+def test_runs_that_shared_the_machine_calibrate_only_without_quiet_ones(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two quick runs beside a test suite took twice their time alone: newer than the quiet runs,
+    they must not set the estimate; without a quiet run every run counts."""
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
+    m = load_measurements()
+    m.runs += [_quick_run(1.1, None), _quick_run(1.8, None)]  # before the field: unknown
+    assert m.wall_factor(suite="quick") == pytest.approx(1.45)
+    assert m.rate("sensors", suite="quick") == pytest.approx(1.45)
+    m.runs += [_quick_run(1.1, 0.05), _quick_run(2.0, 1.2), _quick_run(1.2, 0.2)]
+    assert [cost.is_quiet(r) for r in m.runs] == [False, False, True, False, True]
+    assert m.wall_factor(suite="quick") == pytest.approx(1.15)  # the two quiet runs
+    assert m.rate("sensors", suite="quick") == pytest.approx(1.15)
+    assert m.wall_factor(suite="paper") == pytest.approx(1.15)  # no run of its own: any suite's
+
+
+def test_other_processes_cpu_is_measured_apart_from_the_runs_own() -> None:
+    """A process that is not this one's (waited-for) child counts as another's load; the tasks'
+    CPU stands in for workers that are not children."""
+    import subprocess
+    import sys
+    import time
+
+    since = cost.cpu_snapshot()
+    assert since is not None  # Linux: /proc/stat
+    t0 = time.perf_counter()
+    code = (
+        "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.6: pass\n"
+        "print('done', flush=True)\ntime.sleep(30)"
+    )
+    other = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert other.stdout is not None and other.stdout.readline().strip() == "done"
+        wall = time.perf_counter() - t0
+        assert cost.other_cpus(since, 0.0, wall) * wall >= 0.5  # not yet reaped: another's
+        assert cost.other_cpus(since, 1e6, wall) == 0.0  # the tasks' CPU, when larger, is the run's
+    finally:
+        other.kill()
+        other.wait()
+
+
+def test_other_cpus_is_the_machines_cpu_less_the_runs_over_the_wall(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(cost, "cpu_snapshot", lambda: (130.0, 25.0))
+    assert cost.other_cpus((100.0, 10.0), 5.0, 10.0) == pytest.approx(1.5)  # own: 15 s
+    assert cost.other_cpus((100.0, 10.0), 20.0, 10.0) == pytest.approx(1.0)  # the tasks': 20 s
+    assert cost.other_cpus((100.0, 10.0), 50.0, 10.0) == 0.0
+    assert cost.other_cpus((100.0, 10.0), 5.0, 0.0) is None
