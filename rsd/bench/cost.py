@@ -64,6 +64,7 @@ from rsd.bench.plan import STAGE_VERSIONS, Plan
 from rsd.results.names import STAGES
 
 __all__ = [
+    "COLD_ONLY_STAGES",
     "COST_CONSTANTS",
     "DISK_CONSTANTS",
     "HISTORY",
@@ -132,6 +133,11 @@ MIN_MODEL_WALL_S = 10.0  # bumped when PlanShape's fields or their meaning chang
 
 #: Measured runs kept in the file, and used per stage for a rate.
 HISTORY = 8
+
+#: Stages whose CPU rate only cold runs calibrate: a rerun's report reuses the metric index and
+#: figures an earlier build cached (quick: 1.3 CPU-s instead of 15–21), and mixed in, those
+#: reruns made a cold quick report's estimate 11 CPU-s (2026-12-17).
+COLD_ONLY_STAGES = frozenset({"report"})
 
 #: A run *shared the machine* when other processes used more than this many cores on average
 #: while it ran (``other_cpus`` of its record, from ``/proc/stat``): its wall time and CPU rates
@@ -343,9 +349,12 @@ class Measurements:
         """
         key = f"model_{kind}"
         floor = MIN_MODEL_CPU_S if kind == "cpu" else 0.0
+        cold_only = kind == "cpu" and stage in COLD_ONLY_STAGES
 
         def computed(r: dict[str, Any]) -> bool:
             s = r.get("stages", {}).get(stage)
+            if cold_only and "model_wall_s" not in r:
+                return False
             return bool(s) and s.get(key, 0.0) >= floor
 
         got = [r["stages"][stage] for r in self._runs_of(suite, computed)]

@@ -206,3 +206,22 @@ def test_other_cpus_is_the_machines_cpu_less_the_runs_over_the_wall(
     assert cost.other_cpus((100.0, 10.0), 20.0, 10.0) == pytest.approx(1.0)  # the tasks': 20 s
     assert cost.other_cpus((100.0, 10.0), 50.0, 10.0) == 0.0
     assert cost.other_cpus((100.0, 10.0), 5.0, 0.0) is None
+
+
+def test_a_rerun_does_not_calibrate_the_cold_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A rerun's report reuses the cached metric index and figures: 1.3 CPU-s where a cold one
+    takes 15-21. Only cold runs set the report's rate; other stages take any run that computed."""
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
+    m = load_measurements()
+    cold = _quick_run(1.0, 0.0)
+    cold["stages"] = {"report": {"tasks": 1.0, "cpu": 18.0, "model_cpu": 17.0}}
+    warm = {k: v for k, v in cold.items() if k != "model_wall_s"}
+    warm["stages"] = {
+        "report": {"tasks": 1.0, "cpu": 1.3, "model_cpu": 17.0},
+        "sensors": {"tasks": 2.0, "cpu": 3.0, "model_cpu": 2.0},
+    }
+    m.runs += [cold, warm, warm]
+    assert m.rate("report", suite="quick") == pytest.approx(18.0 / 17.0)
+    assert m.rate("sensors", suite="quick") == pytest.approx(1.5)  # a partial run's stage counts
