@@ -254,9 +254,10 @@ def _list(args: argparse.Namespace) -> int:
     if measurements.runs:
         last = measurements.runs[-1]
         quiet = sum(map(is_quiet, measurements.runs))
-        print(f"\nEstimates calibrated from {len(measurements.runs)} measured run(s) on this machine, {quiet} of them "
-              f"quiet (others' CPU <= {QUIET_OTHER_CPUS} cores; preferred) (last: {last['suite']}, {last['finished']}; "
-              f"{where}); measured stages: {', '.join(sorted(measured)) or '-'}, others from the constants of "
+        print(f"\nEstimates calibrated from {len(measurements.runs)} measured run(s) on this machine "
+              f"(last: {last['suite']}, {last['finished']}; {where}).\n"
+              f"Quiet runs (other processes used <= {QUIET_OTHER_CPUS} cores meanwhile), preferred: {quiet}.\n"
+              f"Measured stages: {', '.join(sorted(measured)) or '-'}; others from the constants of "
               "rsd/bench/cost.py.")  # fmt: skip
     else:
         print(

@@ -225,3 +225,18 @@ def test_a_rerun_does_not_calibrate_the_cold_report(
     m.runs += [cold, warm, warm]
     assert m.rate("report", suite="quick") == pytest.approx(18.0 / 17.0)
     assert m.rate("sensors", suite="quick") == pytest.approx(1.5)  # a partial run's stage counts
+
+
+def test_the_listing_says_how_many_runs_were_quiet(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from rsd.cli import main
+
+    monkeypatch.setenv("RSD_BENCH_COSTS", str(tmp_path / "costs.json"))
+    m = load_measurements()
+    m.runs += [_quick_run(1.1, 0.05), _quick_run(2.0, 1.2), _quick_run(1.0, None)]
+    m.save()
+    assert main(["bench", "list", "--count"]) == 0
+    out = capsys.readouterr().out
+    assert "from 3 measured run(s) on this machine" in out
+    assert "<= 0.25 cores meanwhile), preferred: 1." in out
