@@ -102,6 +102,31 @@ def test_a_cold_run_calibrates_the_wall_time(
     assert est.wall_s == pytest.approx(1.5 * cost._wall(scaled, model.n_tasks, 2))
 
 
+def _recorded_run(
+    suite: str,
+    wall_ratio: float,
+    *,
+    stage: str = "sensors",
+    ratio: float | None = None,
+    other: float | None = None,
+) -> dict[str, object]:
+    """A cold run's record: wall time and ``stage``'s CPU at ``wall_ratio`` (or ``ratio``) of the
+    model's; ``other``: the cores other processes used meanwhile (absent when None)."""
+    cpu = (wall_ratio if ratio is None else ratio) * 50.0
+    run: dict[str, object] = {
+        "machine": cost.machine(), "suite": suite, "finished": "-",
+        "wall_s": wall_ratio * 100.0, "model_wall_s": 100.0,
+        "stages": {stage: {"tasks": 1.0, "cpu": cpu, "model_cpu": 50.0}},
+    }  # fmt: skip
+    if other is not None:
+        run["other_cpus"] = other
+    return run
+
+
+def _quick_run(wall_ratio: float, other: float | None) -> dict[str, object]:
+    return _recorded_run("quick", wall_ratio, other=other)
+
+
 def test_a_suite_is_estimated_from_its_own_runs_when_there_are_any(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -111,11 +136,7 @@ def test_a_suite_is_estimated_from_its_own_runs_when_there_are_any(
     measurements = load_measurements()
 
     def run(suite: str, ratio: float, wall_ratio: float) -> dict[str, object]:
-        return {
-            "machine": cost.machine(), "suite": suite, "finished": "-",
-            "wall_s": wall_ratio * 100.0, "model_wall_s": 100.0,
-            "stages": {"pseudo_labels": {"tasks": 1.0, "cpu": ratio * 50.0, "model_cpu": 50.0}},
-        }  # fmt: skip
+        return _recorded_run(suite, wall_ratio, stage="pseudo_labels", ratio=ratio)
 
     measurements.runs += [run("outlier-sweep", 0.4, 0.9), run("quick", 0.7, 1.2)]
     measurements.runs += [run("quick", 0.7, 1.2) for _ in range(cost.HISTORY)]
@@ -143,17 +164,6 @@ def test_a_tasks_cpu_counts_the_children_it_waited_for() -> None:
     code = "import time\nt = time.process_time()\nwhile time.process_time() - t < 0.4: pass"
     subprocess.run([sys.executable, "-c", code], check=True)
     assert cpu_seconds() - before >= 0.35
-
-
-def _quick_run(wall_ratio: float, other: float | None) -> dict[str, object]:
-    run: dict[str, object] = {
-        "machine": cost.machine(), "suite": "quick", "finished": "-",
-        "wall_s": wall_ratio * 100.0, "model_wall_s": 100.0,
-        "stages": {"sensors": {"tasks": 1.0, "cpu": wall_ratio * 50.0, "model_cpu": 50.0}},
-    }  # fmt: skip
-    if other is not None:
-        run["other_cpus"] = other
-    return run
 
 
 def test_runs_that_shared_the_machine_calibrate_only_without_quiet_ones(
