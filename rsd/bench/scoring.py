@@ -161,8 +161,10 @@ def region_masks(
             masks.append(("clean", clean))
         families: list[RegionFamily] = []
         if gt_name in params["breakdown_gt"]:
-            _family_or_masks(_class_family(semantics, list(params["classes"])), masks, families)
-            _family_or_masks(_band_family(gt, list(params["bands"])), masks, families)
+            if params["classes"]:  # a suite may list none (the default): no class rows
+                _family_or_masks(_class_family(semantics, list(params["classes"])), masks, families)
+            if params["bands"]:
+                _family_or_masks(_band_family(gt, list(params["bands"])), masks, families)
             if curve:
                 families.append(_curve_family(gt, curve))
         from rsd.metrics import region_index, valid_pixels

@@ -113,3 +113,18 @@ def test_class_and_band_rows_equal_compute_with_their_masks(bands: list[list[flo
     assert scored[("all", "abs_rel")] == compute(pred, exact, crop="garg")["abs_rel"]  # bit for bit
     # The other ground truth has no breakdown.
     assert {r["region"] for r in rows if r["gt"] == "lidar_raw"} == {"all"}
+
+
+@pytest.mark.parametrize(
+    "missing", [("bands",), ("classes",), ("classes", "bands")], ids=["bands", "classes", "both"]
+)
+def test_a_suite_without_classes_or_bands_scores_the_rest(missing: tuple[str, ...]) -> None:
+    """``[evaluation]`` may leave ``classes`` or ``bands`` out (both default to none): the other
+    regions are scored as with them, and none of the missing family (it raised IndexError)."""
+    pred, gts, semantics = _frame()
+    full = score_prediction(pred, gts, semantics, identity=IDENTITY, params=PARAMS)
+    params = {**PARAMS, **{key: [] for key in missing}}
+    rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=params)
+    gone = tuple({"classes": "class:", "bands": "band:"}[key] for key in missing)
+    assert not [r for r in rows if r["region"].startswith(gone)]
+    assert rows == [r for r in full if not r["region"].startswith(gone)]
