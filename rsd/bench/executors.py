@@ -32,6 +32,7 @@ from typing import Any, Protocol
 
 from rsd._registry import Registry
 from rsd._validate import RsdError, RsdInputError
+from rsd.bench.dispatch import pick_task, task_affinity, usable_cpus
 from rsd.bench.tasks import TaskResult, TaskSpec, execute_task
 
 __all__ = [
@@ -148,8 +149,9 @@ class LocalExecutor:
     would hand a drive's frames to every worker in turn and each would build the drive; here a
     free worker takes, among the tasks the scheduler has handed over (up to :attr:`in_flight`),
     the first of the drive it ran last, else the first of a drive no other worker holds, else the
-    first (:func:`pick_task`). Results do not depend on which worker ran a task (every seed comes
-    from the task), only the order they finish in.
+    first; a task with its own thread count (a student) starts only while the multi-threaded tasks
+    running fit the cores (:mod:`rsd.bench.dispatch`). Results do not depend on which worker ran a
+    task (every seed comes from the task), only the order they finish in.
 
     BLAS libraries read their thread counts from the environment when they load, which in a
     spawned worker happens before any initializer could run; so one BLAS thread is set in this
@@ -172,6 +174,8 @@ class LocalExecutor:
             for _ in range(workers)
         ]
         self._running: list[cf.Future[TaskResult] | None] = [None] * workers
+        self._specs: list[TaskSpec | None] = [None] * workers  # what each worker is running
+        self.cpus = usable_cpus()
         self._last: list[str | None] = [None] * workers  # the drive each worker ran last
         self._backlog: list[TaskSpec] = []
 
@@ -182,18 +186,23 @@ class LocalExecutor:
         return len(self._backlog) + sum(f is not None for f in self._running)
 
     def _dispatch(self, *, same_drive_only: bool = False) -> None:
-        """Give every free worker a task from the backlog (:func:`pick_task`); with
-        ``same_drive_only``, only a task of the drive the worker ran last."""
+        """Give every free worker a task from the backlog that fits beside the running ones
+        (:func:`~rsd.bench.dispatch.pick_task`); with ``same_drive_only``, only a task of the
+        drive the worker ran last."""
         for w, fut in enumerate(self._running):
             if fut is not None or not self._backlog:
                 continue
             others = {d for v, d in enumerate(self._last) if v != w and d is not None}
-            i = pick_task(self._backlog, self._last[w], others)
+            running = [s for s in self._specs if s is not None]
+            i = pick_task(self._backlog, self._last[w], others, running, self.cpus)
+            if i is None:  # only multi-threaded tasks wait, and the cores are taken
+                continue
             drive = task_affinity(self._backlog[i])
             if same_drive_only and (drive is None or drive != self._last[w]):
                 continue
             spec = self._backlog.pop(i)
             self._last[w] = drive or self._last[w]
+            self._specs[w] = spec
             self._running[w] = self._pools[w].submit(execute_task, spec)
 
     def results(self) -> list[TaskResult]:
@@ -206,7 +215,7 @@ class LocalExecutor:
         for w, fut in enumerate(self._running):
             if fut is None or fut not in done:
                 continue
-            self._running[w] = None
+            self._running[w] = self._specs[w] = None
             try:
                 out.append(fut.result())
             except cf.process.BrokenProcessPool as exc:
@@ -238,24 +247,7 @@ class LocalExecutor:
         for t in stops:
             t.join()
         self._running = [None] * self.workers
-
-
-def task_affinity(spec: TaskSpec) -> str | None:
-    """The drive a task works on (its ``render`` input folder), or None (students, the report)."""
-    render = spec.input_dirs.get("render")
-    return render if isinstance(render, str) else None
-
-
-def pick_task(backlog: list[TaskSpec], last: str | None, others: set[str]) -> int:
-    """Index in ``backlog`` of the task a free worker takes: a long resumable task (render,
-    student) at the front first; else the first of the drive ``last`` the worker ran last; else
-    the first of a drive not in ``others`` (held by other workers); else the first."""
-    if backlog[0].task.resumable:
-        return 0
-    drives = [task_affinity(s) for s in backlog]
-    if last is not None and last in drives:
-        return drives.index(last)
-    return next((i for i, d in enumerate(drives) if d not in others), 0)
+        self._specs = [None] * self.workers
 
 
 #: ``ray.init`` options of a local Ray instance (no ``--address``): node IP 127.0.0.1 (with

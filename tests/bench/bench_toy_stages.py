@@ -48,6 +48,14 @@ def toy_label(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
     }  # fmt: skip
 
 
+def toy_busy(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
+    """Sleeps ``params["sleep"]`` and returns when it ran (``params["threads"]`` is only declared:
+    the executor reads it, as it reads a student's)."""
+    start = time.time()
+    time.sleep(float(ctx.params["sleep"]))
+    return {"spans": [{"name": ctx.params["name"], "start": start, "end": time.time()}]}
+
+
 def toy_eval(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
     depth = np.load(ctx.input("render") / "depth.npy")
     label = np.load(ctx.input("label") / "label.npy")

@@ -1,4 +1,5 @@
-"""The local executor keeps a drive's tasks on the worker that holds the drive (pick_task)."""
+"""The local executor keeps a drive's tasks on the worker that holds the drive, and starts a
+multi-threaded task only while the running ones' threads fit the cores (rsd.bench.dispatch)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import numpy as np
 import pytest
 from bench_toy_stages import MOD
 
-from rsd.bench.executors import LocalExecutor, pick_task, task_affinity
-from rsd.bench.tasks import Task, TaskSpec, task_key
+from rsd.bench.dispatch import fits_beside, pick_task, task_affinity, task_threads
+from rsd.bench.executors import LocalExecutor
+from rsd.bench.tasks import Task, TaskResult, TaskSpec, task_key
 
 
 def _spec(name: str, drive: str | None, *, resumable: bool = False, sleep: float = 0.0,
@@ -20,6 +22,26 @@ def _spec(name: str, drive: str | None, *, resumable: bool = False, sleep: float
                 f"{MOD}:toy_label", params, inputs, resumable=resumable)  # fmt: skip
     dirs = {"render": drive} if drive is not None else {}
     return TaskSpec(task=task, cache_root=cache, results_dir=cache, input_dirs=dirs)
+
+
+def _busy(name: str, threads: int, sleep: float, cache: str) -> TaskSpec:
+    """A toy task that declares ``threads`` (as a student does) and sleeps ``sleep`` seconds."""
+    params = {"name": name, "threads": threads, "sleep": sleep}
+    task = Task(task_key("student", "1", params, {}), "student", name, f"{MOD}:toy_busy", params,
+                {}, resumable=True)  # fmt: skip
+    return TaskSpec(task=task, cache_root=cache, results_dir=cache, input_dirs={})
+
+
+def _drain(executor: LocalExecutor) -> list[TaskResult]:
+    """Every result of what was submitted; the executor closed; each task done."""
+    results: list[TaskResult] = []
+    try:
+        while executor.pending():
+            results += executor.results()
+    finally:
+        executor.close()
+    assert all(r.status == "done" for r in results), [r.error for r in results]
+    return results
 
 
 def _start_workers(executor: LocalExecutor, folder: str, cache: Path) -> None:
@@ -47,6 +69,40 @@ def test_pick_task_prefers_the_workers_drive_then_a_drive_nobody_holds() -> None
     assert pick_task(long_first, "B", {"A"}) == 0  # a long resumable task starts first
 
 
+def test_a_multithreaded_task_starts_only_while_the_running_ones_fit_the_cores() -> None:
+    student, other = _busy("s1", 4, 0, "/c"), _busy("s2", 4, 0, "/c")
+    single = _spec("a1", "A")
+    assert task_threads(student) == 4 and task_threads(single) == 1
+    assert fits_beside(student, [], 2)  # alone it may use more threads than cores
+    assert not fits_beside(other, [student], 2)  # 8 threads on 2 cores: it waits
+    assert fits_beside(other, [student], 8)
+    assert fits_beside(single, [student], 2)  # single-threaded work is never held back
+    assert fits_beside(student, [single, _spec("b1", "B")], 2)
+    # a free worker skips the student that does not fit and takes the next task, or none
+    assert pick_task([other, single], None, set(), [student], 2) == 1
+    assert pick_task([other], None, set(), [student], 2) is None
+    assert pick_task([other, single], None, set(), [student], 8) == 0
+
+
+@pytest.mark.parametrize(("threads", "overlap"), [(4, False), (1, True)])
+def test_local_executor_runs_students_one_at_a_time_when_their_threads_exceed_the_cores(
+    tmp_path: Path, threads: int, overlap: bool
+) -> None:
+    """Two 4-thread students on 2 cores train one after the other, and the second worker runs
+    the single-threaded task meanwhile; 1-thread students still run side by side."""
+    cache = str(tmp_path / "cache")
+    executor = LocalExecutor(2)
+    executor.cpus = 2
+    for name in ("s1", "s2"):
+        executor.submit(_busy(name, threads, 0.8, cache))
+    executor.submit(_busy("single", 1, 0.2, cache))
+    span = {r.rows["spans"][0]["name"]: r.rows["spans"][0] for r in _drain(executor)}
+    s1, s2 = sorted((span["s1"], span["s2"]), key=lambda sp: sp["start"])
+    assert (s2["start"] < s1["end"]) is overlap
+    if not overlap:
+        assert span["single"]["end"] <= s1["end"]  # it did not wait for the first student
+
+
 def test_local_executor_runs_each_drives_tasks_on_one_worker(tmp_path: Path) -> None:
     drives = {}
     for name in ("A", "B", "W"):
@@ -55,19 +111,13 @@ def test_local_executor_runs_each_drives_tasks_on_one_worker(tmp_path: Path) -> 
         np.save(folder / "depth.npy", np.ones((4, 4), np.float32))
         drives[name] = str(folder)
     executor = LocalExecutor(2)
-    try:
-        _start_workers(executor, drives["W"], tmp_path / "warm")
-        for name in ("A", "B"):  # in graph order, a drive's frames together
-            for i in range(4):
-                executor.submit(
-                    _spec(f"{name}{i}", drives[name], sleep=0.2, cache=str(tmp_path / "cache"))
-                )
-        results = []
-        while executor.pending():
-            results += executor.results()
-    finally:
-        executor.close()
-    assert all(r.status == "done" for r in results), [r.error for r in results]
+    _start_workers(executor, drives["W"], tmp_path / "warm")
+    for name in ("A", "B"):  # in graph order, a drive's frames together
+        for i in range(4):
+            executor.submit(
+                _spec(f"{name}{i}", drives[name], sleep=0.2, cache=str(tmp_path / "cache"))
+            )
+    results = _drain(executor)
     workers: dict[str, list[str]] = {"A": [], "B": []}  # the warm-up's results are not here
     for r in results:  # in the order they finished
         workers[r.rows["calibrations"][0]["frame_id"][0]].append(r.worker)
