@@ -7,7 +7,10 @@ Each run is its own ``rsd bench run`` process (imports and worker start-up count
   results directory again: nothing left to compute, the report rebuilt);
 * ``outlier-sweep`` **cold** (report included);
 * per run: wall time, peak memory (RSS summed over the runner and its workers, sampled every
-  0.1 s), results-directory bytes on disk, task count and per-stage task/CPU seconds;
+  0.1 s; and the proportional set size, which counts a page shared by several of them once — the
+  libraries every worker maps, the pages a forked figure-drawing child shares with the report —
+  sampled every 0.5 s), results-directory bytes on disk, task count and per-stage task/CPU
+  seconds;
 * memory flat in frame count: ``quick`` with twice the frames per drive, cold (fused runner only);
 * the same quick/outlier-sweep runs with the **previous runner**, from a git worktree of
   ``--baseline`` (default: the commit before the fused runner), so every ratio compares runs on
@@ -16,7 +19,9 @@ Each run is its own ``rsd bench run`` process (imports and worker start-up count
   before and after the runs, as a ratio to its time on 2026-12-13, when the targets were written;
 * the cost model: each suite's estimate (``rsd bench list --count``'s) *before* the runs, from this
   machine's earlier measurements, beside the measured wall time; and ``standard``'s estimate after
-  the runs, calibrated by them (``standard`` itself is not run: it is estimated, and says so).
+  the runs, calibrated by them;
+* with ``--standard``, ``standard`` **cold** too (report included; about 35 min on the 2-core VM),
+  fused runner only: the previous runner would take well over an hour more.
 
 Prints a table (``--markdown`` for the README's) and writes JSON with the commit, versions, CPU
 count, threads and the load average before and after (other processes on the machine slow the
@@ -25,7 +30,7 @@ figures; the load says how much). Run it on a calm machine (load average below 1
 Usage::
 
     python bench/perf_bench.py [--json bench/results/perf_bench.json] [--keep DIR] [--baseline REV]
-                               [--skip-baseline] [--skip-sweep] [--markdown]
+                               [--skip-baseline] [--skip-sweep] [--standard] [--markdown]
 """
 
 from __future__ import annotations
@@ -83,6 +88,31 @@ def _tree_mem(root_pid: int) -> tuple[int, int]:
     return total, total_anon
 
 
+def _tree_pss(root_pid: int) -> int:
+    """Proportional set size of ``root_pid`` and its descendants (``/proc/PID/smaps_rollup``): a
+    page mapped by ``k`` of them counts ``1/k`` in each, so the sum is the memory they hold."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                stat = fh.read()
+        except OSError:
+            continue
+        children.setdefault(int(stat[stat.rindex(")") + 2 :].split()[1]), []).append(int(entry))
+    total, stack = 0, [root_pid]
+    while stack:
+        pid = stack.pop()
+        stack.extend(children.get(pid, []))
+        try:
+            with open(f"/proc/{pid}/smaps_rollup") as fh:
+                total += sum(int(line.split()[1]) * 1024 for line in fh if line.startswith("Pss:"))
+        except (OSError, ValueError, IndexError):
+            continue
+    return total
+
+
 def run_bench(
     suite: str | Path,
     results: Path,
@@ -124,14 +154,18 @@ def run_bench(
     proc = subprocess.Popen(
         cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
-    peak = peak_anon = 0
+    peak = peak_anon = peak_pss = 0
     stop = threading.Event()
 
     def sample() -> None:
-        nonlocal peak, peak_anon
+        nonlocal peak, peak_anon, peak_pss
+        tick = 0
         while not stop.is_set():
             rss, anon = _tree_mem(proc.pid)
             peak, peak_anon = max(peak, rss), max(peak_anon, anon)
+            if tick % 5 == 0:  # smaps_rollup walks the page tables: every 0.5 s
+                peak_pss = max(peak_pss, _tree_pss(proc.pid))
+            tick += 1
             stop.wait(0.1)
 
     sampler = threading.Thread(target=sample, daemon=True)
@@ -164,6 +198,7 @@ def run_bench(
         "wall_s": wall,
         "peak_rss_mib": peak / 2**20,
         "peak_anon_mib": peak_anon / 2**20,
+        "peak_pss_mib": peak_pss / 2**20,
         "frames": n_frames,
         "workers": workers,
         "stages": stages,
@@ -225,6 +260,8 @@ TARGETS = (
     ("outlier-sweep cold", "sweep_cold", "wall_s", 60.0, "s"),
     ("outlier-sweep results directory", "sweep_cold", "disk_mb", 500.0, "MB"),
     ("quick peak RSS", "quick_cold", "peak_rss_mib", 4096.0, "MiB"),
+    ("standard cold (report included)", "standard_cold", "wall_s", 1200.0, "s"),
+    ("standard peak RSS", "standard_cold", "peak_rss_mib", 4096.0, "MiB"),
 )
 
 
@@ -264,6 +301,9 @@ def main() -> int:
         "--skip-baseline", action="store_true", help="do not run the previous runner"
     )
     parser.add_argument("--skip-sweep", action="store_true", help="do not run outlier-sweep")
+    parser.add_argument(
+        "--standard", action="store_true", help="run standard cold too (~35 min on 2 cores)"
+    )
     parser.add_argument("--markdown", action="store_true", help="print the README's table")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -300,6 +340,11 @@ def main() -> int:
         both("sweep", "outlier-sweep")
     x2 = doubled_suite(work)
     runs["quick_x2_cold"] = run_bench(x2, work / "x2", workers=2)
+    # calibrated by the runs above (and estimated before standard's own run, when it runs)
+    out["standard_estimate_s"] = _estimates(["standard"])["standard"]
+    if args.standard:  # the fused runner only: the previous one would take over an hour more
+        shutil.rmtree(work / "standard", ignore_errors=True)
+        runs["standard_cold"] = run_bench("standard", work / "standard", workers=2, report=True)
     out["load_after"] = load_average()
     speed_after = speed_reference.measure()
     slower = (speed_before["slower_than_at_filing"] + speed_after["slower_than_at_filing"]) / 2
@@ -311,15 +356,19 @@ def main() -> int:
     out["peak_rss_mib"] = {
         "quick": runs["quick_cold"]["peak_rss_mib"],
         "quick_x2": runs["quick_x2_cold"]["peak_rss_mib"],
+        **({"standard": runs["standard_cold"]["peak_rss_mib"]} if "standard_cold" in runs else {}),
     }
     out["estimate_vs_measured"] = {
         suite: {"estimate_s": est, "measured_s": runs[f"{tag}_cold"]["wall_s"],
                 "error": est / runs[f"{tag}_cold"]["wall_s"] - 1.0}
         for suite, tag, est in ((s, "quick" if s == "quick" else "sweep", out["estimate_before_s"][s]) for s in suites)
     }  # fmt: skip
-    out["standard_estimate_s"] = _estimates(["standard"])[
-        "standard"
-    ]  # calibrated by the runs above; not run
+    if "standard_cold" in runs:
+        measured = runs["standard_cold"]["wall_s"]
+        out["estimate_vs_measured"]["standard"] = {
+            "estimate_s": out["standard_estimate_s"], "measured_s": measured,
+            "error": out["standard_estimate_s"] / measured - 1.0,
+        }  # fmt: skip
     targets = []
     for name, run, key, bound, unit in TARGETS:
         if run not in runs:
@@ -328,24 +377,28 @@ def main() -> int:
         old = runs.get(f"old_{run}", {}).get(key)
         targets.append({"target": name, "value": value, "bound": bound, "unit": unit, "met": value <= bound,
                         "previous": old, "ratio_previous_over_new": (old / value) if old and value else None})  # fmt: skip
-    targets.append(
-        {
-            "target": "standard cold (estimated from the measured rates, not run)",
-            "value": out["standard_estimate_s"] / 60,
-            "bound": 20.0,
-            "unit": "min",
-            "met": out["standard_estimate_s"] <= 1200,
-            "previous": None,
-            "ratio_previous_over_new": None,
-        }
-    )
+    if "standard_cold" not in runs:
+        targets.append(
+            {
+                "target": "standard cold (estimated from the measured rates, not run)",
+                "value": out["standard_estimate_s"] / 60,
+                "bound": 20.0,
+                "unit": "min",
+                "met": out["standard_estimate_s"] <= 1200,
+                "previous": None,
+                "ratio_previous_over_new": None,
+            }
+        )
     out["targets"] = targets
     out["task_counts"] = {r: runs[r]["tasks"] for r in runs}
 
-    print(f"{'run':<18}{'frames':>7}{'tasks':>7}{'wall s':>9}{'peak MiB':>10}{'disk MB':>9}")
+    print(
+        f"{'run':<18}{'frames':>7}{'tasks':>7}{'wall s':>9}{'RSS MiB':>9}{'PSS MiB':>9}{'disk MB':>9}"
+    )
     for name, r in runs.items():
         print(
-            f"{name:<18}{r['frames']:>7}{r['tasks']:>7}{r['wall_s']:>9.1f}{r['peak_rss_mib']:>10.0f}{r['disk_mb']:>9.1f}"
+            f"{name:<18}{r['frames']:>7}{r['tasks']:>7}{r['wall_s']:>9.1f}{r['peak_rss_mib']:>9.0f}"
+            f"{r.get('peak_pss_mib', 0):>9.0f}{r['disk_mb']:>9.1f}"
         )
     print("\nper stage (quick cold, 2 workers): tasks, summed task wall s and CPU s")
     for stage, s in runs["quick_cold"]["stages"].items():
@@ -366,9 +419,10 @@ def main() -> int:
             f"estimate before the runs: {suite} {e['estimate_s']:.0f} s vs measured {e['measured_s']:.0f} s "
             f"({100 * e['error']:+.0f} %)"
         )
-    print(
-        f"standard (not run): estimated {out['standard_estimate_s'] / 60:.0f} min from the measured rates"
-    )
+    if "standard_cold" not in runs:
+        print(
+            f"standard (not run): estimated {out['standard_estimate_s'] / 60:.0f} min from the measured rates"
+        )
     print(f"{load} (higher than the CPU count = other work shared the machine)")
     at_that_speed = ", ".join(
         f"{t['target'].split(' (')[0]} ~{t['value'] / slower:.1f} {t['unit']}"
