@@ -262,6 +262,7 @@ TARGETS = (
     ("quick peak RSS", "quick_cold", "peak_rss_mib", 4096.0, "MiB"),
     ("standard cold (report included)", "standard_cold", "wall_s", 1200.0, "s"),
     ("standard peak RSS", "standard_cold", "peak_rss_mib", 4096.0, "MiB"),
+    ("standard peak PSS", "standard_cold", "peak_pss_mib", 4096.0, "MiB"),
 )
 
 
