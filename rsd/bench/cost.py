@@ -88,24 +88,36 @@ _REF_PIXELS = 416 * 128
 #: CPU seconds at 416×128: render per drive (scene set-up) and per frame (+ per spp); LiDAR per
 #: sweep; a teacher's map (the metric teacher's task; the relative teacher in each fused
 #: pseudo-label task); pseudo-labels per fit and per scored prediction; the metric teacher's
-#: evaluation per task; student per epoch·frame; the report per run; the runner per task. From the
-#: per-stage CPU seconds of a cold ``quick`` run on the shared 2-core machine (the unfused runner,
-#: commit 8becc51, 2026-12-16 10:26 UTC: render 45.0 s / 6 drives · 30 frames, sensors 72.8 s /
-#: 30 frames of 1 + 11 sweeps, teachers 3.9 s / 90, 1080 fits 17.1 s, 1170 scored predictions
-#: 19.5 s, students 39.3 s, report 17.1 s).
+#: evaluation per task; student per epoch·frame; the report per run; the runner per task. First
+#: fitted on a cold ``quick`` run of the unfused runner (8becc51, 2026-12-16 10:26 UTC), which left
+#: a new machine's first estimates 2–10x high once the stages got faster (``standard`` ~2.9 h
+#: against 33 min measured). Each is now that constant times the geometric mean, over quiet cold
+#: runs of ``quick``, ``outlier-sweep`` and ``standard`` at e49f176 (2026-12-17, the 2-core VM
+#: at the targets' speed: ``bench/perf_bench.py --standard``), of the stage's measured over
+#: predicted CPU: render 0.172, sensors 0.302, teachers 0.221, pseudo-labels 0.130, evaluation
+#: 0.580, student 0.435, report 15 s (quick 5, the sweep 11, standard 55). On that machine the
+#: constants alone then estimate quick at 34.3 s (−1 % of 34.7 s measured), the sweep at 112 s
+#: (+11 %), standard at 37 min (+13 %); fitted on those runs, so a check of the fit, not a
+#: held-out test. A machine's own runs calibrate them from its first run on.
 COST_CONSTANTS: dict[str, float] = {
-    "render_drive": 1.9,
-    "render_frame": 0.8,
-    "render_per_spp": 0.08,
-    "sweep": 0.2,
-    "teachers": 0.043,
-    "fit": 0.016,
-    "score": 0.0167,
-    "evaluation": 0.0167,
-    "student": 0.18,
-    "report": 17.0,
+    "render_drive": 0.33,
+    "render_frame": 0.14,
+    "render_per_spp": 0.014,
+    "sweep": 0.06,
+    "teachers": 0.0095,
+    "fit": 0.0021,
+    "score": 0.0022,
+    "evaluation": 0.0097,
+    "student": 0.078,
+    "report": 15.0,
     "overhead": 0.004,  # per task, in the runner's main process (store write, cache checks)
 }
+
+#: The CPU constants a run's ``model_cpu`` figures were computed with (a fingerprint stored in each
+#: record): a measured/predicted ratio only means something against the constants it was taken
+#: with, so a record of other constants (or none: before 2026-12-17) sets no CPU rate; its wall
+#: factor, measured over modelled from the measured CPU, still counts.
+CONSTANTS_ID = hashlib.sha256(json.dumps(COST_CONSTANTS, sort_keys=True).encode()).hexdigest()[:12]
 
 #: Bytes at 416×128 (quick's cache): a rendered frame, a LiDAR mode's maps of a frame, a teacher's
 #: map (float32: the metric teacher's, a relative map for a panel), a label written to disk (float32; a preview's float16 is half), a metric row in the
@@ -355,6 +367,8 @@ class Measurements:
             s = r.get("stages", {}).get(stage)
             if cold_only and "model_wall_s" not in r:
                 return False
+            if kind == "cpu" and r.get("cost_constants") != CONSTANTS_ID:
+                return False  # a ratio to other constants (CONSTANTS_ID)
             return bool(s) and s.get(key, 0.0) >= floor
 
         got = [r["stages"][stage] for r in self._runs_of(suite, computed)]
@@ -497,7 +511,7 @@ def record_run(
     run: dict[str, Any] = {
         "machine": machine(), "suite": plan.suite.name, "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "workers": workers, "frames": shape.n_frames, "tasks": shape.n_tasks, "wall_s": summary.wall_s,
-        "stages": stages,
+        "stages": stages, "cost_constants": CONSTANTS_ID,
     }  # fmt: skip
     if cold:
         measured = {k: v["cpu"] for k, v in stages.items() if "cpu" in v}

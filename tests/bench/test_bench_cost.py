@@ -92,6 +92,7 @@ def test_a_cold_run_calibrates_the_wall_time(
             "wall_s": 1.5 * model_wall,
             "model_wall_s": model_wall,
             "stages": stages,
+            "cost_constants": cost.CONSTANTS_ID,
         }
     )
     assert model_wall >= cost.MIN_MODEL_WALL_S
@@ -109,15 +110,19 @@ def _recorded_run(
     stage: str = "sensors",
     ratio: float | None = None,
     other: float | None = None,
+    constants: str | None = cost.CONSTANTS_ID,
 ) -> dict[str, object]:
     """A cold run's record: wall time and ``stage``'s CPU at ``wall_ratio`` (or ``ratio``) of the
-    model's; ``other``: the cores other processes used meanwhile (absent when None)."""
+    model's; ``other``: the cores other processes used meanwhile (absent when None);
+    ``constants``: the cost constants' fingerprint it was recorded with (absent when None)."""
     cpu = (wall_ratio if ratio is None else ratio) * 50.0
     run: dict[str, object] = {
         "machine": cost.machine(), "suite": suite, "finished": "-",
         "wall_s": wall_ratio * 100.0, "model_wall_s": 100.0,
         "stages": {stage: {"tasks": 1.0, "cpu": cpu, "model_cpu": 50.0}},
     }  # fmt: skip
+    if constants is not None:
+        run["cost_constants"] = constants
     if other is not None:
         run["other_cpus"] = other
     return run
@@ -250,3 +255,20 @@ def test_the_listing_says_how_many_runs_were_quiet(
     out = capsys.readouterr().out
     assert "from 3 measured run(s) on this machine" in out
     assert "<= 0.25 cores meanwhile), preferred: 1." in out
+
+
+def test_runs_recorded_with_other_constants_set_no_cpu_rate_but_their_wall_factor(
+    tmp_path: Path,
+) -> None:
+    """A measured/predicted CPU ratio is relative to the constants of its day: records made with
+    other constants (or before the fingerprint existed) must not scale today's, while their wall
+    time over the modelled wall time (from their measured CPU) is still a measurement."""
+    path = tmp_path / "costs.json"
+    old = [_recorded_run("quick", 1.2, ratio=0.2, constants=c) for c in ("0123456789ab", None)]
+    path.write_text(json.dumps({"version": 1, "runs": old, "shapes": {}}))
+    m = cost.load_measurements(path)
+    assert m.rate("sensors", suite="quick") is None
+    assert m.wall_factor(suite="quick") == pytest.approx(1.2)
+    m.runs.append(_recorded_run("quick", 1.2, ratio=0.5))
+    assert m.rate("sensors", suite="quick") == pytest.approx(0.5)
+
