@@ -271,4 +271,3 @@ def test_runs_recorded_with_other_constants_set_no_cpu_rate_but_their_wall_facto
     assert m.wall_factor(suite="quick") == pytest.approx(1.2)
     m.runs.append(_recorded_run("quick", 1.2, ratio=0.5))
     assert m.rate("sensors", suite="quick") == pytest.approx(0.5)
-
