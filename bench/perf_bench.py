@@ -55,42 +55,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
 
-def _tree_mem(root_pid: int) -> tuple[int, int]:
-    """Resident bytes of ``root_pid`` and all its descendants, and the anonymous part of them
-    (resident minus file-backed/shared pages: memory-mapped files read by a task do not count)."""
-    parent: dict[int, int] = {}
-    rss: dict[int, int] = {}
-    anon: dict[int, int] = {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        pid = int(entry)
-        try:
-            with open(f"/proc/{pid}/stat") as fh:
-                stat = fh.read()
-            with open(f"/proc/{pid}/statm") as fh:
-                statm = fh.read().split()
-            resident, shared = int(statm[1]), int(statm[2])
-        except (OSError, ValueError, IndexError):
-            continue
-        parent[pid] = int(stat[stat.rindex(")") + 2 :].split()[1])
-        rss[pid] = resident * PAGE
-        anon[pid] = (resident - shared) * PAGE
-    total, total_anon, stack = 0, 0, [root_pid]
-    children: dict[int, list[int]] = {}
-    for pid, ppid in parent.items():
-        children.setdefault(ppid, []).append(pid)
-    while stack:
-        pid = stack.pop()
-        total += rss.get(pid, 0)
-        total_anon += anon.get(pid, 0)
-        stack.extend(children.get(pid, []))
-    return total, total_anon
-
-
-def _tree_pss(root_pid: int) -> int:
-    """Proportional set size of ``root_pid`` and its descendants (``/proc/PID/smaps_rollup``): a
-    page mapped by ``k`` of them counts ``1/k`` in each, so the sum is the memory they hold."""
+def _tree(root_pid: int) -> list[int]:
+    """``root_pid`` and all its descendants (from each process's parent in ``/proc/PID/stat``)."""
     children: dict[int, list[int]] = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
@@ -101,10 +67,35 @@ def _tree_pss(root_pid: int) -> int:
         except OSError:
             continue
         children.setdefault(int(stat[stat.rindex(")") + 2 :].split()[1]), []).append(int(entry))
-    total, stack = 0, [root_pid]
+    out, stack = [], [root_pid]
     while stack:
         pid = stack.pop()
+        out.append(pid)
         stack.extend(children.get(pid, []))
+    return out
+
+
+def _tree_mem(pids: Sequence[int]) -> tuple[int, int]:
+    """Resident bytes of the processes ``pids`` (:func:`_tree`), and the anonymous part of them
+    (resident minus file-backed/shared pages: memory-mapped files read by a task do not count)."""
+    total = total_anon = 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/statm") as fh:
+                statm = fh.read().split()
+            resident, shared = int(statm[1]), int(statm[2])
+        except (OSError, ValueError, IndexError):
+            continue
+        total += resident * PAGE
+        total_anon += (resident - shared) * PAGE
+    return total, total_anon
+
+
+def _tree_pss(pids: Sequence[int]) -> int:
+    """Proportional set size of the processes ``pids`` (``/proc/PID/smaps_rollup``): a page
+    mapped by ``k`` of them counts ``1/k`` in each, so the sum is the memory they hold."""
+    total = 0
+    for pid in pids:
         try:
             with open(f"/proc/{pid}/smaps_rollup") as fh:
                 total += sum(int(line.split()[1]) * 1024 for line in fh if line.startswith("Pss:"))
@@ -161,10 +152,11 @@ def run_bench(
         nonlocal peak, peak_anon, peak_pss
         tick = 0
         while not stop.is_set():
-            rss, anon = _tree_mem(proc.pid)
+            pids = _tree(proc.pid)
+            rss, anon = _tree_mem(pids)
             peak, peak_anon = max(peak, rss), max(peak_anon, anon)
             if tick % 5 == 0:  # smaps_rollup walks the page tables: every 0.5 s
-                peak_pss = max(peak_pss, _tree_pss(proc.pid))
+                peak_pss = max(peak_pss, _tree_pss(pids))
             tick += 1
             stop.wait(0.1)
 

@@ -173,8 +173,8 @@ class LocalExecutor:
             )
             for _ in range(workers)
         ]
-        self._running: list[cf.Future[TaskResult] | None] = [None] * workers
-        self._specs: list[TaskSpec | None] = [None] * workers  # what each worker is running
+        # what each worker is running (its future and task), or None
+        self._running: list[tuple[cf.Future[TaskResult], TaskSpec] | None] = [None] * workers
         self.cpus = usable_cpus()
         self._last: list[str | None] = [None] * workers  # the drive each worker ran last
         self._backlog: list[TaskSpec] = []
@@ -183,17 +183,17 @@ class LocalExecutor:
         self._backlog.append(spec)  # started by results(), once the scheduler has handed all over
 
     def pending(self) -> int:
-        return len(self._backlog) + sum(f is not None for f in self._running)
+        return len(self._backlog) + sum(r is not None for r in self._running)
 
     def _dispatch(self, *, same_drive_only: bool = False) -> None:
         """Give every free worker a task from the backlog that fits beside the running ones
         (:func:`~rsd.bench.dispatch.pick_task`); with ``same_drive_only``, only a task of the
         drive the worker ran last."""
-        for w, fut in enumerate(self._running):
-            if fut is not None or not self._backlog:
+        for w, busy in enumerate(self._running):
+            if busy is not None or not self._backlog:
                 continue
             others = {d for v, d in enumerate(self._last) if v != w and d is not None}
-            running = [s for s in self._specs if s is not None]
+            running = [r[1] for r in self._running if r is not None]
             i = pick_task(self._backlog, self._last[w], others, running, self.cpus)
             if i is None:  # only multi-threaded tasks wait, and the cores are taken
                 continue
@@ -202,20 +202,20 @@ class LocalExecutor:
                 continue
             spec = self._backlog.pop(i)
             self._last[w] = drive or self._last[w]
-            self._specs[w] = spec
-            self._running[w] = self._pools[w].submit(execute_task, spec)
+            self._running[w] = (self._pools[w].submit(execute_task, spec), spec)
 
     def results(self) -> list[TaskResult]:
         self._dispatch()
-        futures = [f for f in self._running if f is not None]
+        futures = [r[0] for r in self._running if r is not None]
         if not futures:
             return []
         done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
         out = []
-        for w, fut in enumerate(self._running):
-            if fut is None or fut not in done:
+        for w, busy in enumerate(self._running):
+            if busy is None or busy[0] not in done:
                 continue
-            self._running[w] = self._specs[w] = None
+            fut = busy[0]
+            self._running[w] = None
             try:
                 out.append(fut.result())
             except cf.process.BrokenProcessPool as exc:
@@ -247,7 +247,6 @@ class LocalExecutor:
         for t in stops:
             t.join()
         self._running = [None] * self.workers
-        self._specs = [None] * self.workers
 
 
 #: ``ray.init`` options of a local Ray instance (no ``--address``): node IP 127.0.0.1 (with
