@@ -1,14 +1,13 @@
 """The fit functions behind :data:`rsd.calib.estimators.ESTIMATORS`, one family per section.
 
 Least squares, the consensus family (``ransac``, ``msac``, ``lo_ransac`` share one core,
-:func:`_consensus`), the Huber M-estimator and Theil–Sen; each is ``fit(x, y, config, rng) ->
-ScaleShift`` on finite float arrays of shape (N,). The table of what each does, and the
+:func:`_consensus`) and Theil–Sen; the Huber M-estimator is in :mod:`rsd.calib._huber`. Each is
+``fit(x, y, config, rng) -> ScaleShift`` on finite float arrays of shape (N,). The table of what each does, and the
 registry, are in :mod:`rsd.calib.estimators`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -20,7 +19,7 @@ from rsd.calib._hypotheses import (
     draw_hypotheses,
     select_hypothesis,
 )
-from rsd.calib._linear import is_degenerate_spread, lsq_fit, weighted_lsq_fit
+from rsd.calib._linear import is_degenerate_spread, lsq_fit
 from rsd.calib._scale_shift import ScaleShift
 
 if TYPE_CHECKING:
@@ -242,79 +241,6 @@ def _fit_lo_ransac(
     shared: dict[Any, Any] | None = None,
 ) -> ScaleShift:
     return _consensus(x, y, cfg, rng, name="lo_ransac", loss="ransac", local=True, shared=shared)
-
-
-# --------------------------------------------------------------------------- M-estimator
-
-
-def _fit_huber(
-    x: NDArray[np.floating], y: NDArray[np.floating], cfg: FitConfig, rng: np.random.Generator
-) -> ScaleShift:
-    """IRLS for ``min Σ ρ(r_i)`` with Huber's ρ: weights ``w = min(1, δ/|r|)``.
-
-    Starts from least squares; ``δ = huber_delta`` or ``huber_k · 1.4826 · MAD(r)`` re-estimated
-    each iteration. Converged when ``|Δs| <= tol·(1+|s|)`` and ``|Δt| <= tol·(1+|t|)``.
-
-    Each iteration works in five arrays allocated once (:class:`_HuberBuffers`, passed to
-    :func:`~rsd.calib._linear.weighted_lsq_fit` as its ``work``), with ``np.median``'s value from
-    one partition (:func:`_median_in_place`), instead of a dozen fresh arrays per iteration.
-    """
-    n = x.shape[0]
-    start = _fit_lsq(x, y, cfg, rng)
-    if not start:
-        return dataclasses.replace(start, estimator="huber")
-    scale, shift = start.scale, start.shift
-    xd = x.astype(np.float64)
-    yd = y.astype(np.float64)
-    buf = _HuberBuffers(n)
-    iterations = 0
-    for iterations in range(1, cfg.max_irls_iterations + 1):  # noqa: B007 - reported below
-        r = buf.residuals(xd, yd, scale, shift)
-        if cfg.huber_delta is not None:
-            delta = cfg.huber_delta
-        else:
-            sigma = 1.4826 * buf.mad(r)
-            if sigma == 0.0:
-                break  # half or more of the points fit exactly: the current model is the answer
-            delta = cfg.huber_k * sigma
-        fit = weighted_lsq_fit(xd, yd, buf.weights(r, delta), work=(buf.a, buf.b, buf.c))
-        if fit is None:
-            return ScaleShift.failure("weighted x has no spread", estimator="huber", n_points=n)
-        ds, dt = abs(fit[0] - scale), abs(fit[1] - shift)
-        scale, shift = fit
-        if ds <= cfg.tol * (1 + abs(scale)) and dt <= cfg.tol * (1 + abs(shift)):
-            break
-    return ScaleShift(scale, shift, estimator="huber", n_points=n, iterations=iterations)
-
-
-class _HuberBuffers:
-    """The arrays of one Huber IRLS, reused by every iteration (float64, shape (N,))."""
-
-    def __init__(self, n: int) -> None:
-        self.r, self.w, self.a, self.b, self.c = (np.empty(n) for _ in range(5))
-
-    def residuals(
-        self, xd: NDArray[np.float64], yd: NDArray[np.float64], scale: float, shift: float
-    ) -> NDArray[np.float64]:
-        """``yd - (scale·xd + shift)``."""
-        np.multiply(xd, scale, out=self.a)
-        np.add(self.a, shift, out=self.a)
-        return np.subtract(yd, self.a, out=self.r)
-
-    def mad(self, r: NDArray[np.float64]) -> float:
-        """``median(|r - median(r)|)``."""
-        np.copyto(self.a, r)
-        center = _median_in_place(self.a)
-        np.subtract(r, center, out=self.a)
-        np.abs(self.a, out=self.a)
-        return _median_in_place(self.a)
-
-    def weights(self, r: NDArray[np.float64], delta: float) -> NDArray[np.float64]:
-        """``min(1, delta / |r|)`` (1 where ``r`` is 0)."""
-        np.abs(r, out=self.w)
-        with np.errstate(divide="ignore"):
-            np.divide(delta, self.w, out=self.w)
-        return np.minimum(1.0, self.w, out=self.w)
 
 
 # --------------------------------------------------------------------------- Theil–Sen

@@ -41,13 +41,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from rsd._validate import RsdInputError, check_array, check_range
 from rsd.calib._fits import (
-    _fit_huber,
     _fit_lo_ransac,
     _fit_lsq,
     _fit_msac,
     _fit_ransac,
     _fit_theil_sen,
 )
+from rsd.calib._huber import _fit_huber
 from rsd.calib._hypotheses import (
     DEFAULT_SCHEDULE,
 )

@@ -302,13 +302,18 @@ def test_the_one_partition_median_equals_numpy_to_the_bit(values: list, round_th
         assert _median(a) == _median(a[::-1].copy())
 
 
-def _huber_reference(x: np.ndarray, y: np.ndarray, k: float = 1.345, tol: float = 1e-10):  # type: ignore[no-untyped-def]
-    """The plain IRLS the fast one must equal: np.median, weighted_lsq_fit, fresh arrays."""
+def _huber_reference(
+    x: np.ndarray, y: np.ndarray, k: float = 1.345, tol: float = 1e-10, iterations: int = 50
+) -> tuple[float, float, int]:
+    """Plain IRLS (np.median, weighted_lsq_fit, fresh arrays): ``(scale, shift, iterations)``."""
     from rsd.calib._linear import lsq_fit, weighted_lsq_fit
 
-    scale, shift = lsq_fit(x, y)  # type: ignore[misc]
+    start = lsq_fit(x, y)
+    assert start is not None
+    scale, shift = start
     xd, yd = x.astype(np.float64), y.astype(np.float64)
-    for _ in range(50):
+    done = 0
+    for done in range(1, iterations + 1):  # noqa: B007 - returned
         r = yd - (scale * xd + shift)
         sigma = 1.4826 * float(np.median(np.abs(r - np.median(r))))
         if sigma == 0.0:
@@ -321,7 +326,13 @@ def _huber_reference(x: np.ndarray, y: np.ndarray, k: float = 1.345, tol: float 
         scale, shift = fit
         if ds <= tol * (1 + abs(scale)) and dt <= tol * (1 + abs(shift)):
             break
-    return scale, shift
+    return scale, shift, done
+
+
+def _outlying_points(n: int, dtype: type) -> tuple[np.ndarray, np.ndarray]:
+    x, y, _ = make_affine_points(n, scale=0.8, shift=-2.0, noise=0.2, seed=5)
+    y[::7] += 40.0  # outliers, so the fit iterates
+    return x.astype(dtype), y.astype(dtype)
 
 
 @pytest.mark.parametrize("n", [20_001, 20_000])
@@ -329,20 +340,41 @@ def _huber_reference(x: np.ndarray, y: np.ndarray, k: float = 1.345, tol: float 
 def test_huber_and_theil_sen_equal_their_plain_numpy_forms_to_the_bit(
     n: int, dtype: type, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Huber with its reused buffers and one-partition medians equals the plain IRLS; Theil-Sen
-    with the one-partition median equals it with numpy's; odd and even point counts."""
+    """One and two Huber iterations (reused buffers, one-partition medians; the first step is
+    never extrapolated) equal plain IRLS's; Theil-Sen with the one-partition median equals it with
+    numpy's; odd and even point counts."""
     from rsd.calib import _fits
 
-    x, y, _ = make_affine_points(n, scale=0.8, shift=-2.0, noise=0.2, seed=5)
-    y[::7] += 40.0  # outliers, so the fit iterates
-    x, y = x.astype(dtype), y.astype(dtype)
-    huber = fit_scale_shift(x, y, estimator="huber")
-    assert huber.iterations > 3
-    assert (huber.scale, huber.shift) == _huber_reference(x, y)
+    x, y = _outlying_points(n, dtype)
+    for iterations in (1, 2):
+        huber = fit_scale_shift(x, y, estimator="huber", max_irls_iterations=iterations)
+        assert huber.iterations == iterations
+        assert (huber.scale, huber.shift) == _huber_reference(x, y, iterations=iterations)[:2]
     fast = fit_scale_shift(x, y, estimator="theil_sen", seed=1)
     monkeypatch.setattr(_fits, "_median", lambda a: float(np.median(a)))
     slow = fit_scale_shift(x, y, estimator="theil_sen", seed=1)
     assert (fast.scale, fast.shift) == (slow.scale, slow.shift)
+
+
+@pytest.mark.parametrize(
+    ("outlier_every", "offset"), [(7, 40.0), (3, 25.0), (4, -15.0), (11, 400.0)]
+)
+def test_accelerated_huber_reaches_plain_irls_fixed_point_in_fewer_iterations(
+    outlier_every: int, offset: float
+) -> None:
+    """The secant-accelerated IRLS stops at the fixed point plain IRLS converges to (run to 1e-13,
+    as long as it needs), to 1e-9 relative, in fewer iterations than plain IRLS needs at the
+    default tolerance."""
+    x, y, _ = make_affine_points(30_000, scale=0.8, shift=-2.0, noise=0.2, seed=9)
+    y[::outlier_every] += offset * (1.0 + x[::outlier_every] / 10.0)
+    x, y = x.astype(np.float32), y.astype(np.float32)
+    huber = fit_scale_shift(x, y, estimator="huber")
+    *_, plain_iterations = _huber_reference(x, y)
+    scale, shift, deep = _huber_reference(x, y, tol=1e-13, iterations=5000)
+    assert deep < 5000 and plain_iterations > 6
+    assert huber.iterations < plain_iterations
+    assert abs(huber.scale - scale) <= 1e-9 * (1 + abs(scale))
+    assert abs(huber.shift - shift) <= 1e-9 * (1 + abs(shift))
 
 
 def _theil_sen_reference(x: np.ndarray, y: np.ndarray, pairs: int, seed: int):  # type: ignore[no-untyped-def]
