@@ -16,7 +16,10 @@ Architecture (defaults in :class:`StudentConfig`)
   so the output is always positive and finite; the head bias starts at ``init_depth``.
 
 GroupNorm (not BatchNorm) keeps the output independent of the batch composition, so training is
-reproducible and prediction is the same for any batch size. Any input size works: the input is
+reproducible and prediction is the same for any batch size. Weights and activations are kept
+channels-last (NHWC), the layout oneDNN's CPU convolutions run fastest in: the same function up
+to float rounding, and on the 2-vCPU machine 1.16x the images/s of a ``standard`` training step
+at 4 threads (six interleaved pairs, 95 % interval 1.06-1.27; docs/student.md, Speed). Any input size works: the input is
 padded (edge replication) to a multiple of the stride and the output is cropped back.
 """
 
@@ -108,6 +111,9 @@ class StudentNet(nn.Module):
         nn.init.zeros_(self.head.weight)
         assert self.head.bias is not None
         nn.init.constant_(self.head.bias, math.log(frac / (1.0 - frac)))
+        #: The layout of the activations (``forward`` converts its input) and of the weights.
+        self.memory_format = torch.channels_last
+        self.to(memory_format=self.memory_format)  # type: ignore[call-overload]  # torch accepts it; its stubs omit it
 
     def forward(self, rgb: Tensor) -> Tensor:
         height, width = rgb.shape[-2:]
@@ -117,6 +123,7 @@ class StudentNet(nn.Module):
         x = (rgb - self.get_buffer("mean")) / self.get_buffer("std")
         if pad_h or pad_w:
             x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
+        x = x.contiguous(memory_format=self.memory_format)
         skips = [self.stem(x)]
         for stage in self.down:
             skips.append(stage(skips[-1]))

@@ -96,3 +96,28 @@ def test_config_round_trip_and_bad_values() -> None:
         StudentConfig(init_depth=100.0)
     with pytest.raises(RsdInputError, match="levels"):
         StudentConfig(levels=0)
+
+
+def test_weights_and_activations_are_channels_last_and_compute_the_same_function() -> None:
+    """The student runs NHWC (oneDNN's fast CPU layout): every convolution weight is stored
+    channels-last and forward converts its input, whatever layout the caller passes; the same
+    weights in the default (NCHW) layout compute the same depth and gradients to rounding."""
+    config = StudentConfig(base_width=8, max_width=32)
+    model = build_student(config, seed=3)
+    convs = [m for m in model.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert convs
+    assert all(c.weight.is_contiguous(memory_format=torch.channels_last) for c in convs)
+    assert not all(c.weight.is_contiguous() for c in convs)
+
+    nchw = build_student(config, seed=3)
+    nchw.memory_format = torch.contiguous_format
+    nchw.to(memory_format=torch.contiguous_format)
+    assert all(m.weight.is_contiguous() for m in nchw.modules() if isinstance(m, torch.nn.Conv2d))
+    rgb = torch.rand(2, 3, 40, 72, generator=torch.Generator().manual_seed(0))
+    out_cl, out_ref = model(rgb), nchw(rgb)
+    torch.testing.assert_close(out_cl, out_ref, rtol=1e-5, atol=1e-5)
+    out_cl.log().mean().backward()
+    out_ref.log().mean().backward()
+    for a, b in zip(model.parameters(), nchw.parameters(), strict=True):
+        assert a.grad is not None and b.grad is not None
+        torch.testing.assert_close(a.grad, b.grad, rtol=1e-4, atol=1e-6)
