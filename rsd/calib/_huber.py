@@ -30,11 +30,12 @@ def _fit_huber(
     residuals' weights. Converged when ``G`` moves the fit by ``|Δs| <= tol·(1+|s|)`` and
     ``|Δt| <= tol·(1+|t|)``; the answer is that last ``G`` (its fixed point to ``tol``).
 
-    The iterate is Anderson-accelerated with a memory of one (:class:`_Secant`): plain IRLS
-    converges linearly, about twice as many iterations, each the same full pass over the points.
-    On 448 fits of three suites' frames (docs/calibration.md, Huber) the mean count fell from
-    21-24 to 11-13 and the unconverged fits (the 50-iteration cap) from 16 to 1; all but two
-    answers are within 5.3e-10 (relative) of the fixed point plain IRLS reaches when let run.
+    Once the fit has settled (a step below 1e-3, relative), the iterate is Anderson-accelerated
+    with a memory of one (:class:`_Secant`): plain IRLS converges linearly, about twice as many
+    iterations, each the same full pass over the points. On 448 fits of three suites' frames
+    (docs/calibration.md, Huber) the mean count fell from 21-24 to 12-14 and the fits left
+    unconverged at the 50-iteration cap from 16 to none, every answer within 7.2e-7 (relative)
+    of the fixed point plain IRLS reaches when let run.
 
     Each iteration works in five arrays allocated once (:class:`_HuberBuffers`, passed to
     :func:`~rsd.calib._linear.weighted_lsq_fit` as its ``work``), with ``np.median``'s value from
@@ -80,10 +81,15 @@ class _Secant:
     With the residual ``f = G(θ) - θ`` of this iterate and the last one, the next iterate is
     ``G(θ) - γ·(G(θ) - G(θ_prev))``, ``γ = (Δf·f)/(Δf·Δf)`` in the convergence test's scaling
     (each unknown divided by ``1 + |G(θ)|``): the point on the line through the last two maps
-    whose predicted residual is smallest. The memory is dropped (a plain step ``θ ← G(θ)``) on the
-    first step, when the scaled residual grew, and when ``Δf`` vanishes. Only the path changes:
+    whose predicted residual is smallest. A plain step ``θ ← G(θ)`` is taken instead on the
+    first step, while the scaled residual is above :attr:`SETTLED` (far from a fixed point, an
+    extrapolation can leap into another one's basin: one fit of the outlier sweep did), when it
+    grew, and when ``Δf`` vanishes. Only the path changes:
     the fit ends on the same test of ``G``, so its answer is a fixed point of the same estimator.
     """
+
+    #: The scaled step below which the iteration is accelerated.
+    SETTLED = 1e-3
 
     def __init__(self) -> None:
         self._last: tuple[float, float, float, float, float] | None = None  # f, G(θ), |f|²
@@ -94,7 +100,7 @@ class _Secant:
         f0, f1 = mapped[0] - theta[0], mapped[1] - theta[1]
         norm = (f0 * w0) ** 2 + (f1 * w1) ** 2
         last, self._last = self._last, (f0, f1, mapped[0], mapped[1], norm)
-        if last is None or norm > last[4]:
+        if last is None or norm > last[4] or norm > _Secant.SETTLED**2:
             return mapped
         d0, d1 = (f0 - last[0]) * w0, (f1 - last[1]) * w1
         dd = d0 * d0 + d1 * d1

@@ -26,7 +26,7 @@ Failure policy: API misuse (wrong shapes or dtypes, unknown names, options out o
 
 New estimators plug in with ``ESTIMATORS.register(name, Estimator(...))``.
 
-The fit functions themselves are in :mod:`rsd.calib._fits`.
+The fit functions themselves are in :mod:`rsd.calib._fits` (Huber's in :mod:`rsd.calib._huber`).
 """
 
 from __future__ import annotations
