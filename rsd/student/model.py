@@ -18,8 +18,8 @@ Architecture (defaults in :class:`StudentConfig`)
 GroupNorm (not BatchNorm) keeps the output independent of the batch composition, so training is
 reproducible and prediction is the same for any batch size. Weights and activations are kept
 channels-last (NHWC), the layout oneDNN's CPU convolutions run fastest in: the same function up
-to float rounding, and on the 2-vCPU machine 1.16x the images/s of a ``standard`` training step
-at 4 threads (six interleaved pairs, 95 % interval 1.06-1.27; docs/student.md, Speed). Any input size works: the input is
+to float rounding, and on the 2-vCPU machine 1.19x the images/s of a ``standard`` training step
+at 4 threads (bench/perf_student_layout.py: six pairs, 95 % interval 1.13-1.25; docs/student.md). Any input size works: the input is
 padded (edge replication) to a multiple of the stride and the output is cropped back.
 """
 
