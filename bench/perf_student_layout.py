@@ -4,7 +4,9 @@ Each measurement is its own process (a fresh allocator and oneDNN cache): ``--st
 steps (forward, SILog, backward, AdamW) of the default student on a fixed random batch at
 ``--size``, after one warm-up step, at ``--threads`` torch threads. The two layouts alternate
 ``--pairs`` times (which goes first alternates too), so a drift of the machine's speed hits both;
-the result is each pair's images/s ratio (NHWC / NCHW), their mean and a 95 % t-interval.
+the result is each pair's images/s ratio (NHWC / NCHW), their mean and a 95 % t-interval; the
+JSON (``--json``) also records the environment (:func:`rsd.provenance.environment`) and the load
+after the runs.
 
 Usage::
 
@@ -61,6 +63,10 @@ def _child(layout: str, size: tuple[int, int], batch: int, threads: int, steps: 
 
 
 def main() -> None:
+    sys.path.insert(0, str(ROOT))
+    from rsd.provenance import environment, load_average
+
+    env = environment()
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -101,12 +107,15 @@ def main() -> None:
             * statistics.stdev(ratios)
             / len(ratios) ** 0.5
         )
-    verdict = "resolved" if mean - half > 1.0 or mean + half < 1.0 else "not resolved"
+    if len(ratios) < 2:
+        verdict = "one pair: no interval"
+    else:
+        verdict = "resolved" if mean - half > 1.0 or mean + half < 1.0 else "not resolved"
     print(
         f"NHWC / NCHW images/s: mean {mean:.3f}, 95 % interval [{mean - half:.3f}, {mean + half:.3f}] ({verdict})"
     )
     if args.json:
-        args.json.write_text(json.dumps({"size": [h, w], "batch": args.batch, "threads": args.threads,
+        args.json.write_text(json.dumps({"env": env, "load_after": load_average(), "size": [h, w], "batch": args.batch, "threads": args.threads,
                                          "steps": args.steps, "pairs": pairs, "ratio_mean": mean,
                                          "interval": [mean - half, mean + half]}, indent=1))  # fmt: skip
 

@@ -19,7 +19,8 @@ GroupNorm (not BatchNorm) keeps the output independent of the batch composition,
 reproducible and prediction is the same for any batch size. Weights and activations are kept
 channels-last (NHWC), the layout oneDNN's CPU convolutions run fastest in: the same function up
 to float rounding, and on the 2-vCPU machine 1.19x the images/s of a ``standard`` training step
-at 4 threads (bench/perf_student_layout.py: six pairs, 95 % interval 1.13-1.25; docs/student.md). Any input size works: the input is
+at 4 threads (bench/perf_student_layout.py, two runs of six pairs: 95 % intervals 1.13-1.25 and
+1.04-1.38; docs/student.md). Any input size works: the input is
 padded (edge replication) to a multiple of the stride and the output is cropped back.
 """
 
