@@ -66,11 +66,23 @@ def _summary(values: list[float]) -> dict[str, Any]:
 
 
 def train_throughput(
-    size: tuple[int, int], *, batch: int, device: str, warmup: int, steps: int, repeats: int
+    size: tuple[int, int],
+    *,
+    batch: int,
+    device: str,
+    warmup: int,
+    steps: int,
+    repeats: int,
+    memory_format: torch.memory_format | None = None,
 ) -> dict[str, Any]:
-    """Images/s of training steps of the default student at ``size``."""
+    """Images/s of training steps of the default student at ``size``; ``memory_format``: a
+    layout other than the student's own (channels-last), for ``perf_student_layout.py``."""
     config = StudentConfig(input_height=size[0], input_width=size[1])
-    model = build_student(config).to(device).train()
+    model = build_student(config)
+    if memory_format is not None:
+        model.memory_format = memory_format
+        model.to(memory_format=memory_format)  # type: ignore[call-overload]
+    model = model.to(device).train()
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
     loss_fn = get_loss("silog")
     gen = torch.Generator().manual_seed(0)

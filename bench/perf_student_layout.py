@@ -2,7 +2,8 @@
 
 Each measurement is its own process (a fresh allocator and oneDNN cache): ``--steps`` training
 steps (forward, SILog, backward, AdamW) of the default student on a fixed random batch at
-``--size``, after one warm-up step, at ``--threads`` torch threads. The two layouts alternate
+``--size``, after one warm-up step, at ``--threads`` torch threads
+(``perf_student.train_throughput``). The two layouts alternate
 ``--pairs`` times (which goes first alternates too), so a drift of the machine's speed hits both;
 the result is each pair's images/s ratio (NHWC / NCHW), their mean and a 95 % t-interval; the
 JSON (``--json``) also records the environment (:func:`rsd.provenance.environment`) and the load
@@ -21,7 +22,6 @@ import json
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,42 +31,23 @@ _T975 = [12.71, 4.30, 3.18, 2.78, 2.57, 2.45, 2.36, 2.31, 2.26, 2.23, 2.20, 2.18
 
 
 def _child(layout: str, size: tuple[int, int], batch: int, threads: int, steps: int) -> float:
-    """Images/s of ``steps`` training steps in this process (the child's body)."""
+    """Images/s of ``steps`` training steps in this process (the child's body):
+    ``perf_student.train_throughput``, one block after one warm-up step."""
     import torch
-
-    sys.path.insert(0, str(ROOT))
-    from rsd.student import StudentConfig, build_student, get_loss
+    from perf_student import train_throughput
 
     torch.set_num_threads(threads)
-    model = build_student(StudentConfig(input_height=size[0], input_width=size[1])).train()
-    if layout == "nchw":
-        model.memory_format = torch.contiguous_format
-        model.to(memory_format=torch.contiguous_format)  # type: ignore[call-overload]
-    opt = torch.optim.AdamW(model.parameters(), lr=1e-3)
-    loss_fn = get_loss("silog")
-    gen = torch.Generator().manual_seed(0)
-    rgb = torch.rand(batch, 3, *size, generator=gen)
-    label = torch.rand(batch, *size, generator=gen) * 70 + 1
-    valid = label > 0
-
-    def step() -> None:
-        loss = loss_fn(model(rgb), label, valid)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-
-    step()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        step()
-    return batch * steps / (time.perf_counter() - t0)
+    fmt = torch.contiguous_format if layout == "nchw" else None  # None: the student's NHWC
+    got = train_throughput(
+        size, batch=batch, device="cpu", warmup=1, steps=steps, repeats=1, memory_format=fmt
+    )
+    return float(got["images_per_s"]["median"])
 
 
 def main() -> None:
     sys.path.insert(0, str(ROOT))
     from rsd.provenance import environment, load_average
 
-    env = environment()
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -84,6 +65,7 @@ def main() -> None:
     if args.child:
         print(_child(args.child, (h, w), args.batch, args.threads, args.steps))
         return
+    env = environment()  # the parent's only: a child measures, the parent records
 
     def run(layout: str) -> float:
         cmd = [sys.executable, __file__, "--child", layout, "--size", args.size, "--batch",
