@@ -59,7 +59,7 @@ from rsd.sensors.lidar import (
     trace_sweep,
 )
 from rsd.sensors.pattern import hdl64e_pattern
-from rsd.sensors.projection import Rounding, crop_density, depth_spread, project_points
+from rsd.sensors.projection import Rounding, crop_density, project_with_spread
 from rsd.sensors.stereo import StereoCheck, stereo_consistent, stereo_disparity
 from rsd.sensors.sweeps import SweepMemo, extend_poses
 
@@ -245,8 +245,10 @@ def scan_annotated(
         statuses.append(status)
     all_cam = np.concatenate(pts_cam) if pts_cam else np.zeros((0, 3))
     sweep_order = np.abs(np.concatenate(offsets)) if offsets and pixel_winner == "recent" else None
-    accumulated, winner = project_points(all_cam, native, rounding=rounding, priority=sweep_order)
-    agree = depth_spread(all_cam, native, rounding=rounding) <= agreement_rel_tol
+    accumulated, winner, spread = project_with_spread(
+        all_cam, native, rounding=rounding, priority=sweep_order
+    )
+    agree = spread <= agreement_rel_tol
     cleaning_facts: dict[str, Any]
     if cleaning == "stereo":
         source = (

@@ -52,6 +52,7 @@ __all__ = [
     "parallax_mask",
     "pixel_of",
     "project_points",
+    "project_with_spread",
     "resample_sparse",
 ]
 
@@ -124,12 +125,20 @@ def depth_spread(
     spread : ndarray of shape (H, W), float32
         Relative depth spread (0 where a pixel has one point or none).
     """
-    h, w = camera.shape
-    flat, idx, z = _pixel_index(points_cam, camera, rounding, min_depth)
+    return _spread(_pixel_index(points_cam, camera, rounding, min_depth), camera.shape)
+
+
+def _spread(
+    projected: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
+    shape: tuple[int, int],
+) -> NDArray[np.float32]:
+    h, w = shape
+    flat, idx, z = projected
+    zi = z[idx]
     lo = np.full(h * w, np.inf)
     hi = np.zeros(h * w)
-    np.minimum.at(lo, flat, z[idx])
-    np.maximum.at(hi, flat, z[idx])
+    np.minimum.at(lo, flat, zi)
+    np.maximum.at(hi, flat, zi)
     has = np.isfinite(lo)
     out = np.zeros(h * w, dtype=np.float32)
     out[has] = (hi[has] - lo[has]) / lo[has]
@@ -157,7 +166,8 @@ def project_points(
         Points with ``z <= min_depth`` (behind or at the camera) are dropped, metres.
     priority : ndarray of shape (N,), int, optional
         Where given, the point of lowest priority wins a pixel and depth breaks ties (the
-        annotated mode's sweep order); by default the nearest point wins.
+        annotated mode's sweep order); by default the nearest point wins. A tie in both goes to
+        the point that comes first in ``points_cam``.
 
     Returns
     -------
@@ -165,23 +175,64 @@ def project_points(
     winner : ndarray of shape (H, W), int64
         Index into ``points_cam`` of the point stored at each pixel, −1 where none.
     """
-    h, w = camera.shape
-    depth = np.zeros((h, w), dtype=np.float32)
-    winner = np.full((h, w), -1, dtype=np.int64)
-    flat, idx, z = _pixel_index(points_cam, camera, rounding, min_depth)
+    projected = _pixel_index(points_cam, camera, rounding, min_depth)
+    return _nearest(projected, camera.shape, priority)
+
+
+def project_with_spread(
+    points_cam: NDArray[np.floating],
+    camera: Camera,
+    *,
+    rounding: Rounding = "kitti",
+    min_depth: float = 0.0,
+    priority: NDArray[np.integer] | None = None,
+) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float32]]:
+    """:func:`project_points` and :func:`depth_spread` of the same points from one projection
+    (the annotated mode needs both): ``(depth, winner, spread)``, each equal to its function's."""
+    projected = _pixel_index(points_cam, camera, rounding, min_depth)
+    depth, winner = _nearest(projected, camera.shape, priority)
+    return depth, winner, _spread(projected, camera.shape)
+
+
+_NONE = np.iinfo(np.int64).max
+
+
+def _nearest(
+    projected: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
+    shape: tuple[int, int],
+    priority: NDArray[np.integer] | None,
+) -> tuple[NDArray[np.float32], NDArray[np.int64]]:
+    """The point each pixel keeps: lowest priority, then nearest, then first in input order.
+
+    Three scatter-minimum passes over the points instead of a sort of them (a three-key
+    ``lexsort`` of an annotated map's ~1M points was most of the projection's time): the lowest
+    priority per pixel, the nearest depth among the points that have it, and the lowest input
+    index among the points that have both, which is the point a stable sort by (pixel, priority,
+    depth) puts first.
+    """
+    h, w = shape
+    depth = np.zeros(h * w, dtype=np.float32)
+    winner = np.full(h * w, -1, dtype=np.int64)
+    flat, idx, z = projected
     if len(idx) == 0:
-        return depth, winner
-    # Sort by pixel, then by depth: the first entry of each pixel's run is its nearest point.
-    keys = (z[idx], flat) if priority is None else (z[idx], np.asarray(priority)[idx], flat)
-    order = np.lexsort(keys)
-    flat_sorted = flat[order]
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = flat_sorted[1:] != flat_sorted[:-1]
-    chosen = idx[order[first]]
-    pix = flat_sorted[first]
-    depth.ravel()[pix] = z[chosen].astype(np.float32)
-    winner.ravel()[pix] = chosen
-    return depth, winner
+        return depth.reshape(h, w), winner.reshape(h, w)
+    cand = np.arange(len(idx))
+    if priority is not None:
+        pri = np.asarray(priority)[idx].astype(np.int64)
+        best = np.full(h * w, _NONE)
+        np.minimum.at(best, flat, pri)
+        cand = np.flatnonzero(pri == best[flat])
+    flat_c, z_c = flat[cand], z[idx[cand]]
+    nearest = np.full(h * w, np.inf)
+    np.minimum.at(nearest, flat_c, z_c)
+    cand = cand[z_c == nearest[flat_c]]
+    first = np.full(h * w, _NONE)
+    np.minimum.at(first, flat[cand], idx[cand])
+    pix = np.flatnonzero(first != _NONE)
+    chosen = first[pix]
+    depth[pix] = z[chosen].astype(np.float32)
+    winner[pix] = chosen
+    return depth.reshape(h, w), winner.reshape(h, w)
 
 
 def parallax_mask(
