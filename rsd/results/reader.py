@@ -99,51 +99,67 @@ def _json(text: str | None) -> dict[str, Any]:
 
 
 class _MetricIndex:
-    """The metric rows of a store in its order, grouped by ``(dataset, subject, metric, region,
+    """The metric rows of a store as series, grouped by ``(dataset, subject, metric, region,
     outlier_model, outlier_rate)``.
 
-    ``rows[i]`` is ``(method, space, outlier_model, outlier_rate, gt, region, metric, frame_id,
-    value)`` with the rate and value as floats (value None where the store holds NULL); a group
-    lists its row numbers in ascending order, so merging groups and sorting the numbers gives the
-    rows in the store's order. The setting is part of the group so that a query for one setting
-    reads only its rows (the outlier sweep's report asks for one setting at a time, of 29).
+    ``groups[group][key]`` is the series of one :class:`SeriesKey` (method, space, setting, ground
+    truth, region, metric): its ``(frame_id, value)`` pairs in frame order, the value a float (None
+    where the store holds NULL). The setting is part of the group so that a query for one setting
+    reads only its series (the outlier sweep's report asks for one setting at a time, of 29).
+
+    Built from ``rows`` of ``(series, rate, frame_id, value)``, where ``series`` is the key's text
+    fields and the subject joined by :data:`_SEP` (SQLite joins them: Python handles four objects
+    a row instead of ten, and one dictionary lookup).
     """
 
     def __init__(
         self, rows: Iterable[tuple[Any, ...]], datasets: Mapping[str, str] | None = None
     ) -> None:
-        self.rows: list[tuple[Any, ...]] = []
-        self.groups: dict[tuple[str, str, str, str, str, float], list[int]] = defaultdict(list)
+        self.groups: dict[tuple[str, str, str, str, str, float], dict[SeriesKey, list[Any]]] = {}
         self.settings: dict[tuple[str, str], set[Setting]] = defaultdict(set)
         self.methods: dict[tuple[str, str], set[str]] = defaultdict(set)
         datasets = datasets or {}
-        for method, space, model, rate, gt, region, metric, frame, value, subject in rows:
-            dataset = datasets.get(
-                frame, "synthetic"
-            )  # frames absent from ``frames`` are synthetic
+        series: dict[tuple[str, float], list[tuple[str, float | None]]] = {}
+        get = series.get
+        frames: dict[str, str] = {}  # one object per frame id: pickled once, as back-references
+        keep = frames.setdefault
+        for joined, rate, frame, value in rows:  # the loop runs once per row: kept minimal
+            pts = get((joined, rate))
+            if pts is None:
+                pts = series[(joined, rate)] = []
+            pts.append((keep(frame, frame), value))
+        for (joined, rate), pts in series.items():
+            method, space, model, gt, region, metric, subject = joined.split(_SEP)
             rate = float(rate)
-            self.groups[(dataset, subject, metric, region, model, rate)].append(len(self.rows))
-            self.rows.append(
-                (
-                    method,
-                    space,
-                    model,
-                    rate,
-                    gt,
-                    region,
-                    metric,
-                    frame,
-                    None if value is None else float(value),
-                )
-            )
-            pair = (dataset, subject)
-            self.settings[pair].add((model, rate))
-            self.methods[pair].add(method)
+            key = SeriesKey(method, space, model, rate, gt, region, metric)
+            pts.sort(key=_frame_of)  # the store's order within a series (a scan gives it already)
+            by_dataset: dict[str, list[tuple[str, float | None]]] = {}
+            for pt in pts:  # frames absent from ``frames`` are synthetic
+                by_dataset.setdefault(datasets.get(pt[0], "synthetic"), []).append(pt)
+            for dataset, part in by_dataset.items():
+                group = (dataset, subject, metric, region, model, rate)
+                self.groups.setdefault(group, {})[key] = part
+                self.settings[(dataset, subject)].add((model, rate))
+                self.methods[(dataset, subject)].add(method)
 
     @property
     def pairs(self) -> set[tuple[str, str]]:
         """The ``(dataset, subject)`` pairs that have rows."""
         return set(self.settings)
+
+
+#: Joins the text fields of a series key in the metric index's query (no name holds it).
+_SEP = "\x1f"
+
+
+def _frame_of(pt: tuple[str, float | None]) -> str:
+    return pt[0]
+
+
+def _series_key(item: tuple[SeriesKey, Any]) -> tuple[str, str, str, float, str, str, str]:
+    """:class:`SeriesKey`'s order as a plain tuple (compared far faster than the dataclass)."""
+    k = item[0]
+    return (k.method, k.space, k.outlier_model, k.outlier_rate, k.gt, k.region, k.metric)
 
 
 class Results:
@@ -308,21 +324,12 @@ class Results:
             datasets = dict(
                 self._conn.execute("SELECT frame_id, dataset FROM frames WHERE dataset IS NOT NULL")
             )
-        sql = (
-            f"SELECT {self._method('metrics', 'm')}, m.space, m.outlier_model, m.outlier_rate, m.gt, "
-            "m.region, m.metric, m.frame_id, m.value, m.subject FROM metrics m"
-        )
-        # One object per distinct string and rate: SQLite returns a new one per row. Shared, they
-        # compare by identity in the sort and pickle as back-references (sweep: 813k rows sorted
-        # in 1.0 s instead of 3.1, pickled in 0.7 s instead of 4.0, half the bytes).
-        memo: dict[Any, Any] = {}
-        keep = memo.setdefault
-        # every column but the value (index 8), which is nearly always distinct
-        rows = [(*map(keep, r[:8], r[:8]), r[8], keep(r[9], r[9])) for r in self._conn.execute(sql)]
-        # Sorting in Python is ~10x cheaper than SQLite's ORDER BY here; the sort key is the store's
-        # order (method, space, setting, gt, region, metric, frame), unique per row.
-        rows.sort(key=lambda r: r[:8])
-        return _MetricIndex(rows, datasets)
+        joined = " || char(31) || ".join(
+            [self._method("metrics", "m"), "m.space", "m.outlier_model", "m.gt", "m.region",
+             "m.metric", "m.subject"]
+        )  # fmt: skip
+        sql = f"SELECT {joined}, m.outlier_rate, m.frame_id, m.value FROM metrics m"
+        return _MetricIndex(self._conn.execute(sql), datasets)
 
     def metric_series(
         self,
@@ -335,7 +342,8 @@ class Results:
         setting: Setting | None = None,
         gt: str | None = None,
     ) -> dict[SeriesKey, list[tuple[str, float | None]]]:
-        """Per-frame values grouped by :class:`SeriesKey`: ``{key: [(frame_id, value), ...]}``.
+        """Per-frame values grouped by :class:`SeriesKey`: ``{key: [(frame_id, value), ...]}``,
+        the keys in :class:`SeriesKey` order, the values in frame order.
 
         ``value`` is ``None`` where the store holds NULL (the metric was undefined on that
         frame, e.g. no valid pixel). Give ``region`` for one region, or ``region_prefix``
@@ -344,10 +352,9 @@ class Results:
         names = set(metrics)
         if not names:
             return {}
-        index = self._metric_index
         want = None if setting is None else (setting[0], float(setting[1]))
-        picked: list[int] = []
-        for (ds, subj, metric, reg, model, rate), rows in index.groups.items():
+        picked: list[tuple[SeriesKey, list[tuple[str, float | None]]]] = []
+        for (ds, subj, metric, reg, model, rate), series in self._metric_index.groups.items():
             if ds != dataset or subj != subject or metric not in names:
                 continue
             if want is not None and (model, rate) != want:
@@ -356,16 +363,9 @@ class Results:
                 continue
             if region_prefix is not None and not reg.startswith(region_prefix):
                 continue
-            picked.extend(rows)
-        picked.sort()  # the store's order: method, space, setting, gt, region, metric, frame
-        out: dict[SeriesKey, list[tuple[str, float | None]]] = defaultdict(list)
-        for i in picked:
-            r = index.rows[i]
-            if gt is not None and r[4] != gt:
-                continue
-            key = SeriesKey(r[0], r[1], r[2], r[3], r[4], r[5], r[6])
-            out[key].append((r[7], r[8]))
-        return dict(out)
+            picked.extend(item for item in series.items() if gt is None or item[0].gt == gt)
+        picked.sort(key=_series_key)
+        return {key: list(pts) for key, pts in picked}
 
     def settings(self, *, subject: str, dataset: str) -> list[Setting]:
         """Outlier settings with metric rows for ``subject``, sorted by model then rate."""
@@ -493,7 +493,7 @@ def open_results(results: str | Path, *, cache_dir: Path | None = None) -> Resul
 
 
 #: Bumped when :class:`_MetricIndex` changes shape, so an old cached index is not loaded.
-_INDEX_FORMAT = 2  # 2: groups keyed by the setting too
+_INDEX_FORMAT = 3  # 2: groups keyed by the setting too; 3: series per group
 
 
 def _index_cache_key(conn: sqlite3.Connection, store: Path, headline_fit_region: str) -> str:

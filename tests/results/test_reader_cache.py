@@ -99,3 +99,70 @@ def test_one_setting_s_series_are_the_all_settings_series_at_that_setting(tmp_pa
         assert not res.metric_series(
             subject="pseudo_label", dataset="synthetic", metrics=["abs_rel"], setting=("edges", 0.3)
         )
+
+
+def _by_sql(results: Path, *, subject: str, dataset: str, metrics: set[str], gt: str | None,
+            region_prefix: str) -> dict[object, list[tuple[str, float | None]]]:  # fmt: skip
+    """The definition of metric_series, as one ordered query: series in the store's order
+    (method, space, setting, gt, region, metric), each its frames in order."""
+    import sqlite3
+
+    from rsd.results.rows import SeriesKey
+
+    sql = (
+        "SELECT CASE WHEN m.fit_region IN ('-', 'uncapped') THEN m.method "
+        "ELSE m.method || ' [' || m.fit_region || ']' END AS meth, m.space, m.outlier_model, "
+        "m.outlier_rate, m.gt, m.region, m.metric, m.frame_id, m.value FROM metrics m "
+        "LEFT JOIN frames f ON f.frame_id = m.frame_id "
+        "WHERE m.subject = ? AND COALESCE(f.dataset, 'synthetic') = ? "
+        "ORDER BY meth, m.space, m.outlier_model, m.outlier_rate, m.gt, m.region, m.metric, "
+        "m.frame_id"
+    )
+    out: dict[object, list[tuple[str, float | None]]] = {}
+    with sqlite3.connect(results / "results.sqlite") as con:
+        for *key, frame, value in con.execute(sql, (subject, dataset)):
+            k = SeriesKey(*key)
+            if k.metric in metrics and k.region.startswith(region_prefix) and gt in (None, k.gt):
+                out.setdefault(k, []).append((frame, value))
+    return out
+
+
+def test_series_are_the_store_s_rows_in_its_order_per_subject_and_dataset(tmp_path: Path) -> None:
+    """Every query of the index gives what one ordered SQL query of the store gives: the same
+    series in the same order, frames in order, NULL as None, another fit region's method
+    marked, subjects and datasets (a frame in ``frames`` as KITTI) kept apart."""
+    results = tmp_path / "run"
+    rows = []
+    for frame in ("k1", "f2", "k0", "f0", "f1"):
+        for subject in ("pseudo_label", "teacher_metric"):
+            for method, region in (("mse", "uncapped"), ("mse", "all"), ("baseline", "-")):
+                for gt in ("lidar_raw", "exact"):
+                    for reg, metric in (("all", "abs_rel"), ("class:road", "d1"), ("all", "d1")):
+                        value = None if (frame, metric, gt) == ("f1", "d1", "exact") else 0.5
+                        row = {**_metric(frame, method, len(rows) * 1e-3 if value else 0.0)}
+                        row.update(subject=subject, fit_region=region, gt=gt, region=reg,
+                                   metric=metric, value=value and row["value"])  # fmt: skip
+                        rows.append(row)
+    _write(results, "t1", rows)
+    kitti = [{"frame_id": f, "dataset": "kitti", "frame_index": i, "split": "test", "width": 4,
+              "height": 4} for i, f in enumerate(("k0", "k1"))]  # fmt: skip
+    with ResultsStore(results) as store:
+        store.sync_frames(kitti)
+    with open_results(results) as res:
+        for subject in ("pseudo_label", "teacher_metric"):
+            for dataset in ("synthetic", "kitti"):
+                for gt in (None, "exact"):
+                    for metrics, prefix in (({"abs_rel", "d1"}, ""), ({"d1"}, "class:")):
+                        got = res.metric_series(
+                            subject=subject, dataset=dataset, metrics=metrics, gt=gt,
+                            region=None, region_prefix=prefix,
+                        )  # fmt: skip
+                        want = _by_sql(results, subject=subject, dataset=dataset,
+                                       metrics=metrics, gt=gt, region_prefix=prefix)  # fmt: skip
+                        assert list(got.items()) == list(want.items())
+                        assert got  # every combination has rows
+        assert res.methods(subject="pseudo_label", dataset="kitti") == [
+            "baseline",
+            "mse",
+            "mse [all]",
+        ]
