@@ -324,7 +324,7 @@ class Results:
             datasets = dict(
                 self._conn.execute("SELECT frame_id, dataset FROM frames WHERE dataset IS NOT NULL")
             )
-        joined = " || char(31) || ".join(
+        joined = f" || char({ord(_SEP)}) || ".join(
             [self._method("metrics", "m"), "m.space", "m.outlier_model", "m.gt", "m.region",
              "m.metric", "m.subject"]
         )  # fmt: skip
