@@ -26,9 +26,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# t quantiles (0.975) for 1..12 degrees of freedom
-_T975 = [12.71, 4.30, 3.18, 2.78, 2.57, 2.45, 2.36, 2.31, 2.26, 2.23, 2.20, 2.18]
-
 
 def _child(layout: str, size: tuple[int, int], batch: int, threads: int, steps: int) -> float:
     """Images/s of ``steps`` training steps in this process (the child's body):
@@ -84,11 +81,9 @@ def main() -> None:
     mean = statistics.fmean(ratios)
     half = 0.0
     if len(ratios) > 1:
-        half = (
-            _T975[min(len(ratios) - 2, len(_T975) - 1)]
-            * statistics.stdev(ratios)
-            / len(ratios) ** 0.5
-        )
+        from scipy.stats import t
+
+        half = t.ppf(0.975, len(ratios) - 1) * statistics.stdev(ratios) / len(ratios) ** 0.5
     if len(ratios) < 2:
         verdict = "one pair: no interval"
     else:

@@ -28,6 +28,7 @@ import zlib
 from collections import defaultdict
 from collections.abc import Iterable, Mapping
 from functools import cached_property
+from operator import itemgetter
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -132,7 +133,9 @@ class _MetricIndex:
             method, space, model, gt, region, metric, subject = joined.split(_SEP)
             rate = float(rate)
             key = SeriesKey(method, space, model, rate, gt, region, metric)
-            pts.sort(key=_frame_of)  # the store's order within a series (a scan gives it already)
+            pts.sort(
+                key=itemgetter(0)
+            )  # the store's order within a series (a scan gives it already)
             by_dataset: dict[str, list[tuple[str, float | None]]] = {}
             for pt in pts:  # frames absent from ``frames`` are synthetic
                 by_dataset.setdefault(datasets.get(pt[0], "synthetic"), []).append(pt)
@@ -150,10 +153,6 @@ class _MetricIndex:
 
 #: Joins the text fields of a series key in the metric index's query (no name holds it).
 _SEP = "\x1f"
-
-
-def _frame_of(pt: tuple[str, float | None]) -> str:
-    return pt[0]
 
 
 def _series_key(item: tuple[SeriesKey, Any]) -> tuple[str, str, str, float, str, str, str]:

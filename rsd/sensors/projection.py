@@ -91,7 +91,8 @@ def pixel_of(x: NDArray[np.float64], rounding: Rounding = "kitti") -> NDArray[np
 def _pixel_index(
     points_cam: NDArray[np.floating], camera: Camera, rounding: Rounding, min_depth: float
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
-    """Flat pixel index of the points that land in the image, their indices, and every point's z."""
+    """Of the points that land in the image (in input order): flat pixel index, index among all
+    points, and z."""
     pts = check_array(points_cam, name="points_cam", ndim=2, shape=(None, 3), dtype_kind="fiu")
     h, w = camera.shape
     if len(pts) == 0:
@@ -100,7 +101,7 @@ def _pixel_index(
     u = pixel_of(x, rounding)
     v = pixel_of(y, rounding)
     idx = np.flatnonzero((z > min_depth) & (u >= 0) & (u < w) & (v >= 0) & (v < h))
-    return v[idx] * w + u[idx], idx, z
+    return v[idx] * w + u[idx], idx, z[idx]
 
 
 def depth_spread(
@@ -133,8 +134,7 @@ def _spread(
     shape: tuple[int, int],
 ) -> NDArray[np.float32]:
     h, w = shape
-    flat, idx, z = projected
-    zi = z[idx]
+    flat, _, zi = projected
     lo = np.full(h * w, np.inf)
     hi = np.zeros(h * w)
     np.minimum.at(lo, flat, zi)
@@ -206,14 +206,14 @@ def _nearest(
 
     Three scatter-minimum passes over the points instead of a sort of them (a three-key
     ``lexsort`` of an annotated map's ~1M points was most of the projection's time): the lowest
-    priority per pixel, the nearest depth among the points that have it, and the lowest input
-    index among the points that have both, which is the point a stable sort by (pixel, priority,
+    priority per pixel, the nearest depth among the points that have it, and the first in input
+    order among the points that have both, which is the point a stable sort by (pixel, priority,
     depth) puts first.
     """
     h, w = shape
     depth = np.zeros(h * w, dtype=np.float32)
     winner = np.full(h * w, -1, dtype=np.int64)
-    flat, idx, z = projected
+    flat, idx, z = projected  # positions below are into these in-image points, in input order
     if len(idx) == 0:
         return depth.reshape(h, w), winner.reshape(h, w)
     cand = np.arange(len(idx))
@@ -222,16 +222,16 @@ def _nearest(
         best = np.full(h * w, _NONE)
         np.minimum.at(best, flat, pri)
         cand = np.flatnonzero(pri == best[flat])
-    flat_c, z_c = flat[cand], z[idx[cand]]
+    flat_c, z_c = flat[cand], z[cand]
     nearest = np.full(h * w, np.inf)
     np.minimum.at(nearest, flat_c, z_c)
     cand = cand[z_c == nearest[flat_c]]
     first = np.full(h * w, _NONE)
-    np.minimum.at(first, flat[cand], idx[cand])
+    np.minimum.at(first, flat[cand], cand)
     pix = np.flatnonzero(first != _NONE)
     chosen = first[pix]
     depth[pix] = z[chosen].astype(np.float32)
-    winner[pix] = chosen
+    winner[pix] = idx[chosen]
     return depth.reshape(h, w), winner.reshape(h, w)
 
 
