@@ -16,6 +16,7 @@ student config and the architecture fingerprint. Loading checks each and raises
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -30,6 +31,7 @@ from rsd.student.model import StudentConfig, StudentNet, architecture_fingerprin
 __all__ = [
     "CHECKPOINT_FORMAT",
     "atomic_write",
+    "copy_checkpoint",
     "load_checkpoint",
     "load_student",
     "model_payload",
@@ -64,6 +66,22 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
     """Save ``payload`` atomically with ``torch.save``."""
     return atomic_write(path, lambda tmp: torch.save(payload, tmp))
+
+
+def copy_checkpoint(source: str | Path, path: str | Path) -> Path:
+    """Make ``path`` hold the bytes of the checkpoint ``source``, atomically: a hard link where the
+    file system allows one, else a copy. Cheaper than saving the same payload twice (a training
+    state is ~17 MB of pickled tensors); ``source`` replaced later (every save renames a new file
+    onto its path) leaves ``path`` as it was."""
+
+    def link_or_copy(tmp: Path) -> None:
+        tmp.unlink()
+        try:
+            os.link(source, tmp)
+        except OSError:
+            shutil.copyfile(source, tmp)
+
+    return atomic_write(path, link_or_copy)
 
 
 def model_payload(model: StudentNet, *, kind: str = "model", **extra: Any) -> dict[str, Any]:

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import math
-from typing import Any
-
-import torch
+from typing import Any, Protocol
 
 __all__ = ["WarmupCosine"]
+
+
+class _Optimizer(Protocol):
+    """What the schedule needs of an optimizer: its parameter groups, each with an ``"lr"``."""
+
+    param_groups: list[dict[str, Any]]
 
 
 class WarmupCosine:
@@ -21,7 +25,7 @@ class WarmupCosine:
 
     def __init__(
         self,
-        optimizer: torch.optim.Optimizer,
+        optimizer: _Optimizer,
         *,
         total_steps: int,
         warmup_steps: int,

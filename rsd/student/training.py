@@ -44,8 +44,10 @@ from rsd import __version__
 from rsd._progress import progress_bar
 from rsd._validate import RsdInputError
 from rsd.io import write_json_atomic
+from rsd.student._adamw import AdamW
 from rsd.student.checkpoint import (
     atomic_write,
+    copy_checkpoint,
     load_checkpoint,
     model_payload,
     save_checkpoint,
@@ -275,9 +277,7 @@ def train(
 
     with _deterministic_torch(threads, dev):
         model = build_student(config.model, seed=config.seed).to(dev)
-        optimizer = torch.optim.AdamW(
-            model.parameters(), lr=config.lr, weight_decay=config.weight_decay
-        )
+        optimizer = AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         schedule = WarmupCosine(
             optimizer,
             total_steps=total_steps,
@@ -340,7 +340,7 @@ def train(
                         f"{run_dir}: training loss became {loss.item()} in epoch {epoch + 1}; "
                         f"the last checkpoint is kept in {last}"
                     )
-                optimizer.zero_grad(set_to_none=True)
+                optimizer.zero_grad()
                 loss.backward()
                 if config.grad_clip > 0:
                     torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
@@ -374,15 +374,14 @@ def train(
                 frames=n,
                 history=history,
             )
-            if config.keep_checkpoints > 0:
-                save_checkpoint(
-                    run_dir / "checkpoints" / f"epoch_{epoch + 1:03d}.pt", state_payload
-                )
+            # One serialisation per epoch: the epoch's and the best state are the same bytes.
             save_checkpoint(last, state_payload)
+            if config.keep_checkpoints > 0:
+                copy_checkpoint(last, run_dir / "checkpoints" / f"epoch_{epoch + 1:03d}.pt")
             if record["loss"] <= min(
                 h["loss"] for h in history
             ):  # the best epoch so far, ties to the newest
-                save_checkpoint(run_dir / "best.pt", state_payload)
+                copy_checkpoint(last, run_dir / "best.pt")
             _write_log(run_dir / "log.jsonl", history)
             _prune(run_dir / "checkpoints", config.keep_checkpoints)
             if on_epoch_end is not None:

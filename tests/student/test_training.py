@@ -21,6 +21,9 @@ from rsd.student import (
     predict,
     train,
 )
+from rsd.student import checkpoint as checkpoint_module
+from rsd.student._adamw import AdamW
+from rsd.student.checkpoint import copy_checkpoint, save_checkpoint
 from rsd.student.training import WarmupCosine, select_frames
 from tests.factories import corrupt_depth_labels
 from tests.student.conftest import TINY_MODEL, as_samples, tiny_config
@@ -267,6 +270,27 @@ def test_default_keeps_last_and_best_only(tmp_path, train_frames: list) -> None:
     assert best["epoch"] == 1 + max(i for i, v in enumerate(losses) if v == min(losses))
 
 
+@pytest.mark.parametrize("can_link", [True, False])
+def test_copied_checkpoint_keeps_its_bytes_when_the_source_is_saved_again(
+    tmp_path, monkeypatch, can_link: bool
+) -> None:
+    if not can_link:  # a file system without hard links: the bytes are copied
+        monkeypatch.setattr(checkpoint_module.os, "link", _no_link)
+    last, best = tmp_path / "last.pt", tmp_path / "best.pt"
+    save_checkpoint(last, {"epoch": 1, "w": torch.arange(4.0)})
+    copy_checkpoint(last, best)
+    first = last.read_bytes()
+    assert best.read_bytes() == first
+    save_checkpoint(last, {"epoch": 2, "w": torch.zeros(4)})
+    assert best.read_bytes() == first != last.read_bytes()
+    assert torch.load(best)["epoch"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["best.pt", "last.pt"]  # no temporaries
+
+
+def _no_link(source: object, target: object) -> None:
+    raise OSError("hard links not supported")
+
+
 def test_keep_checkpoints_prunes_old_epochs(tmp_path, train_frames: list) -> None:
     config = tiny_config(epochs=3, keep_checkpoints=2)
     train(as_samples(train_frames[:8]), tmp_path / "run", config=config, threads=THREADS)
@@ -274,6 +298,12 @@ def test_keep_checkpoints_prunes_old_epochs(tmp_path, train_frames: list) -> Non
         "epoch_002.pt",
         "epoch_003.pt",
     ]
+    epoch_3 = load_checkpoint(tmp_path / "run" / "checkpoints" / "epoch_003.pt")
+    epoch_2 = load_checkpoint(tmp_path / "run" / "checkpoints" / "epoch_002.pt")
+    assert (epoch_2["epoch"], epoch_3["epoch"]) == (2, 3)
+    assert (tmp_path / "run" / "checkpoints" / "epoch_003.pt").read_bytes() == (
+        tmp_path / "run" / "last.pt"
+    ).read_bytes()
 
 
 @pytest.mark.parametrize("loss", ["l1", "log_l1", "berhu"])
@@ -288,7 +318,7 @@ def test_other_losses_train(tmp_path, train_frames: list, loss: str) -> None:
 
 
 def test_schedule_warmup_then_cosine() -> None:
-    opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
+    opt = AdamW([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
     sched = WarmupCosine(opt, total_steps=10, warmup_steps=2, min_lr_ratio=0.1)
     lrs = [sched.lr]
     for _ in range(10):
