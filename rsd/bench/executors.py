@@ -20,7 +20,9 @@ ran a task, since every seed is derived from the task itself.
 
 from __future__ import annotations
 
+import atexit
 import concurrent.futures as cf
+import contextlib
 import ctypes
 import multiprocessing
 import os
@@ -28,7 +30,8 @@ import signal
 import sys
 import threading
 from collections import deque
-from typing import Any, Protocol
+from collections.abc import Callable
+from typing import Any, Protocol, TypeVar
 
 from rsd._registry import Registry
 from rsd._validate import RsdError, RsdInputError
@@ -46,6 +49,9 @@ __all__ = [
     "create_executor",
     "ray_init_kwargs",
 ]
+
+
+_T = TypeVar("_T")
 
 
 class Executor(Protocol):
@@ -129,7 +135,9 @@ def _one_blas_thread() -> Any:
 
 def _init_worker(parent: int) -> None:
     """Make this worker die with the runner: a ``kill -9`` of the runner must not leave workers
-    behind (Linux ``PR_SET_PDEATHSIG``; elsewhere workers exit when their pipe closes)."""
+    behind (Linux ``PR_SET_PDEATHSIG``; elsewhere workers exit when their pipe closes); and let
+    it leave without the interpreter's teardown (:func:`_exit_without_teardown`)."""
+    atexit.register(_exit_without_teardown)
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -138,6 +146,22 @@ def _init_worker(parent: int) -> None:
             pass
     if os.getppid() != parent:  # the runner died before prctl took effect
         os._exit(1)
+
+
+def _exit_without_teardown() -> None:
+    """A worker's exit, once the pool has told it to stop and it has sent its last result.
+
+    Registered when the worker starts, before any task imports torch or Mitsuba, so their exit
+    handlers (registered later) still run first; what it skips is the interpreter's teardown,
+    which frees every module's objects one by one: 0.5–0.8 s for a worker that holds torch and
+    Mitsuba, during which the runner waits (it reaps its workers before the report, so that
+    their CPU time is not counted as the report's). A finished worker holds nothing that needs it:
+    its results, files and store rows are written by then.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(0)
 
 
 class LocalExecutor:
@@ -177,6 +201,7 @@ class LocalExecutor:
         self._running: list[tuple[cf.Future[TaskResult], TaskSpec] | None] = [None] * workers
         self.cpus = usable_cpus()
         self._last: list[str | None] = [None] * workers  # the drive each worker ran last
+        self._stages: list[set[str]] = [set() for _ in range(workers)]  # stages each worker ran
         self._backlog: list[TaskSpec] = []
 
     def submit(self, spec: TaskSpec) -> None:
@@ -202,6 +227,7 @@ class LocalExecutor:
                 continue
             spec = self._backlog.pop(i)
             self._last[w] = drive or self._last[w]
+            self._stages[w].add(spec.task.stage)
             self._running[w] = (self._pools[w].submit(execute_task, spec), spec)
 
     def results(self) -> list[TaskResult]:
@@ -232,6 +258,16 @@ class LocalExecutor:
 
     def cancel_waiting(self) -> None:
         self._backlog.clear()
+
+    def call_where(self, stages: set[str], fn: Callable[[], _T]) -> _T | None:
+        """``fn()`` in the idle worker that ran a task of the most of ``stages`` (what it
+        imported for them is loaded there: ``fn`` does not pay for it again); ``None`` when no
+        worker ran any. Call between tasks (with none running), e.g. after the last one."""
+        ran = [len(stages & done) for done in self._stages]
+        w = max(range(self.workers), key=ran.__getitem__)
+        if ran[w] == 0 or self._running[w] is not None:
+            return None
+        return self._pools[w].submit(fn).result()
 
     def close(self, *, cancel: bool = False) -> None:
         """Stop the workers, all at once: each pool shuts down in its own thread, so their exits

@@ -99,6 +99,36 @@ def collect_env(
     return env
 
 
+#: Stages whose tasks import what the environment facts (:data:`rsd.provenance.FULL_KEYS`) ask
+#: about: Mitsuba (render, sensors) and torch (student).
+_FACT_STAGES = frozenset({"render", "sensors", "student"})
+
+
+def _facts_later(exe: Executor, stages: set[str]) -> Callable[[], dict[str, Any]] | None:
+    """How the run gets its Mitsuba and torch facts; ``None`` when it computes nothing.
+
+    When a student will train in a local worker, that worker is asked after the last task: it has
+    imported torch (and, having rendered or scanned, Mitsuba) already, where importing them here
+    cost this process 1.4 CPU-s during the run and ~0.5 s of teardown at its exit. Otherwise a
+    thread of this process collects them while the tasks run
+    (:func:`rsd.provenance.full_facts_later`).
+    """
+    if not stages:
+        return None
+    call_where = getattr(exe, "call_where", None)
+    if call_where is None or "student" not in stages:
+        return provenance.full_facts_later()
+
+    def from_worker() -> dict[str, Any]:
+        try:
+            facts = call_where(set(_FACT_STAGES), provenance.full_facts)
+        except Exception:  # a broken worker: collect them here, as a thread would have
+            facts = None
+        return provenance.full_facts_later()() if facts is None else dict(facts)
+
+    return from_worker
+
+
 def run_report(
     build: ReportBuilder,
     *,
@@ -272,9 +302,10 @@ def run_suite(
         exe = create_executor(executor, workers=workers, address=address)
         run_id = new_run_id()
         summary = RunSummary(run_id, results_dir, pruned=pruned, notes=list(plan.notes))
-        computes = bool(tasks_left(plan.tasks, store, cache))
+        left = tasks_left(plan.tasks, store, cache)
+        computes = bool(left)
         env = collect_env(exe, full=False, placeholder=PENDING if computes else NOT_COLLECTED)
-        later = provenance.full_facts_later() if computes else None
+        later = _facts_later(exe, {t.stage for t in plan.tasks if t.key in left})
         if plan.kitti is not None:
             env["kitti_root"] = str(plan.kitti.root)
         store.start_run(
@@ -293,12 +324,14 @@ def run_suite(
             status = "failed"
             raise
         finally:
+            # Asked before the workers stop (a worker may give them); an interrupted run does
+            # not wait for them.
+            facts = later() if later is not None and status != "interrupted" else None
             exe.close(cancel=status == "interrupted")
             summary.status = status
             summary.wall_s = time.perf_counter() - started
             # Closed before the report is built, so the report shows this run's status and times
-            # (and its environment: an interrupted run does not wait for the facts).
-            facts = later() if later is not None and status != "interrupted" else None
+            # (and its environment).
             store.finish_run(run_id, status=status, stage_walls=stage_walls(summary), env=facts)
             if report is not None and status != "interrupted":
                 _report_stage(

@@ -56,6 +56,30 @@ def toy_busy(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
     return {"spans": [{"name": ctx.params["name"], "start": start, "end": time.time()}]}
 
 
+class _AtTeardown:
+    """Writes ``path`` when it is freed: at the interpreter's teardown when a module holds it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __del__(self) -> None:
+        self.path.write_text("teardown")
+
+
+_HELD: list[Any] = []  # objects a worker keeps until it exits
+
+
+def toy_exit_marks(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
+    """Registers an exit handler that writes ``at_exit`` and holds an object that writes
+    ``at_teardown`` when freed, both in ``params["folder"]``."""
+    import atexit
+
+    folder = Path(ctx.params["folder"])
+    atexit.register((folder / "at_exit").write_text, "exit handler")
+    _HELD.append(_AtTeardown(folder / "at_teardown"))
+    return {}
+
+
 def toy_eval(ctx: StageContext) -> dict[str, list[dict[str, Any]]]:
     depth = np.load(ctx.input("render") / "depth.npy")
     label = np.load(ctx.input("label") / "label.npy")

@@ -174,3 +174,35 @@ def test_close_leaves_no_worker_to_be_reaped_later(tmp_path: Path) -> None:
     assert len(multiprocessing.active_children()) >= 2
     executor.close()
     assert multiprocessing.active_children() == []
+
+
+def test_a_worker_runs_the_exit_handlers_of_its_tasks_but_not_the_teardown(
+    tmp_path: Path,
+) -> None:
+    """Workers leave without the interpreter's teardown (0.5-0.8 s with torch and Mitsuba
+    loaded, waited for before the report); exit handlers that tasks register still run."""
+    params = {"folder": str(tmp_path)}
+    task = Task(task_key("student", "1", params, {}), "student", "marks", f"{MOD}:toy_exit_marks",
+                params, {})  # fmt: skip
+    executor = LocalExecutor(1)
+    executor.submit(TaskSpec(task=task, cache_root=str(tmp_path / "cache"),
+                             results_dir=str(tmp_path), input_dirs={}))  # fmt: skip
+    _drain(executor)
+    assert (tmp_path / "at_exit").read_text() == "exit handler"
+    assert not (tmp_path / "at_teardown").exists()
+
+
+def test_call_where_runs_in_the_worker_that_ran_the_stage(tmp_path: Path) -> None:
+    import os
+
+    executor = LocalExecutor(2)
+    try:
+        assert executor.call_where({"student"}, os.getpid) is None  # no worker ran one yet
+        executor.submit(_busy("s", 1, 0.0, str(tmp_path)))
+        (result,) = executor.results()
+        assert result.status == "done"
+        pid = executor.call_where({"student", "render"}, os.getpid)
+        assert pid is not None and result.worker.endswith(f":{pid}") and pid != os.getpid()
+        assert executor.call_where({"render"}, os.getpid) is None
+    finally:
+        executor.close()

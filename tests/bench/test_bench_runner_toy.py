@@ -195,3 +195,37 @@ def test_killed_runner_leaves_no_workers(tmp_path: Path) -> None:
     while time.monotonic() < deadline and any(alive(w) for w in workers):
         time.sleep(0.2)
     assert not [w for w in workers if alive(w)]
+
+
+def test_environment_facts_come_from_a_student_worker_else_a_thread(monkeypatch) -> None:
+    """A local worker that trained a student has torch (and Mitsuba) loaded: the run asks it for
+    the environment facts instead of importing both in the runner; otherwise a thread does."""
+    import rsd.provenance
+    from rsd.bench.runner import _facts_later
+
+    monkeypatch.setattr(rsd.provenance, "full_facts", lambda: {"torch device": "here"})
+
+    class Local:
+        def __init__(self) -> None:
+            self.asked: list[set[str]] = []
+
+        def call_where(self, stages, fn):  # type: ignore[no-untyped-def]
+            self.asked.append(set(stages))
+            return {"torch device": "worker"}
+
+    class Gone(Local):
+        def call_where(self, stages, fn):  # type: ignore[no-untyped-def]
+            raise RuntimeError("worker died")
+
+    class Other:  # an executor without workers to ask (inline, Ray)
+        pass
+
+    assert _facts_later(Local(), set()) is None  # nothing to compute: nothing collected
+    local = Local()
+    later = _facts_later(local, {"render", "student"})
+    assert later is not None and later() == {"torch device": "worker"}
+    assert local.asked == [{"render", "sensors", "student"}]
+    for exe, stages in ((Local(), {"render", "sensors"}), (Other(), {"student"}),
+                        (Gone(), {"student"})):  # fmt: skip
+        later = _facts_later(exe, stages)
+        assert later is not None and later() == {"torch device": "here"}
