@@ -325,9 +325,11 @@ def run_suite(
             raise
         finally:
             # Asked before the workers stop (a worker may give them); an interrupted run does
-            # not wait for them.
-            facts = later() if later is not None and status != "interrupted" else None
-            exe.close(cancel=status == "interrupted")
+            # not wait for them, and a Ctrl-C while they come still stops the workers.
+            try:
+                facts = later() if later is not None and status != "interrupted" else None
+            finally:
+                exe.close(cancel=status == "interrupted")
             summary.status = status
             summary.wall_s = time.perf_counter() - started
             # Closed before the report is built, so the report shows this run's status and times

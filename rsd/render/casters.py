@@ -56,9 +56,7 @@ class MitsubaRayCaster:
         self.scene = scene
         self.frame = int(frame)
         self.mitsuba = mitsuba_scene or MitsubaScene(scene)
-        groups = self.mitsuba.groups
-        self._class = np.array([g.class_id for g in groups] + [0], dtype=np.uint8)
-        self._albedo = np.array([g.material.albedo for g in groups] + [0.0])
+        self._class, self._albedo = self.mitsuba.group_facts
 
     def cast(self, origins: NDArray[np.float64], directions: NDArray[np.float64]) -> RayHits:
         """First hits of world-frame rays (unit directions), see :class:`RayHits`."""

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any
 
 import numpy as np
@@ -287,6 +287,13 @@ class MitsubaScene:
         )
         p.update()
         return mesh
+
+    @cached_property
+    def group_facts(self) -> tuple[NDArray[np.uint8], NDArray[np.float64]]:
+        """Class id and albedo per group, and a last entry (0, 0.0) for a miss (group -1): what a
+        ray caster reports per hit, computed once rather than by each frame's caster."""
+        classes = np.array([g.class_id for g in self.groups] + [0], dtype=np.uint8)
+        return classes, np.array([g.material.albedo for g in self.groups] + [0.0])
 
     def set_frame(self, index: int) -> None:
         """Move the moving vehicles to their positions at frame ``index`` (vertex-buffer update)."""
