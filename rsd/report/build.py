@@ -29,7 +29,7 @@ from rsd.report.document import (
 from rsd.report.export import render_latex, table_csv, table_latex, tables_of
 from rsd.report.html import render_html
 from rsd.report.markdown import DETAILS_FILE, render_details_markdown, render_markdown
-from rsd.report.sections._common import _Ctx, read_once
+from rsd.report.sections._common import HEADLINE_METRIC, _Ctx, read_once
 from rsd.report.sections.breakdown import breakdown_section
 from rsd.report.sections.comparison import comparison_section
 from rsd.report.sections.kitti import kitti_section
@@ -40,6 +40,7 @@ from rsd.report.sections.run_facts import run_facts_section
 from rsd.report.sections.stress import stress_section
 from rsd.report.sections.students import student_section
 from rsd.report.stats import BOOTSTRAP_RESAMPLES, CONFIDENCE, cached_summaries
+from rsd.results.names import CURVE_METRIC
 from rsd.results.reader import Results, open_results
 
 __all__ = [
@@ -51,6 +52,12 @@ __all__ = [
     "assemble_report",
     "build_report",
 ]
+
+
+#: The metrics a report reads besides its columns: the paper's table's (its columns by default),
+#: the headline's and the distance curve's. The store is opened for these and the columns only:
+#: its other metrics' rows (``standard``: 1.75M of 5M) are never loaded.
+_READ_METRICS = frozenset(DEFAULT_METRICS) | {HEADLINE_METRIC, CURVE_METRIC}
 
 
 # -- assembly -------------------------------------------------------------------------------------
@@ -267,13 +274,14 @@ def build_report(
         The output folder.
     """
     wanted = _check_formats(formats)
+    columns = _check_metrics(metrics)
     out = Path(out_dir)
     cache = out / CACHE_DIR
     with (
         cached_summaries(cache / "summaries.json"),
-        open_results(results_dir, cache_dir=cache) as res,
+        open_results(results_dir, cache_dir=cache, metrics=_READ_METRICS.union(columns)) as res,
     ):
-        ctx = _Ctx(read_once(res), _check_metrics(metrics), cache / "figures")
+        ctx = _Ctx(read_once(res), columns, cache / "figures")
         if against is not None:
             with open_results(against) as other:
                 report = _assemble(ctx, against=other, against_name=f"`{Path(against).name}`")

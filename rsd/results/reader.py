@@ -168,10 +168,19 @@ class Results:
     sorted deterministically, so a report built twice from the same store is the same.
     """
 
-    def __init__(self, store: Path, *, cache_dir: Path | None = None) -> None:
+    def __init__(
+        self,
+        store: Path,
+        *,
+        cache_dir: Path | None = None,
+        metrics: Iterable[str] | None = None,
+    ) -> None:
         self.path = store
         self.root = store.parent
         self.cache_dir = cache_dir
+        #: The metrics :meth:`metric_series` may be asked for (None: all): the metric index holds
+        #: only their rows (a report reads six of a suite's ten; ``standard`` stores 5M values).
+        self.metrics: frozenset[str] | None = None if metrics is None else frozenset(metrics)
         uri = store.resolve().as_uri() + "?mode=ro"
         try:
             self._conn = sqlite3.connect(uri, uri=True)
@@ -305,7 +314,7 @@ class Results:
             return _MetricIndex([], {})
         if self.cache_dir is None:
             return self._read_metric_index()
-        key = _index_cache_key(self._conn, self.path, self.headline_fit_region)
+        key = _index_cache_key(self._conn, self.path, self.headline_fit_region, self.metrics)
         path = Path(self.cache_dir) / f"metric-index-{key}.pickle.z"
         try:
             index = pickle.loads(zlib.decompress(path.read_bytes()))
@@ -328,7 +337,11 @@ class Results:
              "m.metric", "m.subject"]
         )  # fmt: skip
         sql = f"SELECT {joined}, m.outlier_rate, m.frame_id, m.value FROM metrics m"
-        return _MetricIndex(self._conn.execute(sql), datasets)
+        if self.metrics is None:
+            return _MetricIndex(self._conn.execute(sql), datasets)
+        wanted = sorted(self.metrics)
+        sql += f" WHERE m.metric IN ({', '.join('?' * len(wanted))})"
+        return _MetricIndex(self._conn.execute(sql, wanted), datasets)
 
     def metric_series(
         self,
@@ -351,6 +364,11 @@ class Results:
         names = set(metrics)
         if not names:
             return {}
+        if self.metrics is not None and not names <= self.metrics:
+            raise ValueError(
+                f"metric_series: {sorted(names - self.metrics)} not among the metrics this "
+                f"store was opened for, {sorted(self.metrics)}"
+            )
         want = None if setting is None else (setting[0], float(setting[1]))
         picked: list[tuple[SeriesKey, list[tuple[str, float | None]]]] = []
         for (ds, subj, metric, reg, model, rate), series in self._metric_index.groups.items():
@@ -485,21 +503,29 @@ def _optional(module: str, what: str) -> Any:
         ) from None
 
 
-def open_results(results: str | Path, *, cache_dir: Path | None = None) -> Results:
+def open_results(
+    results: str | Path, *, cache_dir: Path | None = None, metrics: Iterable[str] | None = None
+) -> Results:
     """Open the store of a results directory read-only (see :func:`find_store`); ``cache_dir``
-    keeps its metric index for the next reader (:attr:`Results._metric_index`)."""
-    return Results(find_store(results), cache_dir=cache_dir)
+    keeps its metric index for the next reader (:attr:`Results._metric_index`); ``metrics``:
+    the only metrics :meth:`Results.metric_series` will be asked for (None: any)."""
+    return Results(find_store(results), cache_dir=cache_dir, metrics=metrics)
 
 
 #: Bumped when :class:`_MetricIndex` changes shape, so an old cached index is not loaded.
 _INDEX_FORMAT = 3  # 2: groups keyed by the setting too; 3: series per group
 
 
-def _index_cache_key(conn: sqlite3.Connection, store: Path, headline_fit_region: str) -> str:
+def _index_cache_key(
+    conn: sqlite3.Connection,
+    store: Path,
+    headline_fit_region: str,
+    metrics: frozenset[str] | None = None,
+) -> str:
     """A digest of what the metric index holds, read from the store's content rather than its
     file (every run writes its ``runs`` row, which must not invalidate the index): the metrics'
     count and the sum of their values, the frames' datasets, the schema version, the headline fit
-    region (it names the methods) and the store's path. One scan of the values (~60 ms for the
+    region (it names the methods), the metrics it holds and the store's path. One scan of the values (~60 ms for the
     quick suite's 145k rows) instead of building the index (~2 s)."""
     count, total = conn.execute("SELECT COUNT(*), TOTAL(value) FROM metrics").fetchone()
     frames: Any = None
@@ -508,7 +534,8 @@ def _index_cache_key(conn: sqlite3.Connection, store: Path, headline_fit_region:
             "SELECT COUNT(*), TOTAL(LENGTH(frame_id) * 31 + LENGTH(COALESCE(dataset, ''))), "
             "GROUP_CONCAT(DISTINCT dataset) FROM frames"
         ).fetchone()
-    parts = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region, count,
+    parts = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region,
+             None if metrics is None else sorted(metrics), count,
              repr(total), repr(frames)]  # fmt: skip
     return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:24]
 

@@ -166,3 +166,27 @@ def test_series_are_the_store_s_rows_in_its_order_per_subject_and_dataset(tmp_pa
             "mse",
             "mse [all]",
         ]
+
+
+def test_a_store_opened_for_some_metrics_holds_their_series_only(tmp_path: Path) -> None:
+    import pytest
+
+    results, cache = tmp_path / "run", tmp_path / "cache"
+    silog = {**_metric("f0", "mse", 3.0), "metric": "silog"}
+    _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3), silog])
+    query = {"subject": "pseudo_label", "dataset": "synthetic"}
+    with open_results(results) as res:
+        every = res.metric_series(**query, metrics=["abs_rel", "silog"])
+    for cache_dir in (None, cache, cache):  # built, then kept and read back
+        with open_results(results, cache_dir=cache_dir, metrics=["abs_rel", "d1"]) as res:
+            some = res.metric_series(**query, metrics=["abs_rel"])
+            assert some == {k: v for k, v in every.items() if k.metric == "abs_rel"} != {}
+            assert res.settings(**query) == [("none", 0.0)]
+            with pytest.raises(ValueError, match=r"\['silog'\] not among the metrics"):
+                res.metric_series(**query, metrics=["abs_rel", "silog"])
+    # another metric set is another cached index, not the first one read back
+    with open_results(results, cache_dir=cache, metrics=["silog"]) as res:
+        assert res.metric_series(**query, metrics=["silog"]) == {
+            k: v for k, v in every.items() if k.metric == "silog"
+        }
+    assert len(list(cache.glob("metric-index-*"))) == 1  # the newest only, as before
