@@ -20,14 +20,9 @@ ran a task, since every seed is derived from the task itself.
 
 from __future__ import annotations
 
-import atexit
 import concurrent.futures as cf
-import contextlib
-import ctypes
 import multiprocessing
 import os
-import signal
-import sys
 import threading
 from collections import deque
 from collections.abc import Callable
@@ -35,6 +30,7 @@ from typing import Any, Protocol, TypeVar
 
 from rsd._registry import Registry
 from rsd._validate import RsdError, RsdInputError
+from rsd.bench._worker import init_worker
 from rsd.bench.dispatch import pick_task, task_affinity, usable_cpus
 from rsd.bench.tasks import TaskResult, TaskSpec, execute_task
 
@@ -133,37 +129,6 @@ def _one_blas_thread() -> Any:
     return threadpool_limits(limits=1, user_api="blas")
 
 
-def _init_worker(parent: int) -> None:
-    """Make this worker die with the runner: a ``kill -9`` of the runner must not leave workers
-    behind (Linux ``PR_SET_PDEATHSIG``; elsewhere workers exit when their pipe closes); and let
-    it leave without the interpreter's teardown (:func:`_exit_without_teardown`)."""
-    atexit.register(_exit_without_teardown)
-    if sys.platform.startswith("linux"):
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the runner died before prctl took effect
-        os._exit(1)
-
-
-def _exit_without_teardown() -> None:
-    """A worker's exit, once the pool has told it to stop and it has sent its last result.
-
-    Registered when the worker starts, before any task imports torch or Mitsuba, so their exit
-    handlers (registered later) still run first; what it skips is the interpreter's teardown,
-    which frees every module's objects one by one: 0.5–0.8 s for a worker that holds torch and
-    Mitsuba, during which the runner waits (it reaps its workers before the report, so that
-    their CPU time is not counted as the report's). A finished worker holds nothing that needs it:
-    its results, files and store rows are written by then.
-    """
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    os._exit(0)
-
-
 class LocalExecutor:
     """``N`` worker processes on this machine (spawn context: no inherited state), each its own
     one-process pool, so that a task can go to the worker that already holds its drive.
@@ -193,7 +158,7 @@ class LocalExecutor:
         context = multiprocessing.get_context("spawn")
         self._pools = [
             cf.ProcessPoolExecutor(
-                max_workers=1, mp_context=context, initializer=_init_worker, initargs=(os.getpid(),)
+                max_workers=1, mp_context=context, initializer=init_worker, initargs=(os.getpid(),)
             )
             for _ in range(workers)
         ]

@@ -201,7 +201,7 @@ def test_environment_facts_come_from_a_student_worker_else_a_thread(monkeypatch)
     """A local worker that trained a student has torch (and Mitsuba) loaded: the run asks it for
     the environment facts instead of importing both in the runner; otherwise a thread does."""
     import rsd.provenance
-    from rsd.bench.runner import _facts_later
+    from rsd.bench.run_env import facts_later
 
     monkeypatch.setattr(rsd.provenance, "full_facts", lambda: {"torch device": "here"})
 
@@ -220,12 +220,12 @@ def test_environment_facts_come_from_a_student_worker_else_a_thread(monkeypatch)
     class Other:  # an executor without workers to ask (inline, Ray)
         pass
 
-    assert _facts_later(Local(), set()) is None  # nothing to compute: nothing collected
+    assert facts_later(Local(), set()) is None  # nothing to compute: nothing collected
     local = Local()
-    later = _facts_later(local, {"render", "student"})
+    later = facts_later(local, {"render", "student"})
     assert later is not None and later() == {"torch device": "worker"}
     assert local.asked == [{"render", "sensors", "student"}]
     for exe, stages in ((Local(), {"render", "sensors"}), (Other(), {"student"}),
                         (Gone(), {"student"})):  # fmt: skip
-        later = _facts_later(exe, stages)
+        later = facts_later(exe, stages)
         assert later is not None and later() == {"torch device": "here"}
