@@ -236,7 +236,8 @@ class LocalExecutor:
 
     def close(self, *, cancel: bool = False) -> None:
         """Stop the workers, all at once: each pool shuts down in its own thread, so their exits
-        (torch's teardown takes a worker about 0.8 s) overlap instead of following each other.
+        overlap instead of following each other (a worker skips the interpreter's teardown:
+        :mod:`rsd.bench._worker`).
         Without ``cancel``, the running tasks finish and the workers are waited for (a task's CPU
         time counts the children reaped during it, so none may be left to a later task); with it,
         nothing is waited for."""

@@ -179,7 +179,9 @@ class Results:
         self.root = store.parent
         self.cache_dir = cache_dir
         #: The metrics :meth:`metric_series` may be asked for (None: all): the metric index holds
-        #: only their rows (a report reads six of a suite's ten; ``standard`` stores 5M values).
+        #: only their rows, so :meth:`datasets`, :meth:`settings`, :meth:`methods` and
+        #: :meth:`subjects` say what has rows of them (a report reads six of a suite's ten
+        #: metrics; ``standard`` stores 5M values).
         self.metrics: frozenset[str] | None = None if metrics is None else frozenset(metrics)
         uri = store.resolve().as_uri() + "?mode=ro"
         try:
