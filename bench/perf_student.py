@@ -42,6 +42,7 @@ import torch  # noqa: E402
 
 from rsd.provenance import environment, load_average  # noqa: E402
 from rsd.student import StudentConfig, build_student, count_parameters, get_loss, get_preset  # noqa: E402
+from rsd.student._adamw import AdamW  # noqa: E402
 
 
 def _metadata(device: str, threads: int) -> dict[str, Any]:
@@ -83,7 +84,7 @@ def train_throughput(
         model.memory_format = memory_format
         model.to(memory_format=memory_format)  # type: ignore[call-overload]
     model = model.to(device).train()
-    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
+    optimizer = AdamW(model.parameters(), lr=1e-4)  # the student's (rsd.student._adamw)
     loss_fn = get_loss("silog")
     gen = torch.Generator().manual_seed(0)
     rgb = torch.rand(batch, 3, *size, generator=gen).to(device)
@@ -92,7 +93,7 @@ def train_throughput(
 
     def step() -> None:
         loss = loss_fn(model(rgb), label, valid)
-        optimizer.zero_grad(set_to_none=True)
+        optimizer.zero_grad()
         loss.backward()
         optimizer.step()
 

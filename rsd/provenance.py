@@ -35,6 +35,7 @@ from rsd import __version__
 
 __all__ = [
     "FULL_KEYS", "KEYS", "PACKAGES", "environment", "full_facts", "full_facts_later", "git_commit", "load_average",
+    "recorded_full_facts",
 ]  # fmt: skip
 
 #: Distributions whose versions are recorded (``"not installed"`` when absent).
@@ -164,6 +165,14 @@ def environment(*, full: bool = False) -> dict[str, Any]:
     return facts
 
 
+def recorded_full_facts() -> dict[str, str]:
+    """:func:`full_facts`, or, when they cannot be had, each recorded as ``unknown (the error)``."""
+    try:
+        return full_facts()
+    except Exception as exc:
+        return dict.fromkeys(FULL_KEYS, f"unknown ({type(exc).__name__}: {exc})")
+
+
 def full_facts_later() -> Callable[[], dict[str, Any]]:
     """Start collecting the Mitsuba and torch facts (:data:`rsd.provenance.FULL_KEYS`: seconds of
     imports) in a thread, so that the first tasks do not wait for them; the returned function
@@ -172,10 +181,7 @@ def full_facts_later() -> Callable[[], dict[str, Any]]:
     facts: dict[str, Any] = {}
 
     def collect() -> None:
-        try:
-            facts.update(full_facts())
-        except Exception as exc:  # a fact that cannot be had is recorded as such
-            facts.update(dict.fromkeys(FULL_KEYS, f"unknown ({type(exc).__name__}: {exc})"))
+        facts.update(recorded_full_facts())
 
     thread = threading.Thread(target=collect, name="rsd-environment-facts", daemon=True)
     thread.start()

@@ -67,9 +67,9 @@ def facts_later(exe: Executor, stages: set[str]) -> Callable[[], dict[str, Any]]
 
     def from_worker() -> dict[str, Any]:
         try:
-            facts = call_where(set(_FACT_STAGES), provenance.full_facts)
-        except Exception:  # a broken worker: collect them here, as a thread would have
+            facts = call_where(set(_FACT_STAGES), provenance.recorded_full_facts)
+        except Exception:  # a broken worker: collect them here
             facts = None
-        return provenance.full_facts_later()() if facts is None else dict(facts)
+        return provenance.recorded_full_facts() if facts is None else dict(facts)
 
     return from_worker

@@ -76,7 +76,7 @@ class Renderer:
         self.mitsuba = mitsuba_scene or MitsubaScene(
             scene, max_depth=max_depth, integrator=integrator
         )
-        self._class_lut = np.array([g.class_id for g in self.mitsuba.groups] + [0], dtype=np.uint8)
+        self._class_lut = self.mitsuba.group_facts[0]
 
     @property
     def variant(self) -> str:
