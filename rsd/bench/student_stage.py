@@ -110,11 +110,13 @@ def _drop_train_states(run: Path) -> None:
 
 
 def student_config(p: Mapping[str, Any]) -> Any:
-    """The :class:`~rsd.student.config.TrainConfig` of a student task: its preset, overrides and seed."""
+    """The :class:`~rsd.student.config.TrainConfig` of a student task: its preset, overrides and
+    seed (the suite's derived seed, unless ``[student] params`` sets ``seed`` for every student)."""
     from rsd.student.config import get_preset
 
     overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in p["overrides"].items()}
-    return get_preset(p["preset"]).with_overrides(**overrides, seed=p["seed"])
+    overrides.setdefault("seed", p["seed"])
+    return get_preset(p["preset"]).with_overrides(**overrides)
 
 
 def student_row(

@@ -72,6 +72,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, help="override the seed (default 0)")
     p.add_argument("--loss", metavar="NAME", help="override the loss (silog, l1, log_l1, berhu)")
     p.add_argument(
+        "--precision",
+        choices=("fp32", "bf16"),
+        help="override the training precision: fp32 (the presets') or bf16 mixed precision, "
+        "about 1.9x the images/s where the CPU or GPU has bfloat16 hardware (docs/student.md)",
+    )
+    p.add_argument(
         "--frames",
         type=frame_count,
         metavar="N",
@@ -115,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         "lr": args.lr,
         "seed": args.seed,
         "loss": args.loss,
+        "precision": args.precision,
         "input_size": None if args.size is None else student_input_size(args.size),
     }
     given = {k: v for k, v in overrides.items() if v is not None}

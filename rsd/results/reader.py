@@ -433,10 +433,18 @@ class Results:
         rows = self._rows(
             "students",
             "SELECT student_id, dataset, label_source, space, preset, status, train_s, n_train, "
-            f"n_params, error FROM students {where}ORDER BY label_source, space, preset, student_id",
+            f"n_params, error, run_dir FROM students {where}ORDER BY label_source, space, preset, "
+            "student_id",
             params,
         )
-        return [StudentRow(*r) for r in rows]
+        return [StudentRow(*(r[:-1] + (self._resolve(r[-1]),))) for r in rows]
+
+    def _resolve(self, path: str | None) -> Path | None:
+        """A stored path, relative ones resolved against the results directory."""
+        if path is None:
+            return None
+        p = Path(path)
+        return p if p.is_absolute() else self.root / p
 
     def artifacts(self, frame_id: str) -> dict[tuple[str, str, float], Path]:
         """Files recorded for one frame: ``{(kind, outlier_model, outlier_rate): path}``.
@@ -451,8 +459,9 @@ class Results:
         )
         out: dict[tuple[str, str, float], Path] = {}
         for kind, model, rate, path in rows:
-            p = Path(path)
-            out[(kind, model, float(rate))] = p if p.is_absolute() else self.root / p
+            resolved = self._resolve(path)
+            assert resolved is not None  # the column is NOT NULL
+            out[(kind, model, float(rate))] = resolved
         return out
 
     def frames_with_artifacts(self) -> list[str]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 __all__ = ["CalibrationRow", "RunInfo", "SeriesKey", "Setting", "StudentRow"]
@@ -75,3 +76,6 @@ class StudentRow:
     n_train: int | None
     n_params: int | None
     error: str | None
+    #: The student's run folder (its ``config.json`` holds every training setting), resolved
+    #: against the results directory; None when the row names none.
+    run_dir: Path | None = None

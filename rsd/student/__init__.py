@@ -23,7 +23,14 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from rsd.student.checkpoint import CHECKPOINT_FORMAT, load_checkpoint, load_student
-    from rsd.student.config import LOSSES, PRESETS, StudentConfig, TrainConfig, get_preset
+    from rsd.student.config import (
+        LOSSES,
+        PRECISIONS,
+        PRESETS,
+        StudentConfig,
+        TrainConfig,
+        get_preset,
+    )
     from rsd.student.data import (
         FolderSamples,
         SampleSource,
@@ -45,6 +52,7 @@ if TYPE_CHECKING:
         build_student,
         count_parameters,
     )
+    from rsd.student.precision import SlowPrecisionWarning
     from rsd.student.prediction import predict
     from rsd.student.targets import drive_samples, resolve_label_folder
     from rsd.student.training import TrainResult, train
@@ -54,6 +62,7 @@ _WHERE: dict[str, str] = {
     "CHECKPOINT_FORMAT": "checkpoint",
     "load_checkpoint": "checkpoint",
     "load_student": "checkpoint",
+    "PRECISIONS": "config",
     "PRESETS": "config",
     "StudentConfig": "config",
     "TrainConfig": "config",
@@ -77,6 +86,7 @@ _WHERE: dict[str, str] = {
     "build_student": "model",
     "count_parameters": "model",
     "predict": "prediction",
+    "SlowPrecisionWarning": "precision",
     "TrainResult": "training",
     "train": "training",
 }
@@ -85,9 +95,11 @@ __all__ = [
     "CHECKPOINT_FORMAT",
     "GT_SOURCES",
     "LOSSES",
+    "PRECISIONS",
     "PRESETS",
     "FolderSamples",
     "SampleSource",
+    "SlowPrecisionWarning",
     "StudentConfig",
     "StudentDataset",
     "StudentEvaluation",

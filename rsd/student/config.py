@@ -16,13 +16,23 @@ trained from scratch needs a larger rate, which is why ``quick`` and ``standard`
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
 from typing import Any
 
 from rsd._registry import Registry
 from rsd._validate import RsdInputError, check_range
 
-__all__ = ["LOSSES", "LOSS_NAMES", "PRESETS", "StudentConfig", "TrainConfig", "get_preset"]
+__all__ = [
+    "LOSSES",
+    "LOSS_NAMES",
+    "PRECISIONS",
+    "PRESETS",
+    "StudentConfig",
+    "TrainConfig",
+    "get_preset",
+]
 
 
 def _check_keys(cls: type, data: dict[str, Any], what: str, source: str | None) -> None:
@@ -48,6 +58,9 @@ LOSSES.register(
 )
 #: Names of the training losses, in registration order.
 LOSS_NAMES = LOSSES.names()
+
+#: The training precisions (:attr:`TrainConfig.precision`).
+PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass(frozen=True)
@@ -163,6 +176,13 @@ class TrainConfig:
     keep_checkpoints : int
         Keep the newest this many ``checkpoints/epoch_NNN.pt`` (0 = none); ``last.pt`` and
         ``best.pt`` (lowest epoch loss) always.
+    precision : str
+        ``"fp32"``: every training step in float32. ``"bf16"``: mixed precision, the forward
+        pass under a bfloat16 autocast (convolutions in bfloat16; the head, the depth mapping,
+        the loss, the weights and AdamW's state in float32); prediction is float32 either way.
+        bf16 is fast only where the hardware has it (x86 AVX512-BF16/AMX, CUDA compute 8.0+):
+        elsewhere training warns and is slower than fp32. See docs/student.md for the speed and
+        the evidence that it trains the same students.
     """
 
     model: StudentConfig = field(default_factory=StudentConfig)
@@ -178,6 +198,7 @@ class TrainConfig:
     seed: int = 0
     max_frames: int | None = 100
     keep_checkpoints: int = 0
+    precision: str = "fp32"
 
     def __post_init__(self) -> None:
         check_range(self.epochs, name="epochs", low=1)
@@ -192,6 +213,10 @@ class TrainConfig:
         if self.max_frames is not None:
             check_range(self.max_frames, name="max_frames", low=1)
         check_range(self.keep_checkpoints, name="keep_checkpoints", low=0)
+        if self.precision not in PRECISIONS:
+            raise RsdInputError(
+                f"precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -215,6 +240,38 @@ class TrainConfig:
             h, w = values.pop("input_size")
             model = replace(model, input_height=int(h), input_width=int(w))
         return replace(self, model=model, **values)
+
+
+def read_run_config(run_dir: Path) -> TrainConfig | None:
+    """The training settings a run folder's ``config.json`` holds (None: no such file)."""
+    path = run_dir / "config.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RsdInputError(f"{path}: not readable JSON: {exc}") from exc
+    if not isinstance(data, dict) or "train" not in data:
+        raise RsdInputError(f"{path}: expected a student run config with a 'train' field")
+    return TrainConfig.from_dict(data["train"], source=str(path))
+
+
+def config_diff(a: TrainConfig, b: TrainConfig) -> str:
+    """The fields in which ``a`` (stored) and ``b`` (given) differ, for an error message."""
+    da, db = a.to_dict(), b.to_dict()
+    da.update({f"model.{k}": v for k, v in da.pop("model").items()})
+    db.update({f"model.{k}": v for k, v in db.pop("model").items()})
+    return "; ".join(f"{k}: stored {da[k]!r}, given {db[k]!r}" for k in da if da[k] != db[k])
+
+
+def checkpoint_train_config(stored: Any, path: Path) -> TrainConfig | None:
+    """A checkpoint's training settings (keys added since it was written take their defaults)."""
+    if not isinstance(stored, dict):
+        return None
+    try:
+        return TrainConfig.from_dict(stored, source=str(path))
+    except (RsdInputError, TypeError):
+        return None
 
 
 #: name -> preset; see the module docstring for the table.

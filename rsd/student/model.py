@@ -22,6 +22,12 @@ to float rounding, and on the 2-vCPU machine 1.19x the images/s of a ``standard`
 at 4 threads (bench/perf_student_layout.py, two runs of six pairs: 95 % intervals 1.13-1.25 and
 1.04-1.38; docs/student.md). Any input size works: the input is
 padded (edge replication) to a multiple of the stride and the output is cropped back.
+
+Under a bfloat16 autocast (``TrainConfig.precision = "bf16"``) the head and the depth mapping
+stay float32, GroupNorm runs contiguous (:class:`_GroupNorm`) and the decoder's upsampling gets a
+dense gradient (:class:`_DenseGrad`): together 1.85-1.95x the float32 images/s on the AMX machine
+(docs/student.md#precision-trainconfigprecision---precision-student-paramsprecision); a float32
+student computes the same numbers with or without them.
 """
 
 from __future__ import annotations
@@ -52,6 +58,41 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 
 
+class _GroupNorm(nn.GroupNorm):
+    """GroupNorm that runs a bfloat16 input (a mixed-precision forward) in the contiguous layout.
+
+    torch's CPU GroupNorm on channels-last bfloat16 is slow: 178 ms backward against 25 ms
+    contiguous for one (16, 16, 96, 320) activation (torch 2.13, one thread). Two layout copies
+    cost less. float32 input takes the plain path (channels-last float32 is faster as it is), so
+    a float32 student is computed exactly as before; so is any input off the CPU (not measured
+    there). The parameters are nn.GroupNorm's.
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        if x.dtype != torch.bfloat16 or x.device.type != "cpu" or x.is_contiguous():
+            return super().forward(x)
+        y = F.group_norm(x.contiguous(), self.num_groups, self.weight, self.bias, self.eps)
+        return y.contiguous(memory_format=torch.channels_last)
+
+
+class _DenseGrad(torch.autograd.Function):
+    """The identity, whose backward hands on its gradient as a dense channels-last tensor.
+
+    A decoder stage's upsampled feature is concatenated with its skip, so its gradient arrives as
+    a channel slice of the concatenation's: not dense, which sends torch's bilinear-upsampling
+    backward to a slow generic loop (174 ms against about 20 ms dense, for (16, 32, 96, 320)). A
+    copy makes it dense: the same values, and the same weights to the bit (tested).
+    """
+
+    @staticmethod
+    def forward(ctx: object, x: Tensor) -> Tensor:
+        return x.view_as(x)
+
+    @staticmethod
+    def backward(ctx: object, grad: Tensor) -> Tensor:
+        return grad.contiguous(memory_format=torch.channels_last)
+
+
 def _groups(channels: int) -> int:
     # The largest of 8, 4, 2, 1 dividing the channel count: GroupNorm needs an exact division.
     for g in (8, 4, 2, 1):
@@ -64,7 +105,7 @@ class _ConvBlock(nn.Sequential):
     def __init__(self, cin: int, cout: int, *, stride: int = 1) -> None:
         super().__init__(
             nn.Conv2d(cin, cout, 3, stride=stride, padding=1, bias=False),
-            nn.GroupNorm(_groups(cout), cout),
+            _GroupNorm(_groups(cout), cout),
             nn.SiLU(inplace=True),
         )
 
@@ -74,7 +115,7 @@ class _ResBlock(nn.Module):
         super().__init__()
         self.conv1 = _ConvBlock(channels, channels)
         self.conv2 = nn.Conv2d(channels, channels, 3, padding=1, bias=False)
-        self.norm2 = nn.GroupNorm(_groups(channels), channels)
+        self.norm2 = _GroupNorm(_groups(channels), channels)
         self.act = nn.SiLU(inplace=True)
 
     def forward(self, x: Tensor) -> Tensor:
@@ -132,10 +173,13 @@ class StudentNet(nn.Module):
         for block in self.up:
             skip = skips.pop()
             y = F.interpolate(y, size=skip.shape[-2:], mode="bilinear", align_corners=False)
-            y = block(torch.cat([y, skip], dim=1))
-        logits = F.interpolate(
-            self.head(y), size=x.shape[-2:], mode="bilinear", align_corners=False
-        )
+            y = block(torch.cat([_DenseGrad.apply(y), skip], dim=1))
+        # The head and the depth mapping in float32 also under a bfloat16 autocast (mixed-precision
+        # training): a bfloat16 logit has 8 significant bits, a depth from it ~0.4 % steps.
+        with torch.autocast(device_type=y.device.type, enabled=False):
+            logits = F.interpolate(
+                self.head(y.float()), size=x.shape[-2:], mode="bilinear", align_corners=False
+            )
         log_depth = self._log_min + self._log_range * torch.sigmoid(logits[:, 0, :height, :width])
         return torch.exp(log_depth)
 

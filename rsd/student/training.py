@@ -19,8 +19,16 @@ flips of epoch ``e`` come from a generator seeded with ``(seed, e)`` alone, so a
 same work whether it runs in one go or after a resume; the model, optimizer and schedule states
 are restored exactly from the checkpoint of the previous epoch. With the same seed, data, thread
 count and machine, two runs — interrupted and resumed or not — give bitwise equal weights on CPU
-(``torch.use_deterministic_algorithms`` is on during training). On CUDA, cuDNN is set to
-deterministic mode, but bitwise equality is not promised.
+(``torch.use_deterministic_algorithms`` is on during training), at either precision. On CUDA,
+cuDNN is set to deterministic mode, but bitwise equality is not promised.
+
+Precision
+---------
+``TrainConfig.precision = "bf16"`` runs each training forward under a bfloat16 autocast (mixed
+precision: convolutions in bfloat16 where the hardware has it, the head, the depth mapping, the
+loss, the weights and AdamW in float32; :func:`rsd.student.precision.mixed_precision`). ``"fp32"`` (the default) is
+plain float32. The precision is part of the recorded settings (``config.json``), so a run is
+resumed only at the precision it started with.
 """
 
 from __future__ import annotations
@@ -52,13 +60,20 @@ from rsd.student.checkpoint import (
     model_payload,
     save_checkpoint,
 )
-from rsd.student.config import TrainConfig
+from rsd.student.config import TrainConfig, checkpoint_train_config, config_diff, read_run_config
 from rsd.student.data import SampleSource, StudentDataset, StudentSample
 from rsd.student.losses import get_loss
 from rsd.student.model import StudentNet, architecture_fingerprint, build_student, count_parameters
+from rsd.student.precision import mixed_precision
 from rsd.student.schedule import WarmupCosine
 
-__all__ = ["EpochCallback", "TrainResult", "WarmupCosine", "select_frames", "train"]
+__all__ = [
+    "EpochCallback",
+    "TrainResult",
+    "WarmupCosine",
+    "select_frames",
+    "train",
+]
 
 #: Called after each epoch's checkpoint is saved, with the epoch number (1-based) and its record.
 EpochCallback = Callable[[int, dict[str, Any]], None]
@@ -151,26 +166,6 @@ def _restore_rng(states: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(states["cuda"])
 
 
-def _stored_config(run_dir: Path) -> TrainConfig | None:
-    path = run_dir / "config.json"
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise RsdInputError(f"{path}: not readable JSON: {exc}") from exc
-    if not isinstance(data, dict) or "train" not in data:
-        raise RsdInputError(f"{path}: expected a student run config with a 'train' field")
-    return TrainConfig.from_dict(data["train"], source=str(path))
-
-
-def _config_diff(a: TrainConfig, b: TrainConfig) -> str:
-    da, db = a.to_dict(), b.to_dict()
-    da.update({f"model.{k}": v for k, v in da.pop("model").items()})
-    db.update({f"model.{k}": v for k, v in db.pop("model").items()})
-    return "; ".join(f"{k}: stored {da[k]!r}, given {db[k]!r}" for k in da if da[k] != db[k])
-
-
 def _pick_device(device: str | torch.device | None) -> torch.device:
     if device is None:
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -240,7 +235,7 @@ def train(
     TrainResult
     """
     run_dir = Path(run_dir)
-    stored = _stored_config(run_dir)
+    stored = read_run_config(run_dir)
     last = run_dir / "last.pt"
     if not resume and (stored is not None or last.exists()):
         raise RsdInputError(
@@ -250,7 +245,7 @@ def train(
     if resume and stored is not None:
         if config is not None and config != stored:
             raise RsdInputError(
-                f"{run_dir / 'config.json'}: resume with different settings ({_config_diff(stored, config)}); "
+                f"{run_dir / 'config.json'}: resume with different settings ({config_diff(stored, config)}); "
                 "expected the stored ones"
             )
         config = stored
@@ -275,6 +270,7 @@ def train(
     total_steps = steps_per_epoch * config.epochs
     loss_fn = get_loss(config.loss)
 
+    autocast = mixed_precision(config.precision, dev)
     with _deterministic_torch(threads, dev):
         model = build_student(config.model, seed=config.seed).to(dev)
         optimizer = AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -288,7 +284,7 @@ def train(
         start_epoch = 0
         if resume and last.exists():
             state = load_checkpoint(last, kind="train_state", expected_config=config.model)
-            if state.get("train_config") != config.to_dict():
+            if checkpoint_train_config(state.get("train_config"), last) != config:
                 raise RsdInputError(
                     f"{last}: checkpoint written with other settings than {run_dir / 'config.json'}"
                 )
@@ -333,7 +329,8 @@ def train(
             for rgb, label in bar:
                 rgb, label = rgb.to(dev), label.to(dev)
                 valid = label > 0
-                pred = model(rgb)
+                with autocast:  # the forward only; the prediction comes out float32
+                    pred = model(rgb)
                 loss = loss_fn(pred, label, valid)
                 if not torch.isfinite(loss):
                     raise RsdInputError(

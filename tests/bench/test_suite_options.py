@@ -112,6 +112,29 @@ def test_student_params() -> None:
         _load(lambda d: d["student"].update(params={"epochs": 1.5}))
     with pytest.raises(RsdInputError, match=r"field 'student\.params\.lr'"):
         _load(lambda d: d["student"].update(params={"lr": -1.0}))
+    with pytest.raises(
+        RsdInputError,
+        match=r"field 'student\.params\.precision': expected one of fp32, bf16, got 'fp16'",
+    ):
+        _load(lambda d: d["student"].update(params={"precision": "fp16"}))
+
+
+def test_student_precision_and_seed_reach_the_training_config() -> None:
+    from rsd.bench.plan import build_plan
+    from rsd.bench.student_stage import student_config
+
+    def configs(params: dict) -> list:
+        data = copy.deepcopy(tomllib.loads(TINY.read_text()))
+        data["student"]["params"] = params
+        plan = build_plan(suite_from_dict(data, source="bench/x.toml"))
+        return [student_config(t.params) for t in plan.tasks if t.stage == "student"]
+
+    derived = configs({})
+    assert derived and all(c.precision == "fp32" for c in derived)
+    assert len({c.seed for c in derived}) == len(derived)  # each student its own derived seed
+    pinned = configs({"precision": "bf16", "seed": 7})
+    assert [c.precision for c in pinned] == ["bf16"] * len(derived)
+    assert [c.seed for c in pinned] == [7] * len(derived)
 
 
 def test_good_params_give_the_typed_options() -> None:

@@ -353,3 +353,24 @@ def test_comparison_of_two_runs_shows_the_differences(tmp_path: Path) -> None:
     assert "Comparison with `b`" in text
     assert "Pseudo-labels only in this run: ransac (depth)" in text
     assert math.isfinite(compared)
+
+
+def test_students_table_names_each_students_training_precision(
+    tmp_path: Path, full_report: Path
+) -> None:
+    from rsd.report.sections.students import training_precision
+
+    md = (full_report / "report.md").read_text()
+    header = next(ln for ln in md.splitlines() if ln.startswith("| student | label source"))
+    assert "| preset | precision | status |" in header
+    (tmp_path / "bf16").mkdir()
+    (tmp_path / "bf16" / "config.json").write_text('{"train": {"precision": "bf16"}}')
+    (tmp_path / "old").mkdir()  # written before the setting existed: float32
+    (tmp_path / "old" / "config.json").write_text('{"train": {"epochs": 8}}')
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "config.json").write_text("{not json")
+    assert training_precision(tmp_path / "bf16") == "bf16"
+    assert training_precision(tmp_path / "old") == "fp32"
+    assert training_precision(tmp_path / "broken") == "–"
+    assert training_precision(tmp_path / "missing") == "–"
+    assert training_precision(None) == "–"

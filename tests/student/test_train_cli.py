@@ -240,3 +240,17 @@ def test_eval_model_scores_a_student_against_exact_and_lidar(tmp_path, drive, ca
     assert main(["eval", "--model", str(run), "--gt", str(drive), "--gt-source", "both"]) == 2
     captured = capsys.readouterr()
     assert captured.out == "" and "rsd sensors lidar" in captured.err
+
+
+def test_precision_flag_is_recorded(tmp_path, drive, monkeypatch) -> None:
+    from rsd.student import precision
+
+    monkeypatch.setattr(precision, "native_bf16", lambda device: True)  # no slow-path warning
+    run = tmp_path / "run"
+    args = ["train", "--dataset", str(drive), "--labels", "exact", "--preset", "quick",
+            "--out", str(run), "--epochs", "1", "--size", "96x32", "--batch-size", "4",
+            "--threads", "1", "--precision", "bf16"]  # fmt: skip
+    assert main(args) == 0
+    assert json.loads((run / "config.json").read_text())["train"]["precision"] == "bf16"
+    with pytest.raises(SystemExit):
+        main([*args[:-1], "fp16"])  # argparse: not a choice

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 from rsd.report.document import (
     Block,
@@ -32,6 +34,18 @@ from rsd.report.verdict import (
 from rsd.results.reader import SeriesKey, Setting
 
 
+def training_precision(run_dir: Path | None) -> str:
+    """The precision a student trained at, from its run folder's ``config.json`` (``fp32`` for a
+    run written before the setting existed; ``–`` when the file is not there or not readable)."""
+    if run_dir is None:
+        return "–"
+    try:
+        train = json.loads((run_dir / "config.json").read_text(encoding="utf-8"))["train"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "–"
+    return str(train.get("precision", "fp32")) if isinstance(train, dict) else "–"
+
+
 def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Section:
     section = Section(title, anchor)
     students = ctx.res.students(dataset=dataset)
@@ -42,6 +56,7 @@ def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Sect
                 s.label_source,
                 s.space,
                 s.preset,
+                training_precision(s.run_dir),
                 s.status,
                 "–" if s.n_train is None else str(s.n_train),
                 "–" if s.n_params is None else str(s.n_params),
@@ -56,6 +71,7 @@ def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Sect
                     "label source",
                     "space",
                     "preset",
+                    "precision",
                     "status",
                     "train frames",
                     "parameters",
