@@ -66,18 +66,17 @@ def _summary(values: list[float]) -> dict[str, Any]:
     }
 
 
-def train_throughput(
+def _training_step(
     size: tuple[int, int],
     *,
     batch: int,
     device: str,
-    warmup: int,
-    steps: int,
-    repeats: int,
+    precision: str,
     memory_format: torch.memory_format | None = None,
-) -> dict[str, Any]:
-    """Images/s of training steps of the default student at ``size``; ``memory_format``: a
-    layout other than the student's own (channels-last), for ``perf_student_layout.py``."""
+) -> tuple[Any, int]:
+    """One training step of the default student at ``size`` (a closure) and its parameter count."""
+    from rsd.student.precision import mixed_precision
+
     config = StudentConfig(input_height=size[0], input_width=size[1])
     model = build_student(config)
     if memory_format is not None:
@@ -90,31 +89,84 @@ def train_throughput(
     rgb = torch.rand(batch, 3, *size, generator=gen).to(device)
     label = (torch.rand(batch, *size, generator=gen) * 70 + 1).to(device)
     valid = label > 0
+    autocast = mixed_precision(precision, torch.device(device))
 
     def step() -> None:
-        loss = loss_fn(model(rgb), label, valid)
+        with autocast:  # as rsd.student.training.train: the forward only
+            pred = model(rgb)
+        loss = loss_fn(pred, label, valid)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
 
-    for _ in range(warmup):
-        step()
-    rates = []
-    for _ in range(repeats):
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        t0 = time.perf_counter()
-        for _ in range(steps):
+    return step, count_parameters(model)
+
+
+def train_throughput(
+    size: tuple[int, int],
+    *,
+    batch: int,
+    device: str,
+    warmup: int,
+    steps: int,
+    repeats: int,
+    memory_format: torch.memory_format | None = None,
+    precisions: tuple[str, ...] = ("fp32",),
+) -> dict[str, Any]:
+    """Images/s of training steps of the default student at ``size``, per precision (the
+    precisions' timed blocks alternate, so a slow spell of the machine hits each alike);
+    ``memory_format``: a layout other than the student's own (channels-last), for
+    ``perf_student_layout.py``. ``images_per_s`` is the first precision's."""
+    made = {
+        p: _training_step(
+            size, batch=batch, device=device, precision=p, memory_format=memory_format
+        )
+        for p in precisions
+    }
+    for step, _ in made.values():
+        for _ in range(warmup):
             step()
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
-        rates.append(batch * steps / (time.perf_counter() - t0))
-    return {
+    rates: dict[str, list[float]] = {p: [] for p in precisions}
+    for _ in range(repeats):
+        for p, (step, _) in made.items():
+            if device.startswith("cuda"):
+                torch.cuda.synchronize()
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                step()
+            if device.startswith("cuda"):
+                torch.cuda.synchronize()
+            rates[p].append(batch * steps / (time.perf_counter() - t0))
+    out: dict[str, Any] = {
         "size": list(size),
         "batch": batch,
-        "parameters": count_parameters(model),
-        "images_per_s": _summary(rates),
+        "parameters": made[precisions[0]][1],
+        "images_per_s": _summary(rates[precisions[0]]),
     }
+    if len(precisions) > 1:
+        out["by_precision"] = {p: _summary(r) for p, r in rates.items()}
+        out["ratio_to_first"] = {
+            p: _summary([b / a for a, b in zip(rates[precisions[0]], r, strict=True)])
+            for p, r in rates.items()
+        }
+    return out
+
+
+def _print_rates(
+    what: str, row: dict[str, Any], precisions: tuple[str, ...], *, parameters: int | None = None
+) -> None:
+    by = row.get("by_precision", {precisions[0]: row["images_per_s"]})
+    parts = [
+        f"{p} {r['median']:.1f} img/s (min {r['min']:.1f}, max {r['max']:.1f})"
+        for p, r in by.items()
+    ]
+    if "ratio_to_first" in row:
+        parts += [
+            f"{p}/{precisions[0]} {r['median']:.2f}x [{r['min']:.2f}, {r['max']:.2f}]"
+            for p, r in row["ratio_to_first"].items() if p != precisions[0]
+        ]  # fmt: skip
+    tail = f", {parameters:,} parameters" if parameters is not None else ""
+    print(f"{what}: " + "; ".join(parts) + tail)
 
 
 def quick_child(threads: int) -> None:
@@ -189,10 +241,18 @@ def main() -> int:
     parser.add_argument("--quick-repeats", type=int, default=2, help="quick-preset runs")
     parser.add_argument("--skip-quick", action="store_true", help="throughput only")
     parser.add_argument(
+        "--precision",
+        default="fp32,bf16",
+        help="training precisions to time, alternating (comma list of fp32, bf16; default both)",
+    )
+    parser.add_argument(
         "--json", type=Path, default=ROOT / "bench" / "results" / "perf_student.json"
     )
     parser.add_argument("--quick-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    precisions = tuple(p.strip() for p in args.precision.split(",") if p.strip())
+    if not precisions or not set(precisions) <= {"fp32", "bf16"}:
+        parser.error(f"--precision: expected a comma list of fp32, bf16, got {args.precision!r}")
     torch.set_num_threads(args.threads)
     if args.quick_child:
         quick_child(args.threads)
@@ -211,25 +271,26 @@ def main() -> int:
             warmup=5,
             steps=10,
             repeats=args.repeats,
+            precisions=precisions,
         )
-        rate = result["gpu_paper_preset"]["images_per_s"]
-        print(
-            f"paper preset (196x644, batch 32) on {result['meta']['gpu']}: "
-            f"{rate['median']:.1f} img/s (min {rate['min']:.1f}, max {rate['max']:.1f})"
-        )
+        _print_rates(f"paper preset (196x644, batch 32) on {result['meta']['gpu']}",
+                     result["gpu_paper_preset"], precisions)  # fmt: skip
     else:
         result["throughput"] = [
             train_throughput(
-                size, batch=8, device="cpu", warmup=2, steps=args.steps, repeats=args.repeats
+                size,
+                batch=batch,
+                device="cpu",
+                warmup=2,
+                steps=args.steps,
+                repeats=args.repeats,
+                precisions=precisions,
             )
-            for size in ((128, 416), (196, 644))
+            for size, batch in (((128, 416), 8), ((196, 644), 8), ((192, 640), 16))
         ]
         for row in result["throughput"]:
-            r = row["images_per_s"]
-            print(
-                f"train {row['size'][0]}x{row['size'][1]} batch {row['batch']}: {r['median']:.1f} img/s "
-                f"(min {r['min']:.1f}, max {r['max']:.1f}), {row['parameters']:,} parameters"
-            )
+            _print_rates(f"train {row['size'][0]}x{row['size'][1]} batch {row['batch']}", row,
+                         precisions, parameters=row["parameters"])  # fmt: skip
         if not args.skip_quick:
             result["quick_preset"] = quick_runs(args.threads, args.quick_repeats)
             q = result["quick_preset"]
