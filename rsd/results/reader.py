@@ -437,7 +437,7 @@ class Results:
             "student_id",
             params,
         )
-        return [StudentRow(*(r[:-1] + (self._resolve(r[-1]),))) for r in rows]
+        return [StudentRow(*(*r[:-1], self._resolve(r[-1]))) for r in rows]
 
     def _resolve(self, path: str | None) -> Path | None:
         """A stored path, relative ones resolved against the results directory."""
