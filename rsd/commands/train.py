@@ -74,8 +74,9 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--precision",
         choices=("fp32", "bf16"),
-        help="override the training precision: fp32 (the presets') or bf16 mixed precision, "
-        "about 1.9x the images/s where the CPU or GPU has bfloat16 hardware (docs/student.md)",
+        help="override the training precision: fp32 (the presets') or bf16 mixed precision: "
+        "about 1.9x the images/s on a CPU with AMX when --threads fits the free cores, slower "
+        "when it does not; not measured on a GPU (docs/student.md, Precision)",
     )
     p.add_argument(
         "--frames",

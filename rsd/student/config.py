@@ -180,9 +180,11 @@ class TrainConfig:
         ``"fp32"``: every training step in float32. ``"bf16"``: mixed precision, the forward
         pass under a bfloat16 autocast (convolutions in bfloat16; the head, the depth mapping,
         the loss, the weights and AdamW's state in float32); prediction is float32 either way.
-        bf16 is fast only where the hardware has it (x86 AVX512-BF16/AMX, CUDA compute 8.0+):
-        elsewhere training warns and is slower than fp32. See docs/student.md for the speed and
-        the evidence that it trains the same students.
+        bf16 needs bfloat16 hardware (x86 AVX512-BF16/AMX, a CUDA GPU with bf16): elsewhere
+        training warns and is slower than fp32. Measured on an AMX CPU only: 1.85-1.95x fp32's
+        images/s when the threads fit the free cores, slower when they do not. docs/student.md
+        (Precision) has the speed and why it is not the default (it failed the acceptance set
+        for it on ``paper-cpu``).
     """
 
     model: StudentConfig = field(default_factory=StudentConfig)
