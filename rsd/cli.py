@@ -284,6 +284,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             check_options(args)
             return int(args.func(args) or 0)
+        except BrokenPipeError:
+            # The reader of stdout went away (`rsd bench list | head`): not the command's
+            # failure, so nothing it wrote is removed and no error is printed. What is still
+            # buffered for stdout goes to devnull, so the interpreter's exit does not fail again.
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return 141  # 128 + SIGPIPE, as a shell reports a command a closed pipe stopped
         except (RsdError, OSError, MemoryError) as exc:
             resumable = RESUMABLE_OUTPUTS.get(args.command)
             _remove_outputs([p for p in created if resumable is None or not resumable(p)])

@@ -54,3 +54,19 @@ def test_bench_list_agrees_with_the_validated_suites() -> None:
             len(suite.frames()),
             f"{suite.width}x{suite.height}",
         )
+
+
+def test_a_closed_output_pipe_ends_quietly() -> None:
+    # `rsd bench list | head -1`: the reader has gone when rsd writes; no error, no traceback.
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "rsd", "bench", "list"], stdout=write_end,
+            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)},
+            cwd=ROOT, check=False,
+        )  # fmt: skip
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141, done.stderr
+    assert done.stderr == ""
