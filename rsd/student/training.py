@@ -26,8 +26,8 @@ Precision
 ---------
 ``TrainConfig.precision = "bf16"`` runs each training forward under a bfloat16 autocast (mixed
 precision: convolutions in bfloat16 where the hardware has it, the head, the depth mapping, the
-loss, the weights and AdamW in float32; :func:`rsd.student.precision.mixed_precision`). ``"fp32"`` (the default) is
-plain float32. The precision is part of the recorded settings (``config.json``), so a run is
+loss, the weights and AdamW in float32; :func:`rsd.student.precision.mixed_precision`).
+``"fp32"`` (the default) is plain float32. The precision is part of the recorded settings (``config.json``), so a run is
 resumed only at the precision it started with.
 """
 
@@ -67,13 +67,7 @@ from rsd.student.model import StudentNet, architecture_fingerprint, build_studen
 from rsd.student.precision import mixed_precision
 from rsd.student.schedule import WarmupCosine
 
-__all__ = [
-    "EpochCallback",
-    "TrainResult",
-    "WarmupCosine",
-    "select_frames",
-    "train",
-]
+__all__ = ["EpochCallback", "TrainResult", "WarmupCosine", "select_frames", "train"]
 
 #: Called after each epoch's checkpoint is saved, with the epoch number (1-based) and its record.
 EpochCallback = Callable[[int, dict[str, Any]], None]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -35,15 +34,19 @@ from rsd.results.reader import SeriesKey, Setting
 
 
 def training_precision(run_dir: Path | None) -> str:
-    """The precision a student trained at, from its run folder's ``config.json`` (``fp32`` for a
-    run written before the setting existed; ``–`` when the file is not there or not readable)."""
+    """The precision a student trained at, from its run folder's ``config.json``
+    (:func:`rsd.student.config.read_run_config`: ``fp32`` for a run written before the setting
+    existed; ``–`` when the file is not there or not readable)."""
+    from rsd._validate import RsdInputError
+    from rsd.student.config import read_run_config
+
     if run_dir is None:
         return "–"
     try:
-        train = json.loads((run_dir / "config.json").read_text(encoding="utf-8"))["train"]
-    except (OSError, ValueError, KeyError, TypeError):
+        config = read_run_config(run_dir)
+    except (RsdInputError, TypeError):
         return "–"
-    return str(train.get("precision", "fp32")) if isinstance(train, dict) else "–"
+    return "–" if config is None else config.precision
 
 
 def student_section(ctx: _Ctx, *, dataset: str, anchor: str, title: str) -> Section:
