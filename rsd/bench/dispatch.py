@@ -10,11 +10,16 @@ same bytes on any worker):
 * **Threads within the cores** (:func:`fits_beside`): a task that declares its own thread count
   (``params["threads"]``, a student's suite-fixed torch threads) starts beside the other running
   multi-threaded tasks only while their threads and its own fit the machine's cores; one such task
-  always may. On the 2-core machine ``standard``'s students (4 threads each) train one at a time,
-  the other worker going on with single-threaded tasks, instead of two at once with 8 threads on
-  2 cores and twice the memory (docs/bench.md, Executors, has the measurements). Suites whose
-  students use one thread (``quick``, ``paper-cpu``) are unaffected: single-threaded tasks are
-  never held back.
+  always may. Two 4-thread students on 2 cores train one after the other, the other worker going
+  on with single-threaded tasks, instead of two at once with 8 threads on 2 cores and twice the
+  memory. Single-threaded tasks are never held back by it.
+* **At most so many at once** (:attr:`~rsd.bench.tasks.Task.at_once`, from ``[student] at_once``):
+  a task whose stage sets a limit starts only while fewer tasks of its stage run. ``standard``'s
+  students (one thread each, ``at_once = 1``) train one at a time on one core while the other
+  goes on with pseudo-labels: two at once would add a student's memory (+1.3 GiB on the
+  stand-in ``bench/suites/mini-standard.toml``) and take the pseudo-labels' core. ``quick``'s small
+  students, with no limit, train side by side (one at a time made its cold run ~5 s slower).
+  docs/bench.md, Executors, has the measurements.
 """
 
 from __future__ import annotations
@@ -49,9 +54,14 @@ def task_threads(spec: TaskSpec) -> int:
 
 
 def fits_beside(spec: TaskSpec, running: Iterable[TaskSpec], cpus: int) -> bool:
-    """Whether ``spec`` may start while ``running`` run, on ``cpus`` cores: a single-threaded
-    task always; a multi-threaded one when no other is running, or when their threads and its own
-    are at most ``cpus``."""
+    """Whether ``spec`` may start while ``running`` run, on ``cpus`` cores: not while
+    ``spec.task.at_once`` tasks of its stage run; then a single-threaded task always, a
+    multi-threaded one when no other is running, or when their threads and its own are at most
+    ``cpus``."""
+    running = list(running)
+    limit = spec.task.at_once
+    if limit is not None and sum(t.task.stage == spec.task.stage for t in running) >= limit:
+        return False
     threads = task_threads(spec)
     if threads == 1:
         return True

@@ -363,5 +363,6 @@ def _add_students(pl: _Planner, tests: list[list[Any]], eval_params: Mapping[str
         }  # fmt: skip
         kp.students[source] = pl.plan.add(
             _task("student", f"kitti student {source}/{space}/{st.preset} ({len(train)} frames)",
-                  "train_kitti_student", params, {"labels": labels}, resumable=True)
+                  "train_kitti_student", params, {"labels": labels}, resumable=True,
+                  at_once=st.at_once)
         )  # fmt: skip

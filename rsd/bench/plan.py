@@ -428,5 +428,6 @@ def _add_students(plan: Plan, eval_params: Mapping[str, Any]) -> None:
                 params,
                 inputs,
                 resumable=True,
+                at_once=st.at_once,
             )
         )

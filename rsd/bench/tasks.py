@@ -91,6 +91,10 @@ class Task:
         Build in a persistent ``.partial`` folder that survives a kill (long stages).
     cached : bool
         Whether the outputs go to the stage cache (every stage but the report).
+    at_once : int or None
+        At most this many tasks of its stage run at once on a local pool (None: no such limit;
+        :func:`rsd.bench.dispatch.fits_beside`). Not part of the key: it decides when a task
+        runs, not what it computes (``[student] at_once``: students whose memory adds up).
     """
 
     key: str
@@ -101,6 +105,7 @@ class Task:
     inputs: Mapping[str, str | tuple[str, ...]] = field(default_factory=dict)
     resumable: bool = False
     cached: bool = True
+    at_once: int | None = None
 
     def deps(self) -> list[str]:
         """Keys of the upstream tasks, in input order."""

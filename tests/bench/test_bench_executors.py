@@ -24,11 +24,13 @@ def _spec(name: str, drive: str | None, *, resumable: bool = False, sleep: float
     return TaskSpec(task=task, cache_root=cache, results_dir=cache, input_dirs=dirs)
 
 
-def _busy(name: str, threads: int, sleep: float, cache: str) -> TaskSpec:
+def _busy(
+    name: str, threads: int, sleep: float, cache: str, *, at_once: int | None = None
+) -> TaskSpec:
     """A toy task that declares ``threads`` (as a student does) and sleeps ``sleep`` seconds."""
     params = {"name": name, "threads": threads, "sleep": sleep}
     task = Task(task_key("student", "1", params, {}), "student", name, f"{MOD}:toy_busy", params,
-                {}, resumable=True)  # fmt: skip
+                {}, resumable=True, at_once=at_once)  # fmt: skip
     return TaskSpec(task=task, cache_root=cache, results_dir=cache, input_dirs={})
 
 
@@ -84,17 +86,34 @@ def test_a_multithreaded_task_starts_only_while_the_running_ones_fit_the_cores()
     assert pick_task([other, single], None, set(), [student], 8) == 0
 
 
-@pytest.mark.parametrize(("threads", "overlap"), [(4, False), (1, True)])
+def test_a_task_whose_stage_has_a_limit_waits_while_that_many_of_its_stage_run() -> None:
+    first, second = _busy("s1", 1, 0, "/c", at_once=1), _busy("s2", 1, 0, "/c", at_once=1)
+    single = _spec("a1", "A")
+    assert fits_beside(second, [single], 2)  # other stages do not count
+    assert not fits_beside(second, [first, single], 2)  # one student already trains
+    assert fits_beside(single, [first], 2)  # a stage without a limit is not held back
+    two = _busy("s3", 1, 0, "/c", at_once=2)
+    assert fits_beside(two, [first], 8) and not fits_beside(two, [first, second], 8)
+    assert pick_task([second, single], None, set(), [first], 2) == 1
+    assert pick_task([second], None, set(), [first], 2) is None
+    # the limit is not part of what the task computes: the key is the same without it
+    assert first.task.key == _busy("s1", 1, 0, "/c").task.key
+
+
+@pytest.mark.parametrize(
+    ("threads", "at_once", "overlap"), [(4, None, False), (1, None, True), (1, 1, False)]
+)
 def test_local_executor_runs_students_one_at_a_time_when_their_threads_exceed_the_cores(
-    tmp_path: Path, threads: int, overlap: bool
+    tmp_path: Path, threads: int, at_once: int | None, overlap: bool
 ) -> None:
     """Two 4-thread students on 2 cores train one after the other, and the second worker runs
-    the single-threaded task meanwhile; 1-thread students still run side by side."""
+    the single-threaded task meanwhile; 1-thread students run side by side, unless their stage
+    allows one at a time (``[student] at_once = 1``)."""
     cache = str(tmp_path / "cache")
     executor = LocalExecutor(2)
     executor.cpus = 2
     for name in ("s1", "s2"):
-        executor.submit(_busy(name, threads, 0.8, cache))
+        executor.submit(_busy(name, threads, 0.8, cache, at_once=at_once))
     executor.submit(_busy("single", 1, 0.2, cache))
     span = {r.rows["spans"][0]["name"]: r.rows["spans"][0] for r in _drain(executor)}
     s1, s2 = sorted((span["s1"], span["s2"]), key=lambda sp: sp["start"])

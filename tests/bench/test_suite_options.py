@@ -137,6 +137,34 @@ def test_student_precision_and_seed_reach_the_training_config() -> None:
     assert [c.seed for c in pinned] == [7] * len(derived)
 
 
+def test_student_at_once_reaches_the_student_tasks_and_not_their_keys() -> None:
+    from rsd.bench.plan import build_plan
+
+    def plan_of(edit: Any) -> Any:
+        data = copy.deepcopy(tomllib.loads(TINY.read_text()))
+        edit(data)
+        suite = suite_from_dict(data, source="bench/x.toml")
+        return suite, build_plan(suite)
+
+    suite, plan = plan_of(lambda d: None)
+    limited_suite, limited = plan_of(lambda d: d["student"].update(at_once=1))
+    assert suite.student is not None and suite.student.at_once is None
+    assert "at_once" not in suite.to_dict()["student"]  # unset: a suite's hash is as before
+    assert limited_suite.to_dict()["student"]["at_once"] == 1
+    students = [t for t in limited.tasks if t.stage == "student"]
+    assert students and all(t.at_once == 1 for t in students)
+    assert all(t.at_once is None for t in limited.tasks if t.stage != "student")
+    assert [t.key for t in limited.tasks] == [t.key for t in plan.tasks]  # where, not what
+    for bad, message in (
+        (0, r"0 is outside the allowed range \[1, 256\]"),
+        (1.5, "expected int, got float"),
+    ):
+        with pytest.raises(
+            RsdInputError, match=r"bench/x\.toml: field 'student\.at_once': " + message
+        ):
+            _load(lambda d, bad=bad: d["student"].update(at_once=bad))
+
+
 def test_good_params_give_the_typed_options() -> None:
     data = copy.deepcopy(tomllib.loads(TINY.read_text()))
     data["calibration"]["params"] = {"threshold": 0.05, "iterations": 200, "schedule": [[64, 8]]}

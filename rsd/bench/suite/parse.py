@@ -388,12 +388,13 @@ def _parse_student(
         raise RsdInputError(f"{where(source, 'student')}clean labels need rate 0 in outliers.rates")
     params = read_params(t, "params")
     threads = read_int(t, "threads", 1, low=1, high=256)
+    at_once = read_int(t, "at_once", low=1, high=256) if "at_once" in t.data else None
     t.finish()
-    splits = {d.split for d in drives}
-    if splits != set(SPLITS):
+    if (splits := {d.split for d in drives}) != set(SPLITS):
         raise RsdInputError(
             f"{where(source, 'drives')}a suite with a [student] needs train and test drives, "
             f"got splits: {', '.join(sorted(splits))}"
         )
     check_student_params(preset, params, source=source)
-    return StudentSpec(preset, sources, space, OutlierSetting(model, rate), params, threads)
+    return StudentSpec(preset, sources, space, OutlierSetting(model, rate), params, threads,
+                       at_once)  # fmt: skip

@@ -149,6 +149,9 @@ class StudentSpec:
     #: torch CPU threads of training; fixed by the suite (not by the executor) because the
     #: thread count changes float reductions, and results must not depend on where they ran.
     threads: int = 1
+    #: At most this many students train at once on a local pool (None: as many as the cores hold
+    #: by their threads). Where a student runs, not what it computes: no task key depends on it.
+    at_once: int | None = None
 
 
 @dataclass(frozen=True)
@@ -289,6 +292,8 @@ class Suite:
                 "params": dict(s.params),
                 "threads": s.threads,
             }
+            if s.at_once is not None:  # absent when unset: the suites' hashes stay as they were
+                d["student"]["at_once"] = s.at_once
         return d
 
     @property
