@@ -20,10 +20,8 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import shutil
-import statistics
 import sys
 import tempfile
 import time
@@ -32,9 +30,6 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-
-#: Two-sided 95 % Student-t quantiles by degrees of freedom (1 … 10).
-_T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
 
 
 def parse_variant(text: str) -> tuple[str, dict[str, Any]]:
@@ -72,11 +67,12 @@ def write_variant(suite: str, name: str, changes: dict[str, Any], folder: Path) 
 
 def interval(diffs: list[float]) -> dict[str, Any]:
     """Mean of paired differences with a 95 % Student-t interval (None with fewer than 2)."""
-    out: dict[str, Any] = {"diffs": diffs, "mean": statistics.fmean(diffs)}
+    from _intervals import t_interval
+
+    mean, half = t_interval(diffs)
+    out: dict[str, Any] = {"diffs": diffs, "mean": mean}
     if len(diffs) >= 2:
-        half = _T95[min(len(diffs) - 2, len(_T95) - 1)] * statistics.stdev(diffs)
-        half /= math.sqrt(len(diffs))
-        out["ci95"] = [out["mean"] - half, out["mean"] + half]
+        out["ci95"] = [mean - half, mean + half]
         out["resolved"] = not (out["ci95"][0] <= 0.0 <= out["ci95"][1])
     return out
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -43,6 +42,8 @@ def _child(layout: str, size: tuple[int, int], batch: int, threads: int, steps: 
 
 def main() -> None:
     sys.path.insert(0, str(ROOT))
+    from _intervals import t_interval
+
     from rsd.provenance import environment, load_average
 
     parser = argparse.ArgumentParser(
@@ -78,12 +79,7 @@ def main() -> None:
         print(f"pair {i + 1}: NCHW {got['nchw']:.2f} img/s, NHWC {got['nhwc']:.2f} img/s, "
               f"ratio {got['nhwc'] / got['nchw']:.3f}", flush=True)  # fmt: skip
     ratios = [p["nhwc"] / p["nchw"] for p in pairs]
-    mean = statistics.fmean(ratios)
-    half = 0.0
-    if len(ratios) > 1:
-        from scipy.stats import t
-
-        half = t.ppf(0.975, len(ratios) - 1) * statistics.stdev(ratios) / len(ratios) ** 0.5
+    mean, half = t_interval(ratios)
     if len(ratios) < 2:
         verdict = "one pair: no interval"
     else:

@@ -25,7 +25,7 @@ same bytes on any worker):
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 from rsd.bench.tasks import TaskSpec
 
@@ -53,12 +53,11 @@ def task_threads(spec: TaskSpec) -> int:
     return threads if isinstance(threads, int) and threads > 1 else 1
 
 
-def fits_beside(spec: TaskSpec, running: Iterable[TaskSpec], cpus: int) -> bool:
+def fits_beside(spec: TaskSpec, running: Sequence[TaskSpec], cpus: int) -> bool:
     """Whether ``spec`` may start while ``running`` run, on ``cpus`` cores: not while
     ``spec.task.at_once`` tasks of its stage run; then a single-threaded task always, a
     multi-threaded one when no other is running, or when their threads and its own are at most
     ``cpus``."""
-    running = list(running)
     limit = spec.task.at_once
     if limit is not None and sum(t.task.stage == spec.task.stage for t in running) >= limit:
         return False
