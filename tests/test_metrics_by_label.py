@@ -59,11 +59,20 @@ def test_bad_labels_and_predictions_are_named() -> None:
         compute_by_label(bad, gt, labels, 7)
 
 
+_COUNTED = ("n_valid", "d1", "d2", "d3")
+
+
 def test_families_share_one_pass_and_equal_separate_calls() -> None:
     pred, gt, labels = _frame(3)
     bins = np.clip((gt // 20).astype(np.int64), 0, 4)
     classes, distance = compute_by_label(pred, gt, [labels, bins], [7, 4])
-    assert classes == compute_by_label(pred, gt, labels, 7)
-    assert distance == compute_by_label(pred, gt, bins, 4)
+    # Summed per joint cell, then across cells: the counts exact, the rest to float64 rounding.
+    for joint, alone in ((classes, compute_by_label(pred, gt, labels, 7)),
+                         (distance, compute_by_label(pred, gt, bins, 4))):  # fmt: skip
+        assert [{k: r[k] for k in _COUNTED} for r in joint] == [
+            {k: r[k] for k in _COUNTED} for r in alone
+        ]
+        for a, b in zip(joint, alone, strict=True):
+            assert a == pytest.approx(b, rel=1e-12, nan_ok=True)
     with pytest.raises(RsdInputError, match="2 label maps for 1"):
         compute_by_label(pred, gt, [labels, bins], [7])

@@ -12,12 +12,16 @@ A prediction's per-pixel error terms (:class:`rsd.metrics.PixelErrors`: the rati
 and squared errors, the log error) are computed once per ground truth on its ``all`` pixels,
 which are found once per frame (:func:`rsd.metrics.valid_pixels`); ``clean`` takes its terms from
 them (:meth:`~rsd.metrics.ValidPixels.within`), and the families sum them per region
-(:meth:`~rsd.metrics.PixelErrors.by_label`, only the sums of the metrics a family keeps: the
-curve's bins AbsRel alone), each value equal to its own :func:`rsd.metrics.compute` call to the
-bit (the families: to :func:`rsd.metrics.compute_by_label`). Cost per prediction against 3 ground
-truths (9 metrics, 8 classes, 4 bands, 40 bins, a ``clean`` region; ``bench/perf_scoring.py``,
-2-CPU VM, 2026-12-16, the C allocator's defaults in both): 84–96 → 43–47 ms at 1242×375 and
-15–32 → 8–17 ms at 621×188 against recomputing the terms for ``clean`` and the families.
+(:meth:`~rsd.metrics.PixelErrors.by_partition`, only the sums of the metrics a family keeps: the
+curve's bins AbsRel alone), ``all`` and ``clean`` equal to their own :func:`rsd.metrics.compute`
+call to the bit, the families to :func:`rsd.metrics.compute_by_label` to the bit (and to
+``compute`` on each region's mask: counts exact, the rest to float64 rounding, as
+:mod:`rsd.metrics.partition` sums them; a ground truth's joint cells are built once per frame
+here). Cost per prediction against 3 ground truths (9 metrics,
+8 classes, 4 bands, 40 bins, a ``clean`` region; ``bench/perf_scoring.py``, 2-CPU VM, 2026-12-17,
+seven alternating runs of each): 15.5–18.7 → 9.9–11.4 ms at 1242×375 and 3.6–3.9 → 2.5–2.8 ms at
+621×188 against one pass per family and term (on a ``standard`` frame's labels, profiled: the
+families' part 7.3 → 2.9 ms of a label's 16.3 → 12.6 ms).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from rsd.results.names import BAND_PREFIX, BIN_PREFIX, CURVE_METRIC, distance_re
 
 if TYPE_CHECKING:
     from rsd.metrics import ValidPixels
+    from rsd.metrics.partition import LabelPartition
 
 __all__ = [
     "CURVE_METRIC",
@@ -78,10 +83,12 @@ class GtRegions:
     the others), and the ``families`` with their labels per valid pixel of ``all``. A prediction's
     per-pixel error terms are computed once on ``all`` (:func:`rsd.metrics.pixel_errors`) and every
     region is scored from them: each equal to :func:`rsd.metrics.compute` with its mask bit for
-    bit, the families to :func:`rsd.metrics.compute_by_label`."""
+    bit, the families to :func:`rsd.metrics.compute_by_label`, summed over ``partition`` (their
+    joint cells, :class:`rsd.metrics.partition.LabelPartition`; None without families)."""
 
     masks: tuple[tuple[str, ValidPixels], ...]
     families: tuple[RegionFamily, ...] = ()
+    partition: LabelPartition | None = None
 
 
 #: The scored regions of each ground truth, ``{gt: GtRegions}`` (:func:`region_masks`).
@@ -168,6 +175,7 @@ def region_masks(
             if curve:
                 families.append(_curve_family(gt, curve))
         from rsd.metrics import region_index, valid_pixels
+        from rsd.metrics.partition import LabelPartition
 
         everything = valid_pixels(gt, crop=params["crop"])
         found = tuple(
@@ -181,7 +189,13 @@ def region_masks(
             )
             for f in families
         )
-        out[gt_name] = GtRegions(found, at_valid)
+        partition = None
+        if at_valid:  # the families' joint cells: built here once, used by every prediction
+            partition = LabelPartition.of(
+                [f.labels for f in at_valid], [len(f.names) for f in at_valid],
+                metrics=[f.metrics for f in at_valid],
+            )  # fmt: skip
+        out[gt_name] = GtRegions(found, at_valid, partition)
     return out
 
 
@@ -213,6 +227,7 @@ def score_regions(
     region's mask up to float64 summation order, below 1e-12 relative).
     """
     from rsd.metrics import EmptyFrameWarning, compute_within, pixel_errors
+    from rsd.metrics.partition import LabelPartition
 
     keep = set(params["metrics"])
     rows: list[dict[str, Any]] = []
@@ -235,10 +250,11 @@ def score_regions(
                 add(gt_name, region, compute_within(errors, pixels), None)
         if gt_regions.families:
             fams = gt_regions.families
-            per_family = errors.by_label(
+            partition = gt_regions.partition or LabelPartition.of(
                 [f.labels for f in fams], [len(f.names) for f in fams],
-                metrics=[keep if f.metrics is None else keep & f.metrics for f in fams],
+                metrics=[f.metrics for f in fams],
             )  # fmt: skip
+            per_family = errors.by_partition(partition, keep=keep)
             for family, values in zip(fams, per_family, strict=True):
                 for region, region_values in zip(family.names, values, strict=True):
                     add(gt_name, region, region_values, family.metrics)

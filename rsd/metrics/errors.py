@@ -13,10 +13,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rsd.metrics.partition import LabelPartition
 
 __all__ = ["METRIC_KEYS", "PixelErrors", "region_index"]
 
@@ -108,33 +109,41 @@ class PixelErrors:
     ) -> list[list[dict[str, float | int]]]:
         """:func:`compute_by_label`'s values: for each family, region ``k`` holds the pixels with
         ``index == k`` (:func:`region_index` of the labels per pixel of these terms; ``count``: in
-        no region). ``metrics``: per family, compute only these (and ``n_valid``; None: all)."""
+        no region). ``metrics``: per family, compute only these (and ``n_valid``; None: all).
+        :meth:`by_partition` of their :class:`~rsd.metrics.partition.LabelPartition`."""
+        return self.by_partition(LabelPartition.of(index, counts, metrics=metrics))
+
+    def by_partition(
+        self, partition: LabelPartition, *, keep: Collection[str] | None = None
+    ) -> list[list[dict[str, float | int]]]:
+        """:meth:`by_label` of the families of ``partition`` (built once for many predictions on
+        the same pixels): each term summed once per group of families, the counts exact.
+        ``keep``: compute only these of each family's metrics (None: all of them)."""
         per_family = [
-            set(METRIC_KEYS if m is None else m) for m in (metrics or [None] * len(counts))
+            {k for k in (METRIC_KEYS if m is None else m) if keep is None or k in keep}
+            for m in partition.metrics
         ]
-        needed = set().union(*(_SUMS_OF[m] for w in per_family for m in w if m in _SUMS_OF))
+        sums_of = [set().union(*(_SUMS_OF[m] for m in w if m in _SUMS_OF)) for w in per_family]
+        needed = set().union(*sums_of)
         log_err = self.log
         weights = {
             "abs_rel": lambda: self.abs_rel, "sq_rel": lambda: self.sq_rel, "sq": lambda: self.sq,
             "log": lambda: log_err, "log_sq": lambda: log_err * log_err,
             "log_abs": lambda: np.abs(log_err),
         }  # fmt: skip
-        limits = {"d1": 1.25, "d2": 1.25**2, "d3": 1.25**3}
         terms = {name: make() for name, make in weights.items() if name in needed}
-        hits = {name: self.ratio < lim for name, lim in limits.items() if name in needed}
+        codes = None
+        if needed & set(_HIT_LIMITS):  # thresholds missed: 0 … 3 (a NaN ratio misses all three)
+            codes = np.full(self.size, len(_HIT_LIMITS), dtype=np.intp)
+            for limit in _HIT_LIMITS.values():
+                codes -= self.ratio < limit
         families = []
-        for lab, n_regions, wanted in zip(index, counts, per_family, strict=True):
-            sums_of = set().union(*(_SUMS_OF[m] for m in wanted if m in _SUMS_OF))
-
-            def total(
-                w: NDArray[Any] | None, lab: NDArray[np.int64] = lab, n: int = n_regions
-            ) -> Any:
-                return np.bincount(lab, weights=w, minlength=n + 1)[:n]
-
-            n_px = total(None)
-            sums = {name: total(w) for name, w in terms.items() if name in sums_of}
-            sums.update({name: np.bincount(lab[h], minlength=n_regions + 1)[:n_regions]
-                         for name, h in hits.items() if name in sums_of})  # fmt: skip
+        for (sums, hits), n_px, wanted, n_regions in zip(
+            partition.family_sums(terms, codes, sums_of), partition.n_px, per_family,
+            partition.counts, strict=True,
+        ):  # fmt: skip
+            if hits is not None:
+                sums.update({name: hits[:, k] for k, name in enumerate(_HIT_LIMITS)})
             out: list[dict[str, float | int]] = []
             for k in range(n_regions):
                 count = int(n_px[k])
@@ -146,6 +155,9 @@ class PixelErrors:
             families.append(out)
         return families
 
+
+#: The threshold accuracies' limits on the ratio, in order (each a subset of the next).
+_HIT_LIMITS: dict[str, float] = {"d1": 1.25, "d2": 1.25**2, "d3": 1.25**3}
 
 #: The means of per-pixel terms each metric is made of, and how (:func:`_from_means`).
 _SUMS_OF: dict[str, tuple[str, ...]] = {

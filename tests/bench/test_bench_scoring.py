@@ -127,4 +127,14 @@ def test_a_suite_without_classes_or_bands_scores_the_rest(missing: tuple[str, ..
     rows = score_prediction(pred, gts, semantics, identity=IDENTITY, params=params)
     gone = tuple({"classes": "class:", "bands": "band:"}[key] for key in missing)
     assert not [r for r in rows if r["region"].startswith(gone)]
-    assert rows == [r for r in full if not r["region"].startswith(gone)]
+    kept = [r for r in full if not r["region"].startswith(gone)]
+    # The same rows; a family summed with one fewer beside it: equal to float64 rounding
+    # (rsd.metrics.partition), its counts exactly.
+    assert [{**r, "value": None} for r in rows] == [{**r, "value": None} for r in kept]
+    for row, want in zip(rows, kept, strict=True):
+        if want["value"] is None:
+            assert row["value"] is None
+        else:
+            assert row["value"] == pytest.approx(want["value"], rel=1e-12)
+        if row["metric"] in ("d1", "d2", "d3", "n_valid"):
+            assert row["value"] == want["value"]
