@@ -12,10 +12,10 @@ The pixel counts, and the threshold accuracies' hit counts, are integers: exact 
 family's float sums are the same terms added in another order (per cell, then across cells), so
 they differ from one bincount per family by float64 rounding only (tested against
 :func:`rsd.metrics.compute` on each region's mask, which sums in yet another order, to 1e-12
-relative). On the ``outlier-sweep`` suite's 813,120 metric values against one bincount per family:
-44,792 differ, by at most 4.3e-13 relative, and ``silog`` (the root of a difference of two means,
-which amplifies rounding) by at most 3.2e-12. A family alone in its group is summed exactly as one
-bincount. Families are grouped in the
+relative). Against one bincount per family, on ``standard``'s 4,995,000 metric values: 1,404,985
+differ, by at most 1.1e-12 relative, ``silog`` by at most 4.0e-10 (the root of a difference of two
+means, which cancels where the log errors barely vary); on ``outlier-sweep``'s 813,120: 44,792,
+at most 4.3e-13 and 3.2e-12. A family alone in its group is summed exactly as one bincount. Families are grouped in the
 order given while a group has at most :data:`MAX_CELLS` cells; a family that does not fit starts
 a new group (several thousand regions, e.g. a curve of fine bins, are summed on their own).
 
