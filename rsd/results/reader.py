@@ -527,6 +527,11 @@ def open_results(
 _INDEX_FORMAT = 3  # 2: groups keyed by the setting too; 3: series per group
 
 
+#: Stages whose tasks write no metric row and run again on every run: their ``tasks`` rows are
+#: left out of the metric index's cache key (:func:`_index_cache_key`).
+_NO_METRIC_STAGES: tuple[str, ...] = ("report",)
+
+
 def _index_cache_key(
     conn: sqlite3.Connection,
     store: Path,
@@ -537,8 +542,25 @@ def _index_cache_key(
     file (every run writes its ``runs`` row, which must not invalidate the index): the metrics'
     count and the sum of their values, the frames' datasets, the schema version, the headline fit
     region (it names the methods), the metrics it holds and the store's path. One scan of the values (~60 ms for the
-    quick suite's 145k rows) instead of building the index (~2 s)."""
+    quick suite's 145k rows) instead of building the index (~2 s).
+
+    The count and the sum miss a rewrite that keeps both (two values swapped, or changes below
+    the sum's rounding, as when a store is computed again by code that differs at float64
+    rounding): metric rows are written only with their task's ``tasks`` row, so the digest also
+    covers every task's key, run and time of writing, but for the stages of
+    :data:`_NO_METRIC_STAGES` (the report task, run again by every run)."""
     count, total = conn.execute("SELECT COUNT(*), TOTAL(value) FROM metrics").fetchone()
+    tasks: Any = None
+    with contextlib.suppress(sqlite3.DatabaseError):
+        digest = hashlib.sha256()
+        marks = ", ".join("?" * len(_NO_METRIC_STAGES))
+        for row in conn.execute(
+            "SELECT key, status, run_id, finished_at FROM tasks "
+            f"WHERE stage NOT IN ({marks}) ORDER BY key",
+            _NO_METRIC_STAGES,
+        ):
+            digest.update(repr(row).encode())
+        tasks = digest.hexdigest()
     frames: Any = None
     with contextlib.suppress(sqlite3.DatabaseError):
         frames = conn.execute(
@@ -547,7 +569,7 @@ def _index_cache_key(
         ).fetchone()
     parts = [_INDEX_FORMAT, SCHEMA_VERSION, str(store.resolve()), headline_fit_region,
              None if metrics is None else sorted(metrics), count,
-             repr(total), repr(frames)]  # fmt: skip
+             repr(total), repr(frames), tasks]  # fmt: skip
     return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:24]
 
 

@@ -16,17 +16,20 @@ def _metric(frame: str, method: str, value: float) -> dict[str, object]:
     }  # fmt: skip
 
 
-def _write(results: Path, key: str, rows: list[dict[str, object]]) -> None:
+def _write(
+    results: Path, key: str, rows: list[dict[str, object]], *, run_id: str = "r1",
+    stage: str = "pseudo_labels", finished_at: str = "2026-01-01T00:00:00+00:00",
+) -> None:  # fmt: skip
     task = {
-        "key": key, "stage": "pseudo_labels", "label": key, "status": "done", "error": None,
-        "wall_s": 0.1, "worker": "w", "run_id": "r1", "finished_at": "2026-01-01T00:00:00+00:00",
+        "key": key, "stage": stage, "label": key, "status": "done", "error": None,
+        "wall_s": 0.1, "worker": "w", "run_id": run_id, "finished_at": finished_at,
     }  # fmt: skip
     with ResultsStore(results) as store:
-        if not store.query("SELECT run_id FROM runs"):
+        if not store.query("SELECT run_id FROM runs WHERE run_id = ?", (run_id,)):
             store.start_run(
-                run_id="r1", suite="t", suite_hash="h", command="test", config={}, env={}
+                run_id=run_id, suite="t", suite_hash="h", command="test", config={}, env={}
             )
-        store.write_task(task, {"metrics": rows})
+        store.write_task(task, {"metrics": rows} if rows else None)
 
 
 def _series(results: Path, cache: Path | None) -> dict[object, object]:
@@ -66,14 +69,27 @@ def test_a_new_run_row_keeps_the_index_and_a_changed_value_replaces_it(tmp_path:
     _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3)])
     _series(results, cache)
     (kept,) = cache.glob("metric-index-*")
-    with ResultsStore(results) as store:  # what every rerun writes, with nothing to compute
-        store.start_run(run_id="r2", suite="t", suite_hash="h", command="again", config={}, env={})
+    # What every rerun writes, with nothing to compute: its runs row and its report task's row.
+    _write(results, "report", [], run_id="r2", stage="report")
+    _write(results, "report", [], run_id="r3", stage="report", finished_at="2026-01-02T00:00:00")
     _series(results, cache)
     assert list(cache.glob("metric-index-*")) == [kept]
     _write(results, "t1", [_metric("f0", "mse", 0.25), _metric("f1", "mse", 0.3)])  # same count
     changed = _series(results, cache)
     assert changed == _series(results, None)
     assert list(cache.glob("metric-index-*")) != [kept]
+
+
+def test_a_rewrite_that_keeps_the_count_and_the_sum_replaces_the_index(tmp_path: Path) -> None:
+    """Two values swapped (or changed below the sum's rounding) by a later run of the task: the
+    count and the sum are the same, the task's run is not, and the cached index is rebuilt (it was
+    read back stale: a report rebuilt into the same folder showed the old values)."""
+    results, cache = tmp_path / "run", tmp_path / "cache"
+    _write(results, "t1", [_metric("f0", "mse", 0.2), _metric("f1", "mse", 0.3)])
+    before = _series(results, cache)
+    _write(results, "t1", [_metric("f0", "mse", 0.3), _metric("f1", "mse", 0.2)], run_id="r2")
+    after = _series(results, cache)
+    assert after == _series(results, None) != before
 
 
 def test_one_setting_s_series_are_the_all_settings_series_at_that_setting(tmp_path: Path) -> None:
