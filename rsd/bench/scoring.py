@@ -16,8 +16,8 @@ them (:meth:`~rsd.metrics.ValidPixels.within`), and the families sum them per re
 curve's bins AbsRel alone), ``all`` and ``clean`` equal to their own :func:`rsd.metrics.compute`
 call to the bit, the families to :func:`rsd.metrics.compute_by_label` to the bit (and to
 ``compute`` on each region's mask: counts exact, the rest to float64 rounding, as
-:mod:`rsd.metrics.partition` sums them; a ground truth's joint cells are built once per frame
-here). Cost per prediction against 3 ground truths (9 metrics,
+:mod:`rsd.metrics.partition` sums them; a ground truth's joint cells are built once per frame,
+:attr:`GtRegions.partition`). Cost per prediction against 3 ground truths (9 metrics,
 8 classes, 4 bands, 40 bins, a ``clean`` region; ``bench/perf_scoring.py``, 2-CPU VM, 2026-12-17,
 seven alternating runs of each): 15.5–18.7 → 9.9–11.4 ms at 1242×375 and 3.6–3.9 → 2.5–2.8 ms at
 621×188 against one pass per family and term (on a ``standard`` frame's labels, profiled: the
@@ -32,6 +32,7 @@ import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -83,12 +84,24 @@ class GtRegions:
     the others), and the ``families`` with their labels per valid pixel of ``all``. A prediction's
     per-pixel error terms are computed once on ``all`` (:func:`rsd.metrics.pixel_errors`) and every
     region is scored from them: each equal to :func:`rsd.metrics.compute` with its mask bit for
-    bit, the families to :func:`rsd.metrics.compute_by_label`, summed over ``partition`` (their
-    joint cells, :class:`rsd.metrics.partition.LabelPartition`; None without families)."""
+    bit, the families to :func:`rsd.metrics.compute_by_label`, summed over :attr:`partition`
+    (their joint cells, :class:`rsd.metrics.partition.LabelPartition`)."""
 
     masks: tuple[tuple[str, ValidPixels], ...]
     families: tuple[RegionFamily, ...] = ()
-    partition: LabelPartition | None = None
+
+    @cached_property
+    def partition(self) -> LabelPartition:
+        """The families' joint cells, built on first use and kept with these regions (once per
+        frame, for every prediction scored on them)."""
+        from rsd.metrics.partition import LabelPartition
+
+        fams = self.families
+        return LabelPartition.of(
+            [f.labels for f in fams],
+            [len(f.names) for f in fams],
+            metrics=[f.metrics for f in fams],
+        )
 
 
 #: The scored regions of each ground truth, ``{gt: GtRegions}`` (:func:`region_masks`).
@@ -175,7 +188,6 @@ def region_masks(
             if curve:
                 families.append(_curve_family(gt, curve))
         from rsd.metrics import region_index, valid_pixels
-        from rsd.metrics.partition import LabelPartition
 
         everything = valid_pixels(gt, crop=params["crop"])
         found = tuple(
@@ -189,13 +201,7 @@ def region_masks(
             )
             for f in families
         )
-        partition = None
-        if at_valid:  # the families' joint cells: built here once, used by every prediction
-            partition = LabelPartition.of(
-                [f.labels for f in at_valid], [len(f.names) for f in at_valid],
-                metrics=[f.metrics for f in at_valid],
-            )  # fmt: skip
-        out[gt_name] = GtRegions(found, at_valid, partition)
+        out[gt_name] = GtRegions(found, at_valid)
     return out
 
 
@@ -227,7 +233,6 @@ def score_regions(
     region's mask up to float64 summation order, below 1e-12 relative).
     """
     from rsd.metrics import EmptyFrameWarning, compute_within, pixel_errors
-    from rsd.metrics.partition import LabelPartition
 
     keep = set(params["metrics"])
     rows: list[dict[str, Any]] = []
@@ -250,11 +255,7 @@ def score_regions(
                 add(gt_name, region, compute_within(errors, pixels), None)
         if gt_regions.families:
             fams = gt_regions.families
-            partition = gt_regions.partition or LabelPartition.of(
-                [f.labels for f in fams], [len(f.names) for f in fams],
-                metrics=[f.metrics for f in fams],
-            )  # fmt: skip
-            per_family = errors.by_partition(partition, keep=keep)
+            per_family = errors.by_partition(gt_regions.partition, keep=keep)
             for family, values in zip(fams, per_family, strict=True):
                 for region, region_values in zip(family.names, values, strict=True):
                     add(gt_name, region, region_values, family.metrics)

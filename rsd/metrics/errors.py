@@ -137,12 +137,18 @@ class PixelErrors:
             codes = np.full(self.size, len(_HIT_LIMITS), dtype=np.intp)
             for limit in _HIT_LIMITS.values():
                 codes -= self.ratio < limit
+        per_code: list[NDArray[np.int64] | None] = [None] * len(per_family)
+        if codes is not None:  # below threshold k: the pixels that miss at most k thresholds
+            per_code = partition.code_counts(
+                codes, len(_HIT_LIMITS) + 1, [bool(w & set(_HIT_LIMITS)) for w in sums_of]
+            )
         families = []
-        for (sums, hits), n_px, wanted, n_regions in zip(
-            partition.family_sums(terms, codes, sums_of), partition.n_px, per_family,
+        for sums, code_counts, n_px, wanted, n_regions in zip(
+            partition.family_sums(terms, sums_of), per_code, partition.n_px, per_family,
             partition.counts, strict=True,
         ):  # fmt: skip
-            if hits is not None:
+            if code_counts is not None:
+                hits = np.cumsum(code_counts, axis=1)
                 sums.update({name: hits[:, k] for k, name in enumerate(_HIT_LIMITS)})
             out: list[dict[str, float | int]] = []
             for k in range(n_regions):

@@ -59,7 +59,7 @@ class _Group:
     def n_cells(self) -> int:
         return math.prod(self.shape)
 
-    def marginal(self, per_cell: NDArray[np.generic], family: int) -> NDArray[np.generic]:
+    def marginal(self, per_cell: NDArray[Any], family: int) -> NDArray[Any]:
         """Per region of ``family`` (its "none" dropped): ``per_cell`` (one value per cell, or
         trailing axes after the cells) added along the other families' axes."""
         axis = self.families.index(family)
@@ -119,39 +119,40 @@ class LabelPartition:
                 (np.ones(n), cell, np.arange(n + 1)), shape=(n, math.prod(shape))
             ).T.tocsr()  # CSR of the transpose: each cell's pixels in increasing order
             groups.append(_Group(tuple(fams), shape, cell, onehot))
-        n_px = []
-        for f in range(len(counts)):
-            group = next(g for g in groups if f in g.families)
-            per_cell = np.bincount(group.cell, minlength=group.n_cells)
-            n_px.append(group.marginal(per_cell, f).astype(np.int64))
+        n_px: list[NDArray[np.int64]] = [np.empty(0, np.int64)] * len(counts)
+        for group in groups:  # a cell's pixels: its row's length in the one-hot matrix
+            per_cell = np.diff(group.onehot.indptr).astype(np.int64)
+            for f in group.families:
+                n_px[f] = group.marginal(per_cell, f)
         return cls(counts, kept, tuple(groups), tuple(n_px))
 
     def family_sums(
-        self,
-        terms: dict[str, NDArray[np.float64]],
-        codes: NDArray[np.intp] | None,
-        wanted: Sequence[set[str]],
-    ) -> list[tuple[dict[str, NDArray[Any]], NDArray[Any] | None]]:
-        """Per family: the sums per region of the ``terms`` it needs (``wanted[f]``), and with
-        ``codes`` (``0 … 3`` per pixel: how many of the three accuracy thresholds it misses) the
-        pixels per region below each threshold, shape (regions, 3)."""
-        out: list[tuple[dict[str, NDArray[Any]], NDArray[Any] | None]] = [
-            ({}, None) for _ in self.counts
-        ]
+        self, terms: dict[str, NDArray[np.float64]], wanted: Sequence[Collection[str]]
+    ) -> list[dict[str, NDArray[Any]]]:
+        """Per family: the sums per region of the ``terms`` it needs (``wanted[f]``), each term
+        summed once per group of families that needs it."""
+        out: list[dict[str, NDArray[Any]]] = [{} for _ in self.counts]
         for group in self.groups:
             needed = set().union(*(wanted[f] for f in group.families))
             per_cell = {name: group.per_cell(w) for name, w in terms.items() if name in needed}
-            hits_cell = None
-            if codes is not None and needed & {"d1", "d2", "d3"}:
-                joint = np.multiply(group.cell, 4)
-                joint += codes
-                hits_cell = np.bincount(joint, minlength=group.n_cells * 4).reshape(-1, 4)
             for f in group.families:
-                sums = {
-                    name: group.marginal(s, f) for name, s in per_cell.items() if name in wanted[f]
-                }
-                hits = None
-                if hits_cell is not None and wanted[f] & {"d1", "d2", "d3"}:
-                    hits = np.cumsum(group.marginal(hits_cell, f), axis=1)[:, :3]
-                out[f] = (sums, hits)
+                out[f] = {n: group.marginal(v, f) for n, v in per_cell.items() if n in wanted[f]}
+        return out
+
+    def code_counts(
+        self, codes: NDArray[np.intp], n_codes: int, wanted: Sequence[bool]
+    ) -> list[NDArray[np.int64] | None]:
+        """Per family with ``wanted[f]``: its pixels per region and code (``codes``: ``0 …
+        n_codes − 1`` per pixel), shape (regions, n_codes), exact; None for the others. One
+        integer bincount of ``cell · n_codes + code`` per group that has such a family."""
+        out: list[NDArray[np.int64] | None] = [None] * len(self.counts)
+        for group in self.groups:
+            if not any(wanted[f] for f in group.families):
+                continue
+            joint = np.multiply(group.cell, n_codes)
+            joint += codes
+            per_cell = np.bincount(joint, minlength=group.n_cells * n_codes).reshape(-1, n_codes)
+            for f in group.families:
+                if wanted[f]:
+                    out[f] = group.marginal(per_cell, f)
         return out

@@ -17,6 +17,7 @@ __all__ = [
     "CURVE_METRIC",
     "DATASETS",
     "LOCK_NAME",
+    "REPORT_STAGE",
     "SCHEMA_VERSION",
     "STAGES",
     "STORE_NAME",
@@ -57,6 +58,9 @@ STAGES: tuple[str, ...] = (
     "student",
     "report",
 )
+
+#: The stage whose task writes no result row and runs again on every run (the report).
+REPORT_STAGE = "report"
 
 #: Datasets of ``frames.dataset`` and ``students.dataset``: rendered frames or real KITTI frames.
 DATASETS: tuple[str, ...] = ("synthetic", "kitti")

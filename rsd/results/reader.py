@@ -34,7 +34,7 @@ from types import TracebackType
 from typing import Any
 
 from rsd._validate import RsdInputError, check_choice
-from rsd.results.names import SCHEMA_VERSION, STORE_NAME, table_order
+from rsd.results.names import REPORT_STAGE, SCHEMA_VERSION, STORE_NAME, table_order
 from rsd.results.rows import CalibrationRow, RunInfo, SeriesKey, Setting, StudentRow
 
 __all__ = [
@@ -527,11 +527,6 @@ def open_results(
 _INDEX_FORMAT = 3  # 2: groups keyed by the setting too; 3: series per group
 
 
-#: Stages whose tasks write no metric row and run again on every run: their ``tasks`` rows are
-#: left out of the metric index's cache key (:func:`_index_cache_key`).
-_NO_METRIC_STAGES: tuple[str, ...] = ("report",)
-
-
 def _index_cache_key(
     conn: sqlite3.Connection,
     store: Path,
@@ -547,17 +542,15 @@ def _index_cache_key(
     The count and the sum miss a rewrite that keeps both (two values swapped, or changes below
     the sum's rounding, as when a store is computed again by code that differs at float64
     rounding): metric rows are written only with their task's ``tasks`` row, so the digest also
-    covers every task's key, run and time of writing, but for the stages of
-    :data:`_NO_METRIC_STAGES` (the report task, run again by every run)."""
+    covers every task's key, run and time of writing, but the report task's
+    (:data:`~rsd.results.names.REPORT_STAGE`: it writes no row and runs again on every run)."""
     count, total = conn.execute("SELECT COUNT(*), TOTAL(value) FROM metrics").fetchone()
     tasks: Any = None
     with contextlib.suppress(sqlite3.DatabaseError):
         digest = hashlib.sha256()
-        marks = ", ".join("?" * len(_NO_METRIC_STAGES))
         for row in conn.execute(
-            "SELECT key, status, run_id, finished_at FROM tasks "
-            f"WHERE stage NOT IN ({marks}) ORDER BY key",
-            _NO_METRIC_STAGES,
+            "SELECT key, status, run_id, finished_at FROM tasks WHERE stage != ? ORDER BY key",
+            (REPORT_STAGE,),
         ):
             digest.update(repr(row).encode())
         tasks = digest.hexdigest()

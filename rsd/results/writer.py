@@ -31,7 +31,7 @@ from typing import Any
 
 from rsd._validate import RsdInputError, _nearly_full, check_choice, output_error
 from rsd.io import json_text
-from rsd.results.names import SCHEMA_VERSION, STORE_NAME, table_order
+from rsd.results.names import REPORT_STAGE, SCHEMA_VERSION, STORE_NAME, table_order
 
 __all__ = [
     "RESULT_TABLES",
@@ -264,7 +264,8 @@ class ResultsStore:
         the report task never does). The check spares each new task a scan of ``metrics``,
         which has no index on ``task_key`` (see schema.sql)."""
         row = self.conn.execute(
-            "SELECT 1 FROM tasks WHERE key = ? AND status = 'done' AND stage != 'report'", (key,)
+            "SELECT 1 FROM tasks WHERE key = ? AND status = 'done' AND stage != ?",
+            (key, REPORT_STAGE),
         ).fetchone()
         return row is not None
 
