@@ -19,9 +19,9 @@ call to the bit, the families to :func:`rsd.metrics.compute_by_label` to the bit
 :mod:`rsd.metrics.partition` sums them; a ground truth's joint cells are built once per frame,
 :attr:`GtRegions.partition`). Cost per prediction against 3 ground truths (9 metrics,
 8 classes, 4 bands, 40 bins, a ``clean`` region; ``bench/perf_scoring.py``, 2-CPU VM, 2026-12-17,
-seven alternating runs of each): 15.5–18.7 → 9.9–11.4 ms at 1242×375 and 3.6–3.9 → 2.5–2.8 ms at
-621×188 against one pass per family and term (on a ``standard`` frame's labels, profiled: the
-families' part 7.3 → 2.9 ms of a label's 16.3 → 12.6 ms).
+five alternating pairs with 876ca4d): 15.5–17.2 → 9.9–10.9 ms at 1242×375 (−5.8 ms [−6.4, −5.2]
+paired) and 3.7–3.9 → 2.5–2.8 ms at 621×188 against one pass per family and term (on a
+``standard`` frame's labels, profiled: the families' part 7.3 → 2.9 ms of a label's 16.3 → 12.6 ms).
 """
 
 from __future__ import annotations
