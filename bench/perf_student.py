@@ -2,7 +2,8 @@
 
 Sections (all by default on CPU; ``--device cuda`` runs the GPU section only):
 
-* ``throughput``: training steps (forward, SILog, backward, AdamW) of the default student at
+* ``throughput``: training steps (forward, SILog, backward, AdamW) of the default student, under
+  the torch settings ``rsd.student.train`` sets (its deterministic algorithms, no NaN fill), at
   128×416 and 196×644, batch 8: warm-up steps, then ``--repeats`` timed blocks; median and
   spread (min, max) of images/s.
 * ``quick``: the whole ``quick`` preset (100 synthetic road frames of 128×416, 8 epochs)
@@ -43,6 +44,7 @@ import torch  # noqa: E402
 from rsd.provenance import environment, load_average  # noqa: E402
 from rsd.student import StudentConfig, build_student, count_parameters, get_loss, get_preset  # noqa: E402
 from rsd.student._adamw import AdamW  # noqa: E402
+from rsd.student.training import _deterministic_torch  # noqa: E402
 
 
 def _metadata(device: str, threads: int) -> dict[str, Any]:
@@ -123,6 +125,22 @@ def train_throughput(
         )
         for p in precisions
     }
+    with _deterministic_torch(None, torch.device(device)):  # the torch settings training runs at
+        return _timed_blocks(made, precisions, size=size, batch=batch, device=device,
+                             warmup=warmup, steps=steps, repeats=repeats)  # fmt: skip
+
+
+def _timed_blocks(
+    made: dict[str, tuple[Any, int]],
+    precisions: tuple[str, ...],
+    *,
+    size: tuple[int, int],
+    batch: int,
+    device: str,
+    warmup: int,
+    steps: int,
+    repeats: int,
+) -> dict[str, Any]:
     for step, _ in made.values():
         for _ in range(warmup):
             step()

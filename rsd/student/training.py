@@ -123,22 +123,37 @@ def _use_deterministic_algorithms(mode: bool, *, warn_only: bool) -> None:
     setter(mode, warn_only=warn_only)
 
 
+#: Whether torch fills every new tensor's memory with NaN (integers: their maximum) while the
+#: deterministic algorithms are on, its default. The fill is a debugging aid: it makes a kernel
+#: that reads memory it never wrote give NaN instead of stale bytes. No kernel of a training step
+#: reads such memory (the weights are the same to the bit with and without it, tested), and the
+#: fill is one extra pass over every activation and gradient buffer: 7-18 % of a ``standard``
+#: step on one thread (docs/student.md). Tests set it to True to compare.
+FILL_UNINITIALIZED_MEMORY = False
+
+
 @contextmanager
 def _deterministic_torch(threads: int | None, device: torch.device):
+    """torch's threads and deterministic settings for a training run, restored afterwards."""
     prev_threads = torch.get_num_threads()
     prev_det = torch.are_deterministic_algorithms_enabled()
     prev_warn = torch.is_deterministic_algorithms_warn_only_enabled()
+    # torch.utils.deterministic's flag is a property of its module's class: typed stubs lack it
+    fill_flag = (torch.utils.deterministic, "fill_uninitialized_memory")
+    prev_fill = getattr(*fill_flag)
     prev_cudnn = (torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark)
     if threads is not None:
         torch.set_num_threads(int(threads))
     # On CUDA some kernels have no deterministic version: warn instead of failing there.
     _use_deterministic_algorithms(True, warn_only=device.type != "cpu")
+    setattr(*fill_flag, FILL_UNINITIALIZED_MEMORY)
     torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = True, False
     try:
         yield
     finally:
         torch.set_num_threads(prev_threads)
         _use_deterministic_algorithms(prev_det, warn_only=prev_warn)
+        setattr(*fill_flag, prev_fill)
         torch.backends.cudnn.deterministic, torch.backends.cudnn.benchmark = prev_cudnn
 
 

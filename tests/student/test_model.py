@@ -121,3 +121,21 @@ def test_weights_and_activations_are_channels_last_and_compute_the_same_function
     for a, b in zip(model.parameters(), nchw.parameters(), strict=True):
         assert a.grad is not None and b.grad is not None
         torch.testing.assert_close(a.grad, b.grad, rtol=1e-4, atol=1e-6)
+
+
+def test_silu_is_not_in_place_and_computes_what_in_place_does() -> None:
+    """The activations are written to new tensors (an in-place SiLU under autograd copies its
+    input first): the same depth and gradients to the bit as with in-place SiLU."""
+    config = StudentConfig(base_width=8, max_width=32)
+    model, in_place = build_student(config, seed=3), build_student(config, seed=3)
+    silus = [m for m in in_place.modules() if isinstance(m, torch.nn.SiLU)]
+    assert silus and not any(m.inplace for m in model.modules() if isinstance(m, torch.nn.SiLU))
+    for m in silus:
+        m.inplace = True
+    rgb = torch.rand(2, 3, 40, 72, generator=torch.Generator().manual_seed(0))
+    out, out_ref = model(rgb), in_place(rgb)
+    assert torch.equal(out, out_ref)
+    out.log().mean().backward()
+    out_ref.log().mean().backward()
+    for a, b in zip(model.parameters(), in_place.parameters(), strict=True):
+        assert a.grad is not None and b.grad is not None and torch.equal(a.grad, b.grad)

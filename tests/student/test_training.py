@@ -375,3 +375,34 @@ def test_training_is_deterministic_without_importing_inductor() -> None:
         "assert not inductor.deterministic\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=300)
+
+
+def test_training_skips_the_nan_fill_and_gives_the_same_weights(
+    tmp_path, train_frames: list, monkeypatch
+) -> None:
+    """New tensors are not NaN-filled while a student trains (an extra pass over every buffer);
+    the weights are the same to the bit as with the fill, and the setting is restored after."""
+    from rsd.student import training as training_module
+
+    samples = as_samples(train_frames[:16])
+    seen: list[bool] = []
+
+    def record(epoch: int, record: dict) -> None:
+        seen.append(torch.utils.deterministic.fill_uninitialized_memory)
+
+    before = torch.utils.deterministic.fill_uninitialized_memory
+    fast = train(
+        samples, tmp_path / "fast", config=tiny_config(epochs=2), threads=THREADS,
+        on_epoch_end=record,
+    )  # fmt: skip
+    assert seen == [False, False]
+    assert torch.utils.deterministic.fill_uninitialized_memory == before
+    monkeypatch.setattr(training_module, "FILL_UNINITIALIZED_MEMORY", True)
+    filled = train(
+        samples, tmp_path / "filled", config=tiny_config(epochs=2), threads=THREADS,
+        on_epoch_end=record,
+    )  # fmt: skip
+    assert seen[2:] == [True, True]
+    wa, wb = _weights(fast.model), _weights(filled.model)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert [r["loss"] for r in fast.history] == [r["loss"] for r in filled.history]
