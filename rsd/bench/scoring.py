@@ -282,14 +282,21 @@ def score_prediction(
 
 
 def ground_truths(
-    drive: Any, index: int, names: Sequence[str], sensors: Sequence[Path]
+    drive: Any,
+    index: int,
+    names: Sequence[str],
+    sensors: Sequence[Path],
+    *,
+    depth: NDArray[np.float32] | None = None,
 ) -> dict[str, NDArray[np.float32]]:
-    """The ground truths ``names`` of frame ``index``: ``exact`` (the drive's rendered depth) or
-    ``lidar_<mode>`` (the sensors task's scan, from the one folder of ``sensors``), float32 m."""
+    """The ground truths ``names`` of frame ``index``: ``exact`` (the drive's rendered depth;
+    ``depth`` when the caller has read it) or ``lidar_<mode>`` (the sensors task's scan, from the
+    one folder of ``sensors``), float32 m."""
     out = {}
     for name in names:
         if name == "exact":
-            out[name] = np.asarray(drive.read_depth(index), dtype=np.float32)
+            exact = drive.read_depth(index) if depth is None else depth
+            out[name] = np.asarray(exact, dtype=np.float32)
         else:
             mode = name[len("lidar_") :]
             (folder,) = sensors

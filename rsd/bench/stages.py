@@ -177,38 +177,38 @@ def scan_lidar(ctx: StageContext) -> Rows:
 
 
 # -- teachers --------------------------------------------------------------------------------------
-def _teacher_frame(drive: Any, i: int) -> Any:
-    from rsd.teachers.base import TeacherFrame
-
-    return TeacherFrame(
-        name=drive.frame_names[i] if i < len(drive.frame_names) else f"{i:06d}", index=i,
-        rgb=drive.read_rgb(i), depth=drive.read_depth(i), semantics=drive.read_semantics(i),
-        camera=drive.camera,
-    )  # fmt: skip
-
-
 def run_metric_teacher(ctx: StageContext) -> Rows:
     """The metric teacher's depth of one frame (``metric.npy``)."""
     from rsd.teachers import create
+    from rsd.teachers.base import TeacherFrame, teacher_needs
 
     p = ctx.params
     teacher = create(p["teacher"], **p["params"])
-    out = teacher.predict(_teacher_frame(_drive(ctx.input("render")), p["index"]), seed=p["seed"])
+    frame = TeacherFrame.read(_drive(ctx.input("render")), p["index"], teacher_needs(teacher))
+    out = teacher.predict(frame, seed=p["seed"])
     _save(ctx.out / "metric.npy", np.asarray(out.prediction, dtype=np.float32))
     rows = [_artifact(ctx, p["frame_id"], "teacher_metric", "metric.npy")] if p["preview"] else []
     return {"artifacts": rows}
 
 
 def relative_teacher_output(
-    p: Mapping[str, Any], drive: Any, index: int, outlier: tuple[str, float]
+    p: Mapping[str, Any],
+    drive: Any,
+    index: int,
+    outlier: tuple[str, float],
+    *,
+    depth: NDArray[np.float32] | None = None,
+    semantics: NDArray[np.uint8] | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.bool_], dict[str, Any]]:
     """The relative teacher's map of one frame at one outlier setting, its outlier mask and its true
     map (``{"space", "scale", "shift"}``, scale/shift None when unknown).
 
     ``p`` holds ``teacher`` (preset), ``params`` (with the suite's ``space``) and ``seed``;
-    ``outlier`` is ``(model, rate)``.
+    ``outlier`` is ``(model, rate)``; ``depth`` and ``semantics``: the frame's, when the caller
+    has read them (the teacher reads only what it needs, :meth:`TeacherFrame.read`).
     """
     from rsd.teachers import create
+    from rsd.teachers.base import TeacherFrame, teacher_needs
 
     options = dict(p["params"])
     emulated = p["teacher"].endswith("-emulator")
@@ -220,7 +220,10 @@ def relative_teacher_output(
     else:  # a real teacher declares its own space (Depth Anything: disparity) and has no synthetic outliers
         options.pop("space", None)
     teacher = create(p["teacher"], **options)
-    out = teacher.predict(_teacher_frame(drive, index), seed=p["seed"])
+    frame = TeacherFrame.read(
+        drive, index, teacher_needs(teacher), depth=depth, semantics=semantics
+    )
+    out = teacher.predict(frame, seed=p["seed"])
     if not emulated and out.space != p["params"].get("space", out.space):
         from rsd._validate import RsdInputError
 
@@ -270,7 +273,8 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
     region = p.get("fit_region", "uncapped")
     eval_region = None
     if region == "eval":
-        eval_region = _eval_region(_drive(ctx.input("render")), p["index"], p.get("crop", "garg"))
+        depth = _drive(ctx.input("render")).read_depth(p["index"])
+        eval_region = _eval_region(np.asarray(depth, np.float32), p.get("crop", "garg"))
     from rsd.calib import FrameCalibrator
 
     frame = FrameCalibrator(metric, relative, region=eval_region)
@@ -289,11 +293,11 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
     return rows
 
 
-def _eval_region(drive: Any, index: int, crop: str) -> NDArray[np.bool_]:
-    """The mask of the oracle fit region ``eval``: the crop and the valid exact depth."""
+def _eval_region(depth: NDArray[np.float32], crop: str) -> NDArray[np.bool_]:
+    """The mask of the oracle fit region ``eval``: the crop and the valid exact ``depth``."""
     from rsd.metrics import valid_mask
 
-    return valid_mask(np.asarray(drive.read_depth(index), np.float32), crop=crop)
+    return valid_mask(depth, crop=crop)
 
 
 def label_file(method: str, space: str, region: str) -> str:
@@ -322,17 +326,21 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     setting = (p["outlier_model"], p["outlier_rate"])
     metric = read_teacher_output(ctx.input("metric"), "metric")
     drive = _drive(ctx.input("render"))
+    # Read once for the relative teacher, the exact ground truth, the regions and the eval region
+    depth = np.asarray(drive.read_depth(p["index"]), dtype=np.float32)
+    semantics = drive.read_semantics(p["index"])
+    depth.flags.writeable = semantics.flags.writeable = False  # shared: nobody may write them
     relative, outliers, truth = relative_teacher_output(
-        p["relative_teacher"], drive, p["index"], setting
+        p["relative_teacher"], drive, p["index"], setting, depth=depth, semantics=semantics
     )
     artifacts = []
     if p["preview_relative"]:
         _save(ctx.out / "relative.npy", relative)
         artifacts.append(_artifact(ctx, p["frame_id"], "teacher_relative", "relative.npy", setting))
     sensors = ctx.inputs("sensors") if "sensors" in ctx.spec.input_dirs else []
-    gts = _ground_truths(drive, p["index"], p["gt"], sensors)
+    gts = _ground_truths(drive, p["index"], p["gt"], sensors, depth=depth)
     clean = ~outliers if p["outlier_model"] != "none" else None
-    regions = region_masks(gts, drive.read_semantics(p["index"]), params=p, clean=clean)
+    regions = region_masks(gts, semantics, params=p, clean=clean)
     who = {
         "frame_id": p["frame_id"],
         "outlier_model": p["outlier_model"],
@@ -352,7 +360,7 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     previews = {tuple(k) for k in p["previews"]}
     eval_region = None
     if any(region == "eval" for _, _, region, _ in p["fits"]):
-        eval_region = _eval_region(drive, p["index"], p["crop"])
+        eval_region = _eval_region(depth, p["crop"])
     from rsd.calib import FrameCalibrator
 
     # The frame's maps checked once; each fit region's pixels, each support and its points

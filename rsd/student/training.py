@@ -123,18 +123,14 @@ def _use_deterministic_algorithms(mode: bool, *, warn_only: bool) -> None:
     setter(mode, warn_only=warn_only)
 
 
-#: Whether torch fills every new tensor's memory with NaN (integers: their maximum) while the
-#: deterministic algorithms are on, its default. The fill is a debugging aid: it makes a kernel
-#: that reads memory it never wrote give NaN instead of stale bytes. No kernel of a training step
-#: reads such memory (the weights are the same to the bit with and without it, tested), and the
-#: fill is one extra pass over every activation and gradient buffer: 7-18 % of a ``standard``
-#: step on one thread (docs/student.md). Tests set it to True to compare.
+#: torch's NaN fill of new tensors under deterministic algorithms (a debugging aid: a pass over
+#: every buffer, 7-18 % of a ``standard`` step); no training kernel reads unwritten memory, so the
+#: weights are the same without it (tested; docs/student.md).
 FILL_UNINITIALIZED_MEMORY = False
 
 
 @contextmanager
 def _deterministic_torch(threads: int | None, device: torch.device):
-    """torch's threads and deterministic settings for a training run, restored afterwards."""
     prev_threads = torch.get_num_threads()
     prev_det = torch.are_deterministic_algorithms_enabled()
     prev_warn = torch.is_deterministic_algorithms_warn_only_enabled()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, runtime_checkable
 
@@ -11,9 +11,19 @@ from numpy.typing import NDArray
 
 from rsd.camera import Camera
 
-__all__ = ["AffineMap", "Teacher", "TeacherFrame", "TeacherOutput", "frame_seed_rng"]
+__all__ = [
+    "FRAME_INPUTS",
+    "AffineMap",
+    "Teacher",
+    "TeacherFrame",
+    "TeacherOutput",
+    "frame_seed_rng",
+    "teacher_needs",
+]
 
 Kind = Literal["metric", "relative"]
+#: The arrays a :class:`TeacherFrame` can carry (:attr:`Teacher.needs` lists a subset).
+FRAME_INPUTS: tuple[str, ...] = ("rgb", "depth", "semantics")
 Space = Literal["depth", "disparity"]
 
 
@@ -41,6 +51,33 @@ class TeacherFrame:
     depth: NDArray[np.float32] | None = None
     semantics: NDArray[np.uint8] | None = None
     camera: Camera | None = None
+
+    @classmethod
+    def read(
+        cls,
+        drive: Any,
+        index: int,
+        needs: Collection[str] = FRAME_INPUTS,
+        *,
+        depth: NDArray[np.float32] | None = None,
+        semantics: NDArray[np.uint8] | None = None,
+    ) -> TeacherFrame:
+        """Frame ``index`` of a rendered drive (:class:`rsd.datasets.rendered.RenderedDrive`)
+        with only the arrays in ``needs`` (a teacher's :attr:`Teacher.needs`) read from disk;
+        ``depth`` and ``semantics``, when given, are the frame's, already read by the caller."""
+        names = drive.frame_names
+        if "depth" in needs and depth is None:
+            depth = drive.read_depth(index)
+        if "semantics" in needs and semantics is None:
+            semantics = drive.read_semantics(index)
+        return cls(
+            name=names[index] if index < len(names) else f"{index:06d}",
+            index=index,
+            rgb=drive.read_rgb(index) if "rgb" in needs else None,
+            depth=depth if "depth" in needs else None,
+            semantics=semantics if "semantics" in needs else None,
+            camera=drive.camera,
+        )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -133,6 +170,11 @@ class Teacher(Protocol):
     def params(self) -> dict[str, Any]:
         """The resolved parameters, JSON-ready (recorded with every run)."""
         ...
+
+
+def teacher_needs(teacher: object) -> frozenset[str]:
+    """The frame arrays ``teacher`` reads (:attr:`Teacher.needs`; all of them if it declares none)."""
+    return frozenset(getattr(teacher, "needs", FRAME_INPUTS))
 
 
 def frame_seed_rng(seed: int, index: int, stream: int) -> np.random.Generator:

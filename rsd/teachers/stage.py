@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from rsd.teachers.base import Teacher, TeacherFrame
+from rsd.teachers.base import Teacher, TeacherFrame, teacher_needs
 
 __all__ = ["default_run_id", "run_teacher"]
 
@@ -56,21 +56,11 @@ def run_teacher(
     run_id = run_id or default_run_id(teacher, seed)
     out = Path(drive.path) / "teachers" / teacher.name / run_id
     indices = list(range(len(drive.frame_names))) if frames is None else list(frames)
-    needs = set(getattr(teacher, "needs", ("rgb", "depth", "semantics")))
+    needs = teacher_needs(teacher)
     per_frame: dict[str, Any] = {}
     batches = [indices[i : i + batch_size] for i in range(0, len(indices), batch_size)]
     for batch in wrap(batches) if wrap else batches:
-        inputs = [
-            TeacherFrame(
-                drive.frame_names[i],
-                i,
-                rgb=drive.read_rgb(i) if "rgb" in needs else None,
-                depth=drive.read_depth(i) if "depth" in needs else None,
-                semantics=drive.read_semantics(i) if "semantics" in needs else None,
-                camera=drive.camera,
-            )
-            for i in batch
-        ]
+        inputs = [TeacherFrame.read(drive, i, needs) for i in batch]
         for frame, result in zip(inputs, teacher.predict_batch(inputs, seed=seed)):
             write_depth(out / f"{frame.name}.exr", result.prediction, negative="keep")
             if result.outliers is not None:

@@ -193,3 +193,37 @@ def test_consensus_methods_of_a_support_share_a_seed_and_the_others_keep_their_o
         families = {(seed_family(m), sp) for m, sp in seeds}
         assert len({seeds[f] for f in families}) == len(families)  # otherwise all distinct
     assert len({tuple(sorted(s.values())) for s in by_frame.values()}) == len(by_frame)
+
+
+def test_a_fused_task_reads_the_frame_once_and_not_its_rgb(
+    tmp_path: Path, tiny_suite: Suite, tiny_cache: Path, monkeypatch
+) -> None:
+    """The relative teacher, the exact ground truth, the region masks and the oracle fit region
+    share one read of the frame's depth and classes; the emulators never look at the RGB."""
+    from rsd.bench.stages import calibrate_frame
+    from rsd.datasets.rendered import RenderedDrive
+
+    suite = _fit_regions_suite(tiny_suite)  # the eval region needs the exact depth as well
+    results = tmp_path / "results"
+    assert run_suite(suite, results, workers=1).status == "done"
+    plan = build_plan(suite)
+    stage_of = {t.key: t.stage for t in plan.tasks}
+    task = next(
+        t for t in plan.tasks if t.stage == "pseudo_labels" and t.params["outlier_model"] != "none"
+    )
+    reads: list[str] = []
+    for name in ("rgb", "depth", "semantics"):
+        original = getattr(RenderedDrive, f"read_{name}")
+
+        def counted(self: Any, *args: Any, _name: str = name, _f: Any = original, **kw: Any) -> Any:
+            reads.append(_name)
+            return _f(self, *args, **kw)
+
+        monkeypatch.setattr(RenderedDrive, f"read_{name}", counted)
+    dirs = {n: str(results / "cache" / stage_of[k] / k) for n, k in task.inputs.items()}
+    out = tmp_path / "out"
+    out.mkdir()
+    spec = TaskSpec(task, str(results / "cache"), str(results), dirs)
+    rows = calibrate_frame(StageContext(spec, out))
+    assert rows["calibrations"] and rows["metrics"]
+    assert sorted(reads) == ["depth", "semantics"]

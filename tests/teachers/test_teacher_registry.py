@@ -41,3 +41,52 @@ def test_presets_and_overrides() -> None:
 def test_register_refuses_a_taken_name() -> None:
     with pytest.raises(RsdInputError, match="already registered"):
         teachers.register("files", teachers.FilesTeacher)
+
+
+class _CountingDrive:
+    """A drive whose reads are counted (the arrays are tiny constants)."""
+
+    camera = None
+
+    def __init__(self) -> None:
+        self.frame_names = ["000000", "000001"]
+        self.reads: list[str] = []
+
+    def read_rgb(self, i: int):  # type: ignore[no-untyped-def]
+        import numpy as np
+
+        self.reads.append("rgb")
+        return np.zeros((2, 3, 3), np.uint8)
+
+    def read_depth(self, i: int):  # type: ignore[no-untyped-def]
+        import numpy as np
+
+        self.reads.append("depth")
+        return np.ones((2, 3), np.float32)
+
+    def read_semantics(self, i: int):  # type: ignore[no-untyped-def]
+        import numpy as np
+
+        self.reads.append("semantics")
+        return np.zeros((2, 3), np.uint8)
+
+
+def test_a_teacher_frame_reads_only_what_the_teacher_needs() -> None:
+    import numpy as np
+
+    from rsd.teachers.base import FRAME_INPUTS, TeacherFrame, teacher_needs
+
+    assert teacher_needs(teachers.create("relative-emulator")) == {"depth", "semantics"}
+    assert teacher_needs(teachers.create("metric-emulator")) == {"depth"}
+    assert teacher_needs(object()) == set(FRAME_INPUTS)  # a teacher that declares nothing
+    drive = _CountingDrive()
+    frame = TeacherFrame.read(drive, 1, {"depth"})
+    assert drive.reads == ["depth"] and frame.name == "000001" and frame.index == 1
+    assert frame.rgb is None and frame.semantics is None and frame.depth is not None
+    drive.reads.clear()
+    given = np.full((2, 3), 5.0, np.float32)
+    frame = TeacherFrame.read(drive, 7, {"depth", "semantics"}, depth=given)
+    assert drive.reads == ["semantics"] and frame.depth is given and frame.name == "000007"
+    drive.reads.clear()
+    frame = TeacherFrame.read(drive, 0, {"rgb"}, depth=given)  # given but not needed: left out
+    assert drive.reads == ["rgb"] and frame.depth is None
