@@ -126,35 +126,20 @@ def train_throughput(
         for p in precisions
     }
     with _deterministic_torch(None, torch.device(device)):  # the torch settings training runs at
-        return _timed_blocks(made, precisions, size=size, batch=batch, device=device,
-                             warmup=warmup, steps=steps, repeats=repeats)  # fmt: skip
-
-
-def _timed_blocks(
-    made: dict[str, tuple[Any, int]],
-    precisions: tuple[str, ...],
-    *,
-    size: tuple[int, int],
-    batch: int,
-    device: str,
-    warmup: int,
-    steps: int,
-    repeats: int,
-) -> dict[str, Any]:
-    for step, _ in made.values():
-        for _ in range(warmup):
-            step()
-    rates: dict[str, list[float]] = {p: [] for p in precisions}
-    for _ in range(repeats):
-        for p, (step, _) in made.items():
-            if device.startswith("cuda"):
-                torch.cuda.synchronize()
-            t0 = time.perf_counter()
-            for _ in range(steps):
+        for step, _ in made.values():
+            for _ in range(warmup):
                 step()
-            if device.startswith("cuda"):
-                torch.cuda.synchronize()
-            rates[p].append(batch * steps / (time.perf_counter() - t0))
+        rates: dict[str, list[float]] = {p: [] for p in precisions}
+        for _ in range(repeats):
+            for p, (step, _) in made.items():
+                if device.startswith("cuda"):
+                    torch.cuda.synchronize()
+                t0 = time.perf_counter()
+                for _ in range(steps):
+                    step()
+                if device.startswith("cuda"):
+                    torch.cuda.synchronize()
+                rates[p].append(batch * steps / (time.perf_counter() - t0))
     out: dict[str, Any] = {
         "size": list(size),
         "batch": batch,

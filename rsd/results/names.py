@@ -48,6 +48,9 @@ def table_order(table: str) -> str:
     return TABLE_ORDER.get(table, "rowid")
 
 
+#: The stage whose task writes no result row and runs again on every run (the report).
+REPORT_STAGE = "report"
+
 #: The bench stages, in run order (``tasks.stage``; tables and summaries list stages so).
 STAGES: tuple[str, ...] = (
     "render",
@@ -56,11 +59,8 @@ STAGES: tuple[str, ...] = (
     "pseudo_labels",
     "evaluation",
     "student",
-    "report",
+    REPORT_STAGE,
 )
-
-#: The stage whose task writes no result row and runs again on every run (the report).
-REPORT_STAGE = "report"
 
 #: Datasets of ``frames.dataset`` and ``students.dataset``: rendered frames or real KITTI frames.
 DATASETS: tuple[str, ...] = ("synthetic", "kitti")

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import rsd.teachers as teachers
@@ -52,28 +53,20 @@ class _CountingDrive:
         self.frame_names = ["000000", "000001"]
         self.reads: list[str] = []
 
-    def read_rgb(self, i: int):  # type: ignore[no-untyped-def]
-        import numpy as np
-
+    def read_rgb(self, i: int) -> np.ndarray:
         self.reads.append("rgb")
         return np.zeros((2, 3, 3), np.uint8)
 
-    def read_depth(self, i: int):  # type: ignore[no-untyped-def]
-        import numpy as np
-
+    def read_depth(self, i: int) -> np.ndarray:
         self.reads.append("depth")
         return np.ones((2, 3), np.float32)
 
-    def read_semantics(self, i: int):  # type: ignore[no-untyped-def]
-        import numpy as np
-
+    def read_semantics(self, i: int) -> np.ndarray:
         self.reads.append("semantics")
         return np.zeros((2, 3), np.uint8)
 
 
 def test_a_teacher_frame_reads_only_what_the_teacher_needs() -> None:
-    import numpy as np
-
     from rsd.teachers.base import FRAME_INPUTS, TeacherFrame, teacher_needs
 
     assert teacher_needs(teachers.create("relative-emulator")) == {"depth", "semantics"}
