@@ -142,24 +142,25 @@ def _huber_case(n: int, k: dict[str, Callable[..., Any]]) -> tuple[Callable[[], 
 
 def _score_case(k: dict[str, Callable[..., Any]]) -> tuple[Callable[[], Any], ...]:
     """One prediction scored on the ``all`` pixels of a dense 1242×375 ground truth (55 % valid),
-    rsd's and the prototype's."""
-    from rsd.metrics.errors import METRIC_KEYS, PixelErrors, _from_means
+    rsd's (:func:`rsd.metrics.pixel_errors` on :func:`rsd.metrics.valid_pixels`, as the bench
+    scores) and the prototype's on the same pixels."""
+    from rsd.metrics import pixel_errors, valid_pixels
+    from rsd.metrics.errors import METRIC_KEYS, _from_means
 
     rng = np.random.default_rng(0)
-    pred = rng.uniform(1.0, 80.0, 375 * 1242).astype(np.float32)
-    index = np.flatnonzero(rng.random(pred.size) < 0.55)
-    g = rng.uniform(1.0, 80.0, index.size)
+    pred = rng.uniform(1.0, 80.0, (375, 1242)).astype(np.float32)
+    gt = np.where(rng.random(pred.shape) < 0.55, rng.uniform(1.0, 80.0, pred.shape), 0.0)
+    pixels = valid_pixels(gt.astype(np.float32), crop="none")
+    flat = pred.ravel()
     names = ("d1", "d2", "d3", "abs_rel", "sq_rel", "sq", "log", "log_sq", "log_abs")
 
     def rsd_score() -> list[float]:
-        p = pred.take(index).astype(np.float64)
-        np.clip(p, 1e-3, 80.0, out=p)
-        m = PixelErrors.of(p, g).metrics()
+        m = pixel_errors(pred, pixels).metrics()
         return [float(m[key]) for key in METRIC_KEYS]
 
     def compiled_score() -> list[float]:
-        means = dict(zip(names, k["score"](pred, index, g, 1e-3, 80.0), strict=True))
-        m = _from_means(means, METRIC_KEYS, index.size)
+        got = k["score"](flat, pixels.index, pixels.gt, pixels.min_depth, pixels.max_depth)
+        m = _from_means(dict(zip(names, got, strict=True)), METRIC_KEYS, pixels.index.size)
         return [float(m[key]) for key in METRIC_KEYS]
 
     return rsd_score, compiled_score

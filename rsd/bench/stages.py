@@ -273,8 +273,10 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
     region = p.get("fit_region", "uncapped")
     eval_region = None
     if region == "eval":
+        from rsd.metrics import valid_mask  # the oracle fit region: crop and valid exact depth
+
         depth = _drive(ctx.input("render")).read_depth(p["index"])
-        eval_region = _eval_region(np.asarray(depth, np.float32), p.get("crop", "garg"))
+        eval_region = valid_mask(np.asarray(depth, np.float32), crop=p.get("crop", "garg"))
     from rsd.calib import FrameCalibrator
 
     frame = FrameCalibrator(metric, relative, region=eval_region)
@@ -291,13 +293,6 @@ def make_pseudo_label(ctx: StageContext) -> Rows:
             )
         ]
     return rows
-
-
-def _eval_region(depth: NDArray[np.float32], crop: str) -> NDArray[np.bool_]:
-    """The mask of the oracle fit region ``eval``: the crop and the valid exact ``depth``."""
-    from rsd.metrics import valid_mask
-
-    return valid_mask(depth, crop=crop)
 
 
 def label_file(method: str, space: str, region: str) -> str:
@@ -360,7 +355,9 @@ def calibrate_frame(ctx: StageContext) -> Rows:
     previews = {tuple(k) for k in p["previews"]}
     eval_region = None
     if any(region == "eval" for _, _, region, _ in p["fits"]):
-        eval_region = _eval_region(depth, p["crop"])
+        from rsd.metrics import valid_mask
+
+        eval_region = valid_mask(depth, crop=p["crop"])
     from rsd.calib import FrameCalibrator
 
     # The frame's maps checked once; each fit region's pixels, each support and its points
